@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from trailer_env.params import VehicleParams
+from trailer_env._jitable import jitable
 from trailer_env.tyres import TyreModel, axle_force, load_dependent_stiffness, tyre_model
 
 
@@ -175,61 +176,54 @@ def plant_vector(p: VehicleParams, cfg: PlantConfig, mu: float | None = None) ->
     return vec
 
 
-def forces(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel):
-    """Axle forces in body axes and the trailer kinematics, for :func:`derivatives`/diagnostics.
+@jitable
+def _body_forces(psi, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct,
+                 fzf, fzr, fzt, mu, xw, tyre):
+    """Axle forces resolved on the bodies, and the trailer cg velocity (scalars or arrays).
 
-    Returns ``(F1x, F1y, N1, F2x, F2y, N2, u2, v2, axle)`` where ``axle`` is a tuple of the
-    wheel-frame forces ``(fxf, fyf, fxr, fyr, fxt, fyt)``.  Shapes broadcast over leading axes.
+    Returns ``(F1x, F1y, N1, F2x, F2y, N2, u2, v2, fxf, fyf, fxr, fyr, fxt, fyt)``: body 1
+    (tractor, tractor axes, moment about its cg), body 2 (trailer, trailer axes), the trailer
+    cg velocity and the wheel-frame forces of each axle.
     """
-    psi, U, v, r1, r2, dl = (x[..., k] for k in (NLState.PSI, NLState.U, NLState.V,
-                                                 NLState.R1, NLState.R2, NLState.DELTA))
-    a, b, d, e, h = (P[..., k] for k in (PIdx.A, PIdx.B, PIdx.D, PIdx.E, PIdx.H))
-    mu = P[..., PIdx.MU]
     c, s = np.cos(psi), np.sin(psi)
     cd, sd = np.cos(dl), np.sin(dl)
-    # front axle: wheel-centre velocity in the steered wheel frame
-    vfy_b = v + a * r1
-    fxf, fyf = axle_force(tyre, U * cd + vfy_b * sd, -U * sd + vfy_b * cd,
-                          P[..., PIdx.FZF], P[..., PIdx.CF], mu, u[..., NLInput.BRAKE_FRONT])
-    fxr, fyr = axle_force(tyre, U, v - b * r1, P[..., PIdx.FZR], P[..., PIdx.CR], mu,
-                          u[..., NLInput.BRAKE_DRIVE])
-    # trailer cg velocity in trailer axes (exact fifth-wheel constraint)
-    u2 = U * c + (v - d * r1) * s
+    vfy_b = v + a * r1  # front axle lateral velocity, tractor axes
+    fxf, fyf = axle_force(tyre, U * cd + vfy_b * sd, -U * sd + vfy_b * cd, fzf, cf, mu, bf)
+    fxr, fyr = axle_force(tyre, U, v - b * r1, fzr, cr, mu, br)
+    u2 = U * c + (v - d * r1) * s  # exact fifth-wheel constraint (thesis Eq. 2.1, corrected)
     v2 = -U * s + (v - d * r1) * c - e * r2
-    fxt, fyt = axle_force(tyre, u2, v2 - h * r2, P[..., PIdx.FZT], P[..., PIdx.CT], mu,
-                          u[..., NLInput.BRAKE_TRAILER])
+    fxt, fyt = axle_force(tyre, u2, v2 - h * r2, fzt, ct, mu, bt)
     Fyf = fxf * sd + fyf * cd
     F1x = fxf * cd - fyf * sd + fxr
     F1y = Fyf + fyr
     N1 = a * Fyf - b * fyr
-    fw = u[..., NLInput.WIND]
-    F2x = fxt
     F2y = fyt + fw
-    N2 = -h * fyt + (e - P[..., PIdx.XW]) * fw
-    return F1x, F1y, N1, F2x, F2y, N2, u2, v2, (fxf, fyf, fxr, fyr, fxt, fyt)
+    N2 = -h * fyt + (e - xw) * fw
+    return F1x, F1y, N1, fxt, F2y, N2, u2, v2, fxf, fyf, fxr, fyr, fxt, fyt
 
 
-def accelerations(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel):
+@jitable
+def _accelerations(psi, U, v, r1, r2, dl, bf, br, bt, fw, hold, m1, I1, a, b, d, m2, I2, e, h,
+                   cf, cr, ct, fzf, fzr, fzt, mu, xw, tyre):
     """``(udot, vdot, r1dot, r2dot)`` from Kane's equations ``M(psi) wdot = Q``.
 
     The symmetric 3x3 system for ``(vdot, r1dot, r2dot)`` is solved by cofactors after the
     ``u`` row is eliminated (Schur complement); with ``hold = 1`` that row is dropped.
     """
-    psi, U, v, r1, r2 = (x[..., k] for k in (NLState.PSI, NLState.U, NLState.V,
-                                             NLState.R1, NLState.R2))
-    m1, I1, d, m2, I2, e = (P[..., k] for k in (PIdx.M1, PIdx.I1, PIdx.D, PIdx.M2, PIdx.I2, PIdx.E))
-    F1x, F1y, N1, F2x, F2y, N2, u2, v2, _ = forces(x, u, P, tyre)
+    F1x, F1y, N1, F2x, F2y, N2, u2, v2, _, _, _, _, _, _ = _body_forces(
+        psi, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct, fzf, fzr, fzt, mu,
+        xw, tyre)
     c, s = np.cos(psi), np.sin(psi)
     # trailer cg acceleration = J wdot + (b2x, b2y), trailer axes
     b2x = -v2 * r1 + e * r2 * (r2 - r1)
     b2y = u2 * r1
-    Fs = s * F2x + c * F2y  # trailer force projected on the tractor's lateral axis
+    Fs = s * F2x + c * F2y  # trailer force on the tractor's lateral axis
     Bs = s * b2x + c * b2y
     Qu = F1x + c * F2x - s * F2y + m1 * v * r1 - m2 * (c * b2x - s * b2y)
     Qv = F1y + Fs - m1 * U * r1 - m2 * Bs
     Qr1 = N1 - d * Fs + m2 * d * Bs
     Qr2 = N2 - e * F2y + m2 * e * b2y
-    free = 1.0 - u[..., NLInput.HOLD]
+    free = 1.0 - hold
     mt = m1 + m2
     k = free * m2 * e * s  # coupling of u and r2 (zero when the speed is held)
     A11, A12, A13 = mt, -m2 * d, -m2 * e * c
@@ -250,27 +244,52 @@ def accelerations(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel):
     return udot, vdot, r1dot, r2dot
 
 
+@jitable
+def plant_rhs(th, psi, U, v, r1, r2, dl, dcmd, bf, br, bt, fw, hold, m1, I1, a, b, d, m2, I2,
+              e, h, cf, cr, ct, fzf, fzr, fzt, mu, xw, smax, srate, stau, tyre):
+    """The right-hand side written once, on scalars or arrays (NLState order, without X, Y).
+
+    Returns ``(Xdot, Ydot, theta1dot, psidot, udot, vdot, r1dot, r2dot, deltadot)``.
+    """
+    udot, vdot, r1dot, r2dot = _accelerations(
+        psi, U, v, r1, r2, dl, bf, br, bt, fw, hold, m1, I1, a, b, d, m2, I2, e, h, cf, cr, ct,
+        fzf, fzr, fzt, mu, xw, tyre)
+    cmd = np.minimum(np.maximum(dcmd, -smax), smax)  # steering lock (plant saturation)
+    ddot = np.minimum(np.maximum((cmd - dl) / stau, -srate), srate)  # lag with rate limit
+    ct1, st1 = np.cos(th), np.sin(th)
+    return (U * ct1 - v * st1,  # thesis Eq. 3.3
+            U * st1 + v * ct1,  # thesis Eq. 3.4
+            r1,
+            r2 - r1,  # thesis Eq. 2.1 (third line)
+            udot, vdot, r1dot, r2dot, ddot)
+
+
+def _args(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> tuple:
+    """Unpack state, input and parameter arrays into the argument list of :func:`plant_rhs`."""
+    return (tuple(x[..., k] for k in range(NLState.THETA1, N_STATE))
+            + tuple(u[..., k] for k in range(N_INPUT))
+            + tuple(P[..., k] for k in range(N_PARAM)))
+
+
 def derivatives(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> np.ndarray:
     """Right-hand side ``xdot = f(x, u, P)``; pure (inputs are never written), any leading shape."""
-    th, U, v, r1, r2, dl = (x[..., k] for k in (NLState.THETA1, NLState.U, NLState.V,
-                                                NLState.R1, NLState.R2, NLState.DELTA))
-    udot, vdot, r1dot, r2dot = accelerations(x, u, P, tyre)
-    smax = P[..., PIdx.STEER_MAX]
-    rate = P[..., PIdx.STEER_RATE]
-    cmd = np.clip(u[..., NLInput.DELTA_CMD], -smax, smax)  # steering lock (plant saturation)
-    ddot = np.clip((cmd - dl) / P[..., PIdx.STEER_TAU], -rate, rate)  # lag with rate limit
-    ct, st = np.cos(th), np.sin(th)
-    out = np.empty(np.broadcast_shapes(x.shape, u.shape[:-1] + (N_STATE,), P.shape[:-1] + (N_STATE,)))
-    out[..., NLState.X] = U * ct - v * st  # thesis Eq. 3.3
-    out[..., NLState.Y] = U * st + v * ct  # thesis Eq. 3.4
-    out[..., NLState.THETA1] = r1
-    out[..., NLState.PSI] = r2 - r1  # thesis Eq. 2.1 (third line)
-    out[..., NLState.U] = udot
-    out[..., NLState.V] = vdot
-    out[..., NLState.R1] = r1dot
-    out[..., NLState.R2] = r2dot
-    out[..., NLState.DELTA] = ddot
-    return out
+    return np.stack(np.broadcast_arrays(*plant_rhs(*_args(x, u, P), int(tyre))), axis=-1)
+
+
+def forces(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> tuple:
+    """Body forces, trailer velocity and wheel-frame axle forces at ``x`` (see :func:`_body_forces`)."""
+    sel = [NLState.PSI, NLState.U, NLState.V, NLState.R1, NLState.R2, NLState.DELTA]
+    ins = [NLInput.BRAKE_FRONT, NLInput.BRAKE_DRIVE, NLInput.BRAKE_TRAILER, NLInput.WIND]
+    pars = [PIdx.A, PIdx.B, PIdx.D, PIdx.E, PIdx.H, PIdx.CF, PIdx.CR, PIdx.CT, PIdx.FZF,
+            PIdx.FZR, PIdx.FZT, PIdx.MU, PIdx.XW]
+    return _body_forces(*(x[..., k] for k in sel), *(u[..., k] for k in ins),
+                        *(P[..., k] for k in pars), int(tyre))
+
+
+def accelerations(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> tuple:
+    """``(udot, vdot, r1dot, r2dot)`` at ``x`` (array wrapper of the compiled-ready core)."""
+    xd = derivatives(x, u, P, tyre)
+    return tuple(xd[..., k] for k in (NLState.U, NLState.V, NLState.R1, NLState.R2))
 
 
 def rk4_step(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel, dt: float,
@@ -315,8 +334,7 @@ def diagnostics(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) ->
                                                  NLState.R1, NLState.R2, NLState.DELTA))
     a, b, d, e, h = (P[..., k] for k in (PIdx.A, PIdx.B, PIdx.D, PIdx.E, PIdx.H))
     udot, vdot, r1dot, r2dot = accelerations(x, u, P, tyre)
-    _, _, _, F2x, F2y, _, u2, v2, ax = forces(x, u, P, tyre)
-    fxf, fyf, fxr, fyr, fxt, fyt = ax
+    _, _, _, F2x, F2y, _, u2, v2, fxf, fyf, fxr, fyr, fxt, fyt = forces(x, u, P, tyre)
     c, s = np.cos(psi), np.sin(psi)
     a2x = udot * c + (vdot - d * r1dot) * s - v2 * r1 + e * r2 * (r2 - r1)
     a2y = -udot * s + (vdot - d * r1dot) * c - e * r2dot + u2 * r1

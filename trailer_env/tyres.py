@@ -42,6 +42,9 @@ from enum import IntEnum
 
 import numpy as np
 
+from trailer_env._jitable import jitable
+from trailer_env.mathfn import atan
+
 MAGIC_SHAPE_C = 1.3  # [-] Pacejka 2012 Sec. 4.3.2, lateral shape factor
 MAGIC_CURVATURE_E = -0.5  # [-] representative truck-tyre curvature (flat after the peak)
 V_EPS = 0.1  # [m/s] velocity floor that keeps slip finite at stand-still / sideways sliding
@@ -55,6 +58,7 @@ class TyreModel(IntEnum):
     MAGIC = 2
 
 
+_LINEAR, _FIALA, _MAGIC = 0, 1, 2  # plain ints for compiled code
 TYRE_NAMES = {"linear": TyreModel.LINEAR, "fiala": TyreModel.FIALA, "magic": TyreModel.MAGIC}
 
 
@@ -68,6 +72,7 @@ def tyre_model(name: str | int | TyreModel) -> TyreModel:
     return TyreModel(int(name))
 
 
+@jitable
 def fiala_lateral(tan_alpha, fz, C, mu):
     """Fiala brush-model lateral force [N] (see module docstring)."""
     fmax = mu * fz
@@ -77,35 +82,37 @@ def fiala_lateral(tan_alpha, fz, C, mu):
     return -np.sign(tan_alpha) * mag
 
 
+@jitable
 def magic_lateral(alpha, fz, C, mu):
     """Simplified Magic Formula lateral force [N] with initial slope ``C`` (module docstring)."""
     D = np.maximum(mu * fz, 1e-9)
     B = C / (MAGIC_SHAPE_C * D)
     Ba = B * alpha
-    return -D * np.sin(MAGIC_SHAPE_C * np.arctan(Ba - MAGIC_CURVATURE_E * (Ba - np.arctan(Ba))))
+    return -D * np.sin(MAGIC_SHAPE_C * atan(Ba - MAGIC_CURVATURE_E * (Ba - atan(Ba))))
 
 
+@jitable
 def linear_lateral(alpha, C):
     """Linear (thesis) lateral force [N]."""
     return -C * alpha
 
 
+@jitable
 def free_rolling_lateral(model: TyreModel, vx, vy, fz, C, mu):
     """Lateral force of a rolling axle for the given model, exact slip angle from ``(vx, vy)``."""
     vxa = np.maximum(np.abs(vx), V_EPS)
     tan_alpha = vy / vxa
-    if model == TyreModel.LINEAR:
-        return linear_lateral(np.arctan(tan_alpha), C)
-    if model == TyreModel.FIALA:
+    if model == _FIALA:
         return fiala_lateral(tan_alpha, fz, C, mu)
-    if model == TyreModel.MAGIC:
-        return magic_lateral(np.arctan(tan_alpha), fz, C, mu)
-    raise ValueError(f"unknown tyre model {model!r}")
+    if model == _MAGIC:
+        return magic_lateral(atan(tan_alpha), fz, C, mu)
+    return linear_lateral(atan(tan_alpha), C)  # _LINEAR
 
 
+@jitable
 def axle_force(model: TyreModel, vx, vy, fz, C, mu, brake):
     """Axle force ``(fx, fy)`` in the wheel frame [N] with braking and locking (module docstring)."""
-    brake_c = np.clip(brake, 0.0, 1.0)
+    brake_c = np.minimum(np.maximum(brake, 0.0), 1.0)
     locked = brake_c >= 1.0
     fmax = mu * fz
     # rolling, possibly braked: friction ellipse shares mu fz between fx and fy
@@ -119,6 +126,7 @@ def axle_force(model: TyreModel, vx, vy, fz, C, mu, brake):
     return fx, fy
 
 
+@jitable
 def load_dependent_stiffness(C_ref, fz, fz_ref, p_ky2: float = 2.0):
     """Cornering stiffness at load ``fz`` given ``C_ref`` at ``fz_ref``.
 

@@ -1,0 +1,368 @@
+"""The ``trailer-env`` console script: analyse, simulate, make figures, pendulum inertias.
+
+Subcommands are registered in :data:`SUBCOMMANDS` as ``(name, add_parser)`` pairs; an
+``add_<name>_parser(subparsers)`` function builds the subcommand's parser and sets its handler
+(``parser.set_defaults(handler=run_<name>)``), a function ``(args) -> exit code``.  Another
+module adds a subcommand with :func:`register_subcommand` before calling :func:`main`.
+
+Bad input (unknown preset, speeds that are not positive numbers, ...) gives a message on stderr
+naming the value and the allowed choices or range, and exit code 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from trailer_env import linear
+from trailer_env.manoeuvres import MANOEUVRES, MAX_DURATION, MAX_SPEED, MAX_STEER, Trajectory
+from trailer_env.params import VehicleParams
+from trailer_env.presets import PRESETS, get_preset
+
+PROG = "trailer-env"
+Handler = Callable[[argparse.Namespace], int]
+AddParser = Callable[[Any], argparse.ArgumentParser]  # argument: the ``add_subparsers`` object
+
+THESIS_INERTIA = {"tractor": 0.129, "trailer": 0.98}  #: [kg m^2] printed in thesis Ch. 5 / App. D
+
+
+# ---------------------------------------------------------------------------------------------
+# Argument types (argparse turns their ArgumentTypeError into "error: argument ...", exit 2)
+# ---------------------------------------------------------------------------------------------
+def _number(text: str, what: str, lo: float, hi: float, *, lo_open: bool, unit: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} {text!r} is not a number") from None
+    if not (math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi):
+        bracket = "(" if lo_open else "["
+        raise argparse.ArgumentTypeError(
+            f"{what} {text!r} is out of range: allowed {bracket}{lo:g}, {hi:g}] {unit}")
+    return value
+
+
+def speed_arg(text: str) -> float:
+    """A forward speed in (0, 100] m/s."""
+    return _number(text, "speed", 0.0, MAX_SPEED, lo_open=True, unit="m/s")
+
+
+def speed_list_arg(text: str) -> list[float]:
+    """Comma-separated forward speeds, each in (0, 100] m/s, e.g. ``4,10,25``."""
+    items = [s.strip() for s in text.split(",")]
+    if not text.strip() or any(not s for s in items):
+        raise argparse.ArgumentTypeError(
+            f"bad speeds list {text!r}: expected comma-separated numbers in (0, {MAX_SPEED:g}] m/s, "
+            "e.g. 4,10,25")
+    return [speed_arg(s) for s in items]
+
+
+def steer_deg_arg(text: str) -> float:
+    """A steer amplitude in degrees, within +-45 deg."""
+    lim = math.degrees(MAX_STEER)
+    return _number(text, "steer angle", -lim, lim, lo_open=False, unit="deg")
+
+
+def duration_arg(text: str) -> float:
+    """A simulated duration in (0, 3600] s."""
+    return _number(text, "duration", 0.0, MAX_DURATION, lo_open=True, unit="s")
+
+
+def time_step_arg(text: str) -> float:
+    """An output sample interval in (0, 1] s."""
+    return _number(text, "time step", 0.0, 1.0, lo_open=True, unit="s")
+
+
+def _add_preset(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--preset", default="thesis-mack", choices=list(PRESETS),
+                        help="parameter set (default: %(default)s)")
+
+
+def _json_safe(obj: Any) -> Any:
+    """Plain JSON types; NaN and infinities become ``None`` (JSON null)."""
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, complex):
+        return [_json_safe(obj.real), _json_safe(obj.imag)]
+    if hasattr(obj, "item"):  # numpy scalar
+        return _json_safe(obj.item())
+    if isinstance(obj, int):
+        return obj
+    value = float(obj)
+    return value if math.isfinite(value) else None
+
+
+def _dump_json(obj: Any) -> None:
+    print(json.dumps(_json_safe(obj), indent=2, allow_nan=False))
+
+
+# ---------------------------------------------------------------------------------------------
+# analyze
+# ---------------------------------------------------------------------------------------------
+def analyze(params: VehicleParams, speeds: Sequence[float]) -> dict[str, Any]:
+    """Eigenvalues, stability and steady-state gains at each speed, and the critical speed.
+
+    :param params: vehicle parameters
+    :param speeds: forward speeds [m/s], each > 0
+    :return: the object printed by ``trailer-env analyze --json`` (before NaN -> null)
+    """
+    cs = linear.critical_speed(params)
+    results = []
+    for U in speeds:
+        gains = linear.steady_state_gains(params, U)
+        results.append({
+            "speed": float(U),
+            "eigenvalues": [[float(z.real), float(z.imag)] for z in linear.eigenvalues(params, U)],
+            "stable": linear.is_stable(params, U),
+            "articulation_per_steer": gains.articulation_per_steer,
+            "yaw_rate_per_steer": gains.yaw_rate_per_steer,
+            "lateral_acceleration_per_steer": gains.lateral_acceleration_per_steer,
+        })
+    return {
+        "preset": params.name,
+        "critical_speed": cs.speed,
+        "critical_mode": cs.mode,
+        "critical_eigenvalue": None if cs.eigenvalue is None else [cs.eigenvalue.real, cs.eigenvalue.imag],
+        "results": results,
+    }
+
+
+def add_analyze_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``analyze --preset NAME --speeds 4,10,25 [--json]``."""
+    p = subparsers.add_parser("analyze", help="eigenvalues, stability, steady-state gains, critical speed",
+                              description="Linear-model analysis (thesis Eq. 3.2) at the given speeds.")
+    _add_preset(p)
+    p.add_argument("--speeds", type=speed_list_arg, default=[4.0, 10.0, 25.0],
+                   help="comma-separated speeds in m/s (default: 4,10,25)")
+    p.add_argument("--json", action="store_true", help="print JSON (NaN as null)")
+    p.set_defaults(handler=run_analyze)
+    return p
+
+
+def _fmt_num(x: float, spec: str = ".4g") -> str:
+    return "n/a" if x is None or not math.isfinite(x) else format(x, spec)
+
+
+def run_analyze(args: argparse.Namespace) -> int:
+    """Handler of ``analyze``."""
+    report = analyze(get_preset(args.preset), args.speeds)
+    if args.json:
+        _dump_json(report)
+        return 0
+    cs = report["critical_speed"]
+    print(f"preset {report['preset']}: critical speed "
+          + (f"{cs:.4g} m/s ({report['critical_mode']})" if cs is not None else "none in 0.5-80 m/s"))
+    print(f"{'U [m/s]':>8} {'stable':>6} {'psi/delta':>10} {'r1/delta':>10} {'ay/delta':>11}  eigenvalues [1/s]")
+    print(f"{'':>8} {'':>6} {'[-]':>10} {'[1/s]':>10} {'[m/s^2/rad]':>11}")
+    for r in report["results"]:
+        eig = ", ".join(f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}" for re, im in r["eigenvalues"])
+        print(f"{r['speed']:>8.4g} {'yes' if r['stable'] else 'NO':>6} "
+              f"{_fmt_num(r['articulation_per_steer']):>10} {_fmt_num(r['yaw_rate_per_steer']):>10} "
+              f"{_fmt_num(r['lateral_acceleration_per_steer']):>11}  {eig}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# simulate
+# ---------------------------------------------------------------------------------------------
+def _profile_kwargs(args: argparse.Namespace) -> dict[str, float]:
+    """Steer-profile options given on the command line (validated by the profile)."""
+    return {k: getattr(args, k) for k in ("t0", "period", "ramp") if getattr(args, k, None) is not None}
+
+
+def _simulate_linear(params: VehicleParams, args: argparse.Namespace) -> Trajectory:
+    from trailer_env.manoeuvres import run_linear_manoeuvre
+
+    return run_linear_manoeuvre(params, args.manoeuvre, args.speed, math.radians(args.steer_deg),
+                                args.duration, dt=args.dt, **_profile_kwargs(args))
+
+
+#: ``--model`` name -> ``(params, args) -> Trajectory``; add a model by adding an entry here
+#: (its options, e.g. ``--tyre`` or ``--mu``, to :func:`add_simulate_parser`).
+SIMULATORS: dict[str, Callable[[VehicleParams, argparse.Namespace], Trajectory]] = {
+    "linear": _simulate_linear,
+}
+
+
+def simulate(params: VehicleParams, args: argparse.Namespace) -> Trajectory:
+    """Dispatch ``simulate`` to the model named by ``args.model``.
+
+    :param params: vehicle parameters
+    :param args: parsed ``simulate`` arguments
+    """
+    try:
+        fn = SIMULATORS[args.model]
+    except KeyError:
+        raise ValueError(f"unknown model {args.model!r}; choose from {', '.join(SIMULATORS)}") from None
+    return fn(params, args)
+
+
+def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``simulate --preset NAME --manoeuvre M --speed U --steer-deg D --duration T --out DIR``."""
+    p = subparsers.add_parser("simulate", help="simulate a manoeuvre; write trajectory.csv and .png",
+                              description="Simulate a thesis manoeuvre (Appendix B) and write "
+                                          "DIR/trajectory.csv and DIR/trajectory.png.")
+    _add_preset(p)
+    p.add_argument("--model", default="linear", choices=list(SIMULATORS), help="vehicle model")
+    p.add_argument("--manoeuvre", required=True, choices=list(MANOEUVRES))
+    p.add_argument("--speed", type=speed_arg, required=True, help="forward speed [m/s]")
+    p.add_argument("--steer-deg", type=steer_deg_arg, required=True, help="steer amplitude [deg], + left")
+    p.add_argument("--duration", type=duration_arg, default=10.0, help="simulated time [s]")
+    p.add_argument("--dt", type=time_step_arg, default=0.01, help="output sample interval [s]")
+    p.add_argument("--t0", type=duration_arg, default=None, help="start of the steer [s]")
+    p.add_argument("--period", type=duration_arg, default=None, help="lane change: sine period [s] (2.5)")
+    p.add_argument("--ramp", type=duration_arg, default=None, help="constant turn: steer ramp time [s] (0)")
+    p.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
+    p.set_defaults(handler=run_simulate)
+    return p
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    """Handler of ``simulate``."""
+    from trailer_env.manoeuvres import trajectory_to_csv
+    from trailer_env.plotting import plot_trajectory
+
+    traj = simulate(get_preset(args.preset), args)
+    args.out.mkdir(parents=True, exist_ok=True)
+    csv_path = trajectory_to_csv(traj, args.out / "trajectory.csv")
+    png_path = plot_trajectory(traj, args.out / "trajectory.png")
+    s = traj.summary()
+    print(f"{traj.preset} {traj.model}: {traj.manoeuvre} at {args.speed:g} m/s, steer {args.steer_deg:g} deg, "
+          f"{s['duration_s']:g} s")
+    print(f"  final position ({s['final_x_m']:.4g}, {s['final_y_m']:.4g}) m, heading {s['final_heading_deg']:.4g} deg, "
+          f"peak |articulation| {s['peak_articulation_deg']:.4g} deg")
+    print(f"  wrote {csv_path}\n  wrote {png_path}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+# ---------------------------------------------------------------------------------------------
+def add_figures_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``figures --out DIR``."""
+    p = subparsers.add_parser("figures", help="root loci, Figs B-1..B-4, similitude table",
+                              description="Write the figure set (plotting.make_figures) into DIR.")
+    p.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
+    p.set_defaults(handler=run_figures)
+    return p
+
+
+def run_figures(args: argparse.Namespace) -> int:
+    """Handler of ``figures``."""
+    from trailer_env.plotting import make_figures
+
+    for path in make_figures(args.out):
+        print(f"wrote {path}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# inertia
+# ---------------------------------------------------------------------------------------------
+def inertia_report() -> dict[str, dict[str, float]]:
+    """Pendulum results of the scale tractor and trailer (thesis Eq. 5.1, Tables D-2..D-6)."""
+    from dataclasses import asdict
+
+    from trailer_env.inertia import scale_tractor_inertia, scale_trailer_inertia
+
+    out = {}
+    for name, res in (("tractor", scale_tractor_inertia()), ("trailer", scale_trailer_inertia())):
+        row = asdict(res)
+        row["thesis_value"] = THESIS_INERTIA[name]
+        row["difference_percent"] = 100.0 * (res.inertia - THESIS_INERTIA[name]) / THESIS_INERTIA[name]
+        out[name] = row
+    return out
+
+
+def add_inertia_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``inertia [--json]``."""
+    p = subparsers.add_parser("inertia", help="scale-model yaw inertias from the pendulum trials",
+                              description="Thesis Eq. 5.1 on the ten timed trials of Appendix D.")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(handler=run_inertia)
+    return p
+
+
+def run_inertia(args: argparse.Namespace) -> int:
+    """Handler of ``inertia``."""
+    report = inertia_report()
+    if args.json:
+        _dump_json(report)
+        return 0
+    print(f"{'body':<8} {'m [kg]':>7} {'r_g [m]':>7} {'period [s]':>16} {'I [kg m^2]':>20} "
+          f"{'trial spread':>12} {'thesis':>7}")
+    for name, r in report.items():
+        print(f"{name:<8} {r['mass']:>7.3g} {r['r_g']:>7.3g} "
+              f"{r['period_mean']:>8.4f} ± {r['period_std']:.4f} "
+              f"{r['inertia']:>10.4f} ± {r['inertia_se']:.4f} {r['inertia_trial_std']:>12.4f} "
+              f"{r['thesis_value']:>7.3g}")
+    print("period: mean ± sample std of the ten trials; I: Eq. 5.1 at the mean period ± standard error; "
+          "trial spread: std of the per-trial inertias")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# main
+# ---------------------------------------------------------------------------------------------
+SUBCOMMANDS: list[tuple[str, AddParser]] = [
+    ("analyze", add_analyze_parser),
+    ("simulate", add_simulate_parser),
+    ("figures", add_figures_parser),
+    ("inertia", add_inertia_parser),
+]
+
+
+def register_subcommand(name: str, add_parser: AddParser) -> None:
+    """Add a subcommand; ``add_parser(subparsers)`` must ``set_defaults(handler=...)``.
+
+    :param name: subcommand name, not already registered
+    :param add_parser: builds the subcommand's parser on the ``add_subparsers`` object
+    """
+    if any(n == name for n, _ in SUBCOMMANDS):
+        raise ValueError(f"subcommand {name!r} is already registered")
+    SUBCOMMANDS.append((name, add_parser))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every registered subcommand."""
+    parser = argparse.ArgumentParser(prog=PROG, description="Tractor-semitrailer dynamics (thesis "
+                                     "model, corrected): analysis, manoeuvres, figures.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for _name, add_parser in SUBCOMMANDS:
+        add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; return the exit code (2 for bad input, 1 if output cannot be written).
+
+    :param argv: arguments without the program name (default: ``sys.argv[1:]``)
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse already printed usage and the error
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    try:
+        return int(args.handler(args))
+    except (ValueError, KeyError) as exc:  # bad input found past argparse
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        print(f"{PROG} {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # e.g. `trailer-env analyze --json | head`
+        sys.stdout = None  # type: ignore[assignment]  # no flush error at interpreter exit
+        return 0
+    except OSError as exc:  # cannot write the output directory or files
+        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
