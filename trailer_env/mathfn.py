@@ -31,27 +31,38 @@ _PIO4 = 0.78539816339744830962
 
 
 @jitable
+def select(cond, a, b):
+    """``a`` where ``cond`` else ``b``, by exact arithmetic (no array allocation when compiled).
+
+    ``1.0 * a + 0.0 * b == a`` exactly for finite ``b``, so this equals ``np.where`` for finite
+    inputs; both branches are always evaluated, so they must be finite.
+    """
+    c = cond * 1.0
+    return c * a + (1.0 - c) * b
+
+
+@jitable
 def atan(x):
     """Arctangent [rad] of a float or array (Cephes algorithm, exact-arithmetic only)."""
     ax = np.abs(x)
     big = ax > _T3P8
     mid = ax > 0.66
-    safe = np.where(big, ax, 1.0)
-    xr = np.where(big, -1.0 / safe, np.where(mid, (ax - 1.0) / (ax + 1.0), ax))
-    y0 = np.where(big, _PIO2, np.where(mid, _PIO4, 0.0))
-    extra = np.where(big, _MOREBITS, np.where(mid, 0.5 * _MOREBITS, 0.0))
+    safe = select(big, ax, 1.0)
+    xr = select(big, -1.0 / safe, select(mid, (ax - 1.0) / (ax + 1.0), ax))
+    y0 = select(big, _PIO2, select(mid, _PIO4, 0.0))
+    extra = select(big, _MOREBITS, select(mid, 0.5 * _MOREBITS, 0.0))
     z = xr * xr
     num = (((_P0 * z + _P1) * z + _P2) * z + _P3) * z + _P4
     den = ((((z + _Q0) * z + _Q1) * z + _Q2) * z + _Q3) * z + _Q4
     r = y0 + ((xr * (z * num / den) + xr) + extra)
-    return np.where(x < 0, -r, r)
+    return select(x < 0, -r, r)
 
 
 @jitable
 def atan2(y, x):
     """Four-quadrant arctangent built on :func:`atan` (same conventions as ``math.atan2``)."""
-    safe_x = np.where(x == 0.0, 1.0, x)
+    safe_x = select(x == 0.0, 1.0, x)
     base = atan(y / safe_x)
-    quad = np.where(x < 0.0, np.where(y >= 0.0, np.pi, -np.pi), 0.0)
-    axis = np.where(y > 0.0, 0.5 * np.pi, np.where(y < 0.0, -0.5 * np.pi, 0.0))
-    return np.where(x == 0.0, axis, base + quad)
+    quad = select(x < 0.0, select(y >= 0.0, np.pi, -np.pi), 0.0)
+    axis = select(y > 0.0, 0.5 * np.pi, select(y < 0.0, -0.5 * np.pi, 0.0))
+    return select(x == 0.0, axis, base + quad)

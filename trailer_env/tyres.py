@@ -43,7 +43,7 @@ from enum import IntEnum
 import numpy as np
 
 from trailer_env._jitable import jitable
-from trailer_env.mathfn import atan
+from trailer_env.mathfn import atan, select
 
 MAGIC_SHAPE_C = 1.3  # [-] Pacejka 2012 Sec. 4.3.2, lateral shape factor
 MAGIC_CURVATURE_E = -0.5  # [-] representative truck-tyre curvature (flat after the peak)
@@ -121,8 +121,8 @@ def axle_force(model: TyreModel, vx, vy, fz, C, mu, brake):
     fx_roll = -brake_c * fmax * np.sign(vx)
     # locked: pure sliding friction opposite to the contact velocity
     speed = np.maximum(np.sqrt(vx * vx + vy * vy), V_EPS)
-    fx = np.where(locked, -fmax * vx / speed, fx_roll)
-    fy = np.where(locked, -fmax * vy / speed, fy_roll)
+    fx = select(locked, -fmax * vx / speed, fx_roll)
+    fy = select(locked, -fmax * vy / speed, fy_roll)
     return fx, fy
 
 
