@@ -190,10 +190,13 @@ def plot_trajectory(traj: Trajectory, path: str | os.PathLike, title: str | None
     ax_s.plot(traj.t, np.degrees(traj.steer), color="k", lw=1.0, ls=":", label="steer δ")
     ax_s.set_ylabel("steer δ [deg]")
     peak = math.degrees(float(np.max(np.abs(traj.steer))))
-    if peak > 0:
-        ax_s.set_ylim(-1.15 * peak, 1.15 * peak)  # keep zero steer in view (a constant turn)
+    if peak > 0:  # symmetric limits on both axes: zero steer and zero articulation line up
+        ax_s.set_ylim(-1.15 * peak, 1.15 * peak)
+    psi_peak = math.degrees(float(np.max(np.abs(traj.articulation))))
+    if psi_peak > 0:
+        ax_t.set_ylim(-1.15 * psi_peak, 1.15 * psi_peak)
     lines = ax_t.get_lines() + ax_s.get_lines()
-    ax_t.legend(lines, [ln.get_label() for ln in lines], loc="best", fontsize=8)
+    ax_t.legend(lines, [ln.get_label() for ln in lines], loc="lower right", fontsize=8)
     if title is None:
         title = (f"{traj.preset}, {traj.model} model: {traj.manoeuvre} at {float(traj.speed[0]):g} m/s, "
                  f"steer {math.degrees(float(np.max(np.abs(traj.steer)))):g} deg")
