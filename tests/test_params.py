@@ -181,17 +181,14 @@ def test_derived_properties():
         MACK.m1 = 1.0  # type: ignore[misc]
 
 
-# ---------------------------------------------------------------------------------------------
-# known bug in trailer_env/params.py (reported, not fixed here: not this file's owner)
-# ---------------------------------------------------------------------------------------------
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG params.py: __post_init__ checks isinstance(value, (int, float)), so in-range "
-    "numpy scalars (np.float32, np.int64: e.g. values read from arrays or data frames) are "
-    "rejected with a false 'outside the allowed range' message. Remove this marker once fixed.",
-)
 def test_numpy_scalars_in_range_are_accepted():
+    """Values read from arrays (numpy scalars) are valid numbers; bools are not."""
     import numpy as np
 
     assert MACK.replace(m1=np.float32(6417.0)).m1 == 6417.0
     assert MACK.replace(m1=np.int64(6417)).m1 == 6417
+
+
+def test_bool_is_not_a_mass():
+    with pytest.raises(ValueError, match="m1"):
+        MACK.replace(m1=True)

@@ -262,3 +262,56 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
     blk[:n, n:] = B
     e = expm(blk * float(dt))
     return e[:n, :n], e[:n, n:]
+
+
+# ---------------------------------------------------------------------------------------------
+# Lane-keeping plant: the linear model plus lane-error kinematics and the steering actuator
+# ---------------------------------------------------------------------------------------------
+class LaneState(IntEnum):
+    """Indices of the linear lane-keeping plant's state (used by the env and the LQR)."""
+
+    EY = 0  #: lateral offset of the tractor cg from the lane centre [m], + left
+    EPSI = 1  #: tractor heading minus lane heading [rad]
+    V1 = 2
+    R1 = 3
+    R2 = 4
+    PSI = 5
+    DELTA = 6  #: road-wheel angle (first-order actuator) [rad]
+
+
+class LaneInput(IntEnum):
+    """Inputs of the linear lane-keeping plant."""
+
+    DELTA_CMD = 0  #: commanded road-wheel angle [rad]
+    KAPPA = 1  #: lane curvature [1/m]
+    WIND = 2  #: lateral force on the trailer at its centre of pressure [N]
+
+
+def lane_model(p: VehicleParams, U: float, steer_tau: float, x_wind: float | None = None,
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous ``(A, B)`` of the lane-keeping plant, state :class:`LaneState`.
+
+    ``e_ydot = V1 + U e_psi`` and ``e_psidot = r1 - U kappa`` (small-angle Frenet kinematics),
+    the 3-DOF model driven by the actuator state ``delta`` with ``deltadot = (delta_cmd -
+    delta)/tau``, and a side force on the trailer at ``x_wind`` behind the fifth wheel
+    (default half the trailer length).
+    """
+    U = _check_speed(U)
+    if not (np.isfinite(steer_tau) and steer_tau > 0):
+        raise ValueError(f"steer_tau={steer_tau!r} s must be > 0")
+    xw = 0.5 * p.trailer_length if x_wind is None else float(x_wind)
+    M = mass_matrix(p)
+    A4, B4 = state_space(p, U)
+    E4 = np.linalg.solve(M, disturbance_matrix(p, xw))
+    A = np.zeros((7, 7))
+    B = np.zeros((7, 3))
+    A[LaneState.EY, LaneState.V1] = 1.0
+    A[LaneState.EY, LaneState.EPSI] = U
+    A[LaneState.EPSI, LaneState.R1] = 1.0
+    B[LaneState.EPSI, LaneInput.KAPPA] = -U
+    A[2:6, 2:6] = A4
+    A[2:6, LaneState.DELTA] = B4[:, 0]
+    B[2:6, LaneInput.WIND] = E4[:, 0]
+    A[LaneState.DELTA, LaneState.DELTA] = -1.0 / steer_tau
+    B[LaneState.DELTA, LaneInput.DELTA_CMD] = 1.0 / steer_tau
+    return A, B

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -68,7 +69,8 @@ class VehicleParams:
             value = getattr(self, f.name)
             lo, hi = f.metadata["range"]
             lo_open = f.metadata["lo_open"]
-            ok = isinstance(value, (int, float)) and math.isfinite(value)
+            ok = (isinstance(value, numbers.Real) and not isinstance(value, bool)
+                  and math.isfinite(value))
             ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
             if not ok:
                 bracket = "(" if lo_open else "["

@@ -1,0 +1,354 @@
+"""Batched task logic shared by the single env and the native vector env.
+
+One :class:`BatchCore` holds N independent episodes (each with its own random generator), so
+that the single env (N = 1) and the vector env (N envs) run the same code and agree step for
+step.  Physics comes from :mod:`trailer_env.sim` (nonlinear) or the exact zero-order-hold
+discretisation of :func:`trailer_env.linear.lane_model` (linear).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from trailer_env import jackknife as jk
+from trailer_env import sim
+from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
+from trailer_env.linear import LaneInput, LaneState, discretize, lane_model
+from trailer_env.nonlinear import PIdx, PlantConfig, plant_vector
+from trailer_env.params import G, VehicleParams
+from trailer_env.payload import Payload, max_payload, trailer_with_payload
+from trailer_env.presets import get_preset
+from trailer_env.road import constant_curvature, random_curvature
+from trailer_env.tyres import tyre_model
+
+
+class Obs:
+    """Indices of the observation vector (see ``docs/env.md`` for the table with units)."""
+
+    EY = 0  #: lateral offset to the lane centre [m]
+    EPSI = 1  #: heading error [rad]
+    YAW_RATE = 2  #: tractor yaw rate [rad/s]
+    AY = 3  #: tractor lateral acceleration [m/s^2]
+    SPEED = 4  #: forward speed [m/s]
+    KAPPA = 5  #: first of the curvature preview samples [1/m]
+
+
+TERMINATION_NAMES = ("none", "jackknife", "spin_out", "lane_departure")
+HISTORY = 200  #: steps of articulation history kept for the classification
+ROAD_MARGIN = 150.0  #: [m] road beyond the longest episode (preview and braking)
+
+
+def obs_layout(cfg: TrailerEnvConfig) -> dict[str, int]:
+    """Index of every named observation entry for a configuration."""
+    n_prev = len(cfg.preview_times)
+    lay = {"ey": 0, "epsi": 1, "yaw_rate": 2, "ay": 3, "speed": 4}
+    for k in range(n_prev):
+        lay[f"kappa_{k}"] = 5 + k
+    lay["delta"] = 5 + n_prev
+    lay["psi"] = 6 + n_prev
+    lay["psi_rate"] = 7 + n_prev
+    return lay
+
+
+def obs_bounds(cfg: TrailerEnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Finite observation bounds (sensor ranges)."""
+    n_prev = len(cfg.preview_times)
+    hi = np.array([10.0, math.pi, 5.0, 50.0, 50.0] + [0.05] * n_prev + [0.7, math.pi, 10.0],
+                  dtype=np.float32)
+    lo = -hi.copy()
+    lo[Obs.SPEED] = 0.0
+    return lo, hi
+
+
+class BatchCore:
+    """N episodes of the lane-keeping task, advanced together."""
+
+    def __init__(self, cfg: TrailerEnvConfig, num_envs: int, max_steps: int | None = None):
+        self.cfg = cfg
+        self.n = int(num_envs)
+        self.max_steps = max_steps
+        self.full = get_preset(cfg.preset)
+        self.linear = cfg.model == "linear"
+        self.tyre = int(tyre_model(cfg.tyre if not self.linear else "linear"))
+        self.plant_cfg = PlantConfig(
+            tyre=cfg.tyre, steer_max=max(cfg.steer_cmd_max, 0.01), steer_rate_max=cfg.steer_rate_max,
+            steer_tau=cfg.steer_tau, load_dependent_stiffness=cfg.load_dependent_stiffness,
+            fz_ref=self.full.axle_loads)
+        horizon = (max_steps or 300) * cfg.dt
+        length = cfg.speed_range[1] * horizon + ROAD_MARGIN + cfg.speed_range[1] * max(cfg.preview_times)
+        self.n_grid = int(math.ceil(length / cfg.road_ds)) + 2
+        n, g = self.n, self.n_grid
+        self.K = np.zeros((n, g))
+        self.P = np.zeros((n, len(PIdx)))
+        self.Zs = np.zeros((n, len(sim.Z)))  # nonlinear state, or linear state in 0..6 + s in 9
+        self.Ad = np.zeros((n, 7, 7))
+        self.Bd = np.zeros((n, 7, 3))
+        self.Arow = np.zeros((n, 7))  # V1 row of the continuous model, for the accelerometer
+        self.Brow = np.zeros((n, 3))
+        self.ay = np.zeros(n)
+        self.speed0 = np.zeros(n)
+        self.t = np.zeros(n, dtype=np.int64)
+        self.prev_action = np.zeros(n)
+        self.prev_art_err = np.zeros(n)
+        self.episode: list[dict[str, Any]] = [{} for _ in range(n)]
+        self.params: list[VehicleParams | None] = [None] * n
+        self.gust = np.zeros((n, 3))  # start, duration, force
+        self.brake = np.zeros((n, 4))  # start, duration, axle index (1..3), demand
+        self.hist = np.zeros((n, HISTORY, 3))  # psi_err, tractor heading err, trailer heading err
+        self.hist_len = np.zeros(n, dtype=np.int64)
+        self.l_eff = self.full.e + self.full.h + self.full.d - self.full.b  # psi_ss = -l_eff kappa
+        self.l_rear = self.full.d + self.full.e + self.full.h
+        self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
+        self.last_obs = np.zeros((n, obs_bounds(cfg)[0].size), dtype=np.float32)
+        self.obs_lo, self.obs_hi = obs_bounds(cfg)
+
+    # ------------------------------------------------------------------------------ reset
+    def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:
+        """Draw a new episode for env ``i`` from ``self.rngs[i]`` (all draws always made)."""
+        cfg, rng = self.cfg, self.rngs[i]
+        opts = dict(options or {})
+        unknown = sorted(set(opts) - set(OPTION_KEYS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
+        L = self.full.trailer_length
+        speed = rng.uniform(*cfg.speed_range)
+        mmax = max_payload(self.full)
+        for _ in range(100):  # loads that would put the cg too near the axle are redrawn
+            mass = rng.uniform(*cfg.payload_fraction_range) * mmax
+            length = rng.uniform(*cfg.payload_length_fraction_range) * L
+            front = rng.uniform(0.0, 1.0) * (L - length)
+            p = trailer_with_payload(self.full, Payload(mass, front, length))
+            if p.h >= cfg.min_cg_ahead_of_axle:
+                break
+        mu = rng.uniform(*cfg.mu_range)
+        road_seed = int(rng.integers(2**63 - 1))
+        ey0, epsi0, psi0 = (rng.uniform(*cfg.ey0_range), rng.uniform(*cfg.epsi0_range),
+                            rng.uniform(*cfg.psi0_range))
+        gust_on = rng.uniform() < cfg.gust_probability
+        gust = (rng.uniform(*cfg.event_window), rng.uniform(*cfg.gust_duration_range),
+                rng.uniform(-1.0, 1.0) * cfg.gust_force_max)
+        brake_on = (not self.linear) and rng.uniform() < cfg.brake_probability
+        brake_axle = "trailer" if rng.uniform() < cfg.brake_trailer_share else "drive"
+        brake = (rng.uniform(*cfg.event_window), rng.uniform(*cfg.brake_duration_range), brake_axle,
+                 rng.uniform(*cfg.brake_demand_range))
+        # scripted overrides
+        speed = float(opts.get("speed", speed))
+        if any(k in opts for k in ("payload_mass", "payload_front", "payload_length")):
+            mass = float(opts.get("payload_mass", mass))
+            length = float(opts.get("payload_length", length))
+            front = float(opts.get("payload_front", front))
+            p = trailer_with_payload(self.full, Payload(mass, front, length))
+        mu = float(opts.get("mu", mu))
+        ey0, epsi0, psi0 = (float(opts.get("ey0", ey0)), float(opts.get("epsi0", epsi0)),
+                            float(opts.get("psi0", psi0)))
+        if "gust" in opts:
+            gust_on, gust = opts["gust"] is not None, opts["gust"] or (0.0, 1.0, 0.0)
+        if "brake" in opts:
+            brake_on, brake = opts["brake"] is not None, opts["brake"] or (0.0, 1.0, "drive", 0.0)
+        if not (math.isfinite(speed) and 1.0 <= speed <= 45.0):
+            raise ValueError(f"option speed={speed!r} m/s must be in [1, 45]")
+        if not (0.05 <= mu <= 1.5):
+            raise ValueError(f"option mu={mu!r} must be in [0.05, 1.5]")
+        # road
+        if "road" in opts:
+            road = np.asarray(opts["road"], dtype=float)
+            if road.ndim != 1 or road.size < 2 or not np.all(np.isfinite(road)):
+                raise ValueError("option road must be a 1-D finite array of curvature samples")
+            K = np.full(self.n_grid, road[-1])
+            K[: min(road.size, self.n_grid)] = road[: self.n_grid]
+        elif "curvature" in opts:
+            K = constant_curvature(self.n_grid * cfg.road_ds, cfg.road_ds, float(opts["curvature"]), 30.0)
+        else:
+            kmax = float(opts.get("kappa_max", min(cfg.kappa_max,
+                                                   cfg.lateral_accel_fraction * mu * G / speed**2)))
+            K = random_curvature(np.random.default_rng(road_seed), self.n_grid * cfg.road_ds,
+                                 cfg.road_ds, kmax)
+        self.K[i] = K[: self.n_grid]
+        self.params[i] = p
+        self.gust[i] = gust if gust_on else (0.0, 1.0, 0.0)
+        axle_idx = {"front": 1, "drive": 2, "trailer": 3}
+        if brake_on and brake[2] not in axle_idx:
+            raise ValueError(f"brake axle {brake[2]!r}; choose one of {sorted(axle_idx)}")
+        self.brake[i] = (brake[0], brake[1], axle_idx[brake[2]], brake[3]) if brake_on else (0, 0, 0, 0)
+        self.Zs[i] = 0.0
+        if self.linear:
+            A, B = lane_model(p, speed, cfg.steer_tau)
+            self.Ad[i], self.Bd[i] = discretize(A, B, cfg.dt)
+            self.Arow[i], self.Brow[i] = A[LaneState.V1], B[LaneState.V1]
+            self.Zs[i, [LaneState.EY, LaneState.EPSI, LaneState.PSI]] = (ey0, epsi0, psi0)
+            self.P[i] = plant_vector(p, self.plant_cfg.replace(tyre="linear"), mu)
+        else:
+            self.P[i] = plant_vector(p, self.plant_cfg, mu)
+            z = self.Zs[i]
+            z[[sim.Z.Y, sim.Z.THETA1, sim.Z.PSI, sim.Z.U]] = (ey0, epsi0, psi0, speed)
+            z[[sim.Z.EY, sim.Z.EPSI]] = (ey0, epsi0)
+        self.speed0[i] = speed
+        self.t[i] = 0
+        self.prev_action[i] = 0.0
+        self.ay[i] = 0.0
+        self.hist_len[i] = 0
+        self.episode[i] = {
+            "speed": speed, "mu": mu if not self.linear else None,
+            "payload_mass": mass, "payload_front": front, "payload_length": length,
+            "trailer_mass": p.m2, "trailer_e": p.e, "trailer_h": p.h, "trailer_I2": p.I2,
+            "gust": tuple(self.gust[i]) if gust_on else None,
+            "brake": brake if brake_on else None,
+        }
+        obs = self._observe(np.array([i]))
+        self.last_obs[i] = obs[0]
+        self.prev_art_err[i] = self._art_err_obs(obs)[0]
+
+    # ------------------------------------------------------------------------------ helpers
+    def _kappa(self, idx: np.ndarray, ahead: np.ndarray | float = 0.0) -> np.ndarray:
+        s = self._s(idx) + ahead
+        return sim.curvature_at(self.K[idx], s, self.cfg.road_ds)
+
+    def _s(self, idx: np.ndarray) -> np.ndarray:
+        return self.Zs[idx, sim.Z.S]
+
+    def true_state(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        """Named true state of envs ``idx`` (road frame and bodies)."""
+        z = self.Zs[idx]
+        if self.linear:
+            return {"ey": z[:, LaneState.EY], "epsi": z[:, LaneState.EPSI], "v": z[:, LaneState.V1],
+                    "r1": z[:, LaneState.R1], "r2": z[:, LaneState.R2], "psi": z[:, LaneState.PSI],
+                    "delta": z[:, LaneState.DELTA], "u": self.speed0[idx], "s": z[:, sim.Z.S]}
+        return {"ey": z[:, sim.Z.EY], "epsi": z[:, sim.Z.EPSI], "v": z[:, sim.Z.V],
+                "r1": z[:, sim.Z.R1], "r2": z[:, sim.Z.R2], "psi": z[:, sim.Z.PSI],
+                "delta": z[:, sim.Z.DELTA], "u": z[:, sim.Z.U], "s": z[:, sim.Z.S],
+                "x": z[:, sim.Z.X], "y": z[:, sim.Z.Y], "theta1": z[:, sim.Z.THETA1]}
+
+    def _observe(self, idx: np.ndarray) -> np.ndarray:
+        cfg = self.cfg
+        st = self.true_state(idx)
+        u = st["u"]
+        cols = [st["ey"], st["epsi"], st["r1"], self.ay[idx], u]
+        for tp in cfg.preview_times:
+            cols.append(self._kappa(idx, u * tp))
+        cols.append(st["delta"])
+        psi_m = st["psi"] + cfg.articulation_bias
+        rate_m = st["r2"] - st["r1"]
+        if cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0:
+            psi_m = psi_m.copy()
+            rate_m = rate_m.copy()
+            for k, i in enumerate(idx):
+                psi_m[k] += cfg.articulation_noise * self.rngs[i].standard_normal()
+                rate_m[k] += cfg.articulation_rate_noise * self.rngs[i].standard_normal()
+        cols += [psi_m, rate_m]
+        obs = np.stack(cols, axis=-1)
+        return np.clip(obs, self.obs_lo, self.obs_hi).astype(np.float32)  # sensor ranges
+
+    def _art_err_obs(self, obs: np.ndarray) -> np.ndarray:
+        """|observed articulation - steady value the observed curvature implies| [rad]."""
+        psi_ss = -self.l_eff * obs[:, Obs.KAPPA].astype(np.float64)
+        return np.abs(obs[:, -2].astype(np.float64) - psi_ss)
+
+    def _inputs(self, idx: np.ndarray, delta_cmd: np.ndarray) -> np.ndarray:
+        time = self.t[idx] * self.cfg.dt
+        g0, gd, gf = self.gust[idx].T
+        in_gust = (time >= g0) & (time < g0 + gd)
+        wind = np.where(in_gust, gf * 0.5 * (1.0 - np.cos(2 * np.pi * (time - g0) / gd)), 0.0)
+        b0, bd, ba, bv = self.brake[idx].T
+        braking = (ba > 0) & (time >= b0) & (time < b0 + bd)
+        u = np.zeros((idx.size, 6))
+        u[:, 0] = delta_cmd
+        for axle in (1, 2, 3):
+            u[:, axle] = np.where(braking & (ba == axle), bv, 0.0)
+        u[:, 4] = wind
+        u[:, 5] = np.where(braking, 0.0, 1.0)
+        return u
+
+    # ------------------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray):
+        """Advance every env one control step; returns obs, reward, terminated, info arrays."""
+        cfg = self.cfg
+        idx = np.arange(self.n)
+        a = actions.astype(np.float64)
+        cmd = np.clip(a, -1.0, 1.0) * cfg.steer_cmd_max
+        u = self._inputs(idx, cmd)
+        if self.linear:
+            cmd_sat = np.clip(cmd, -self.plant_cfg.steer_max, self.plant_cfg.steer_max)
+            lin_u = np.stack([cmd_sat, self._kappa(idx), u[:, 4]], axis=-1)
+            z = self.Zs[:, :7]
+            new = np.zeros_like(z)
+            for j in range(7):  # explicit, order-fixed matrix-vector products (exactly per row)
+                new += self.Ad[:, :, j] * z[:, j, None]
+            for j in range(3):
+                new += self.Bd[:, :, j] * lin_u[:, j, None]
+            ay = np.zeros(self.n)
+            for j in range(7):
+                ay += self.Arow[:, j] * new[:, j]
+            for j in range(3):
+                ay += self.Brow[:, j] * lin_u[:, j]
+            self.ay = ay + self.speed0 * new[:, LaneState.R1]
+            self.Zs[:, :7] = new
+            self.Zs[:, sim.Z.S] += self.speed0 * cfg.dt
+        else:
+            self.Zs, self.ay = sim.step(self.Zs, u, self.P, self.K, cfg.road_ds, cfg.dt,
+                                        cfg.n_substeps, self.tyre, cfg.backend)
+        self.t += 1
+        obs = self._observe(idx)
+        st = self.true_state(idx)
+        kappa = self._kappa(idx)
+        # reward terms, from the observation (what a hitch-angle sensor reports)
+        art_err = self._art_err_obs(obs)
+        growth = np.maximum(art_err - self.prev_art_err, 0.0)
+        r_lane = cfg.w_lane * (1.0 - np.minimum((obs[:, Obs.EY] / cfg.lane_limit) ** 2, 1.0))
+        r_art = -cfg.w_articulation * np.degrees(growth)
+        r_steer = -cfg.w_steer * a**2 - cfg.w_steer_rate * (a - self.prev_action) ** 2
+        # termination, from the true state (the physical definitions)
+        psi_ss = -self.l_eff * kappa
+        jack = jk.articulation_exceeded(st["psi"], psi_ss)
+        spin = np.zeros(self.n, dtype=bool) if self.linear else jk.spun_out(st["u"], st["v"])
+        trailer_off = (st["ey"] - self.full.d * np.sin(st["epsi"])
+                       - (self.full.e + self.full.h) * np.sin(st["epsi"] + st["psi"])
+                       - 0.5 * kappa * self.l_rear**2)
+        depart = (np.abs(st["ey"]) > cfg.lane_limit) | (np.abs(trailer_off) > cfg.lane_limit)
+        bad = ~np.all(np.isfinite(self.Zs), axis=1)
+        reason = np.zeros(self.n, dtype=np.int64)
+        reason[depart] = 3
+        reason[spin] = 2
+        reason[jack | bad] = 1
+        terminated = reason > 0
+        r_term = np.where(reason == 3, -cfg.departure_penalty, 0.0)
+        r_term = np.where((reason == 1) | (reason == 2), -cfg.jackknife_penalty, r_term)
+        reward = r_lane + r_art + r_steer + r_term
+        # history for the classification
+        slot = self.hist_len % HISTORY
+        self.hist[idx, slot] = np.stack([st["psi"] - psi_ss, st["epsi"], st["epsi"] + st["psi"]], -1)
+        self.hist_len += 1
+        cls = np.zeros(self.n, dtype=np.int64)
+        for i in np.nonzero(reason == 1)[0]:
+            cls[i] = int(self.classify(i))
+        cls[reason == 2] = int(jk.Event.SPIN_OUT)
+        self.prev_action = a.copy()
+        self.prev_art_err = art_err
+        self.last_obs = obs
+        info = {
+            "reward_lane": r_lane, "reward_articulation": r_art, "reward_steer": r_steer,
+            "reward_terminal": r_term, "termination": reason, "jackknife_class": cls,
+            "trailer_offset": trailer_off, "articulation_error": st["psi"] - psi_ss,
+            "steer_command": cmd, "wind_force": u[:, 4], "braking": u[:, 5] == 0.0,
+        }
+        return obs, reward, terminated, info
+
+    def classify(self, i: int) -> jk.Event:
+        """Classify env ``i``'s articulation event from its recorded history."""
+        n = int(min(self.hist_len[i], HISTORY))
+        order = (np.arange(n) + (self.hist_len[i] - n)) % HISTORY
+        h = self.hist[i, order]
+        return jk.classify(h[:, 0], h[:, 1], h[:, 2])
+
+    def info_one(self, i: int, step_info: dict[str, np.ndarray] | None) -> dict[str, Any]:
+        """The info dict of env ``i`` (single env convention)."""
+        st = {k: float(v[0]) for k, v in self.true_state(np.array([i])).items()}
+        info: dict[str, Any] = {"state": st, "episode": dict(self.episode[i]), "t": float(self.t[i] * self.cfg.dt)}
+        if step_info is not None:
+            for k, v in step_info.items():
+                info[k] = v[i].item() if hasattr(v[i], "item") else v[i]
+            info["termination"] = TERMINATION_NAMES[int(step_info["termination"][i])]
+            info["jackknife_class"] = jk.EVENT_NAMES[jk.Event(int(step_info["jackknife_class"][i]))]
+        return info

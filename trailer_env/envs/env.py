@@ -1,0 +1,235 @@
+"""Gymnasium environments: lane keeping with jackknife avoidance, single and natively batched."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from trailer_env.envs.config import TrailerEnvConfig
+from trailer_env.envs.core import TERMINATION_NAMES, BatchCore, obs_bounds, obs_layout
+
+
+def _make_config(config: TrailerEnvConfig | None, kwargs: dict[str, Any]) -> TrailerEnvConfig:
+    if config is not None and kwargs:
+        import dataclasses
+
+        return dataclasses.replace(config, **kwargs)
+    return config if config is not None else TrailerEnvConfig.from_kwargs(**kwargs)
+
+
+def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"action has shape {a.shape}; expected {shape} (normalised steering in [-1, 1])")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action {a.tolist()} contains NaN or inf; allowed range is [-1, 1]")
+    if np.any(np.abs(a) > 1.0 + 1e-6):
+        raise ValueError(f"action {a.tolist()} is outside the allowed range [-1, 1]")
+    return a
+
+
+class TractorTrailerEnv(gym.Env):
+    """
+    ## Description
+    A tractor-semitrailer (thesis Mack CXN 603 with a 53 ft trailer) drives along a road lane of
+    random straights and bends at constant speed.  The agent steers to keep the lane without
+    letting the combination jackknife, swing its trailer or spin out.  The trailer's payload
+    (mass, fore-aft position and extent), the speed (across the preset's critical speed), the
+    road friction, the bends and the disturbances (initial perturbation, side-wind gusts and,
+    on the nonlinear model, braking events that can lock an axle) are drawn per episode.  The
+    ``linear`` model is the corrected thesis 3-DOF model, stepped exactly (matrix exponential);
+    the ``nonlinear`` model has exact large-angle kinematics and saturating tyres (RK4).
+
+    ## Action Space
+    ``Box(-1, 1, (1,), float32)``: normalised steering command; ``steer_cmd_max`` (0.1 rad)
+    road-wheel angle at +-1, through the plant's steering actuator (lag, rate limit, lock).
+
+    ## Observation Space
+    ``Box(float32)`` with finite bounds, physical units (see ``docs/env.md``):
+
+    | index | observation | unit |
+    |---|---|---|
+    | 0 | lateral offset of the tractor cg to the lane centre (+ left) | m |
+    | 1 | heading error to the lane | rad |
+    | 2 | tractor yaw rate | rad/s |
+    | 3 | tractor lateral acceleration | m/s^2 |
+    | 4 | forward speed | m/s |
+    | 5..5+K-1 | lane curvature at 0, 0.5, 1, 2 s ahead | 1/m |
+    | 5+K | road-wheel angle | rad |
+    | 6+K | articulation angle, hitch-angle sensor (noise, bias configurable) | rad |
+    | 7+K | articulation rate, hitch-angle sensor | rad/s |
+
+    ## Rewards
+    Per step: ``w_lane (1 - min((e_y / lane_limit)^2, 1))`` minus ``w_articulation`` per degree
+    of *growth* of the observed articulation error ``|psi_obs - psi_ss|`` (``psi_ss`` the steady
+    value the observed curvature implies), minus ``w_steer a^2 + w_steer_rate (a - a_prev)^2``;
+    terminal penalties ``jackknife_penalty`` and ``departure_penalty``.  Every term is in
+    ``info`` (``reward_lane``, ``reward_articulation``, ``reward_steer``, ``reward_terminal``).
+
+    ## Starting State
+    On the lane centre line at the start of a 30 m straight, with small random offset, heading
+    error and articulation, zero yaw rates.
+
+    ## Episode End
+    Termination: jackknife (``|psi - psi_ss| > 30 deg`` or ``|psi| > 60 deg``), spin-out
+    (tractor body slip > 30 deg, nonlinear model), or lane departure (tractor cg or trailer axle
+    more than ``lane_limit`` from the centre).  ``info["termination"]`` names the reason,
+    ``info["jackknife_class"]`` the class.  Truncation: only by ``max_episode_steps`` (300 steps
+    = 30 s) of the registration.
+
+    ## Arguments
+    ``gym.make("trailer_env/TractorTrailerNonlinear-v0", render_mode=None, **settings)`` where
+    ``settings`` are fields of :class:`TrailerEnvConfig` (or ``config=TrailerEnvConfig(...)``);
+    ``reset(options=...)`` fixes any randomised quantity (``OPTION_KEYS``)::
+
+        >>> import gymnasium as gym, trailer_env
+        >>> env = gym.make("trailer_env/TractorTrailerNonlinear-v0", mu_range=(0.3, 0.3))
+        >>> obs, info = env.reset(seed=0, options={"speed": 25.0})
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+
+    def __init__(self, render_mode: str | None = None, config: TrailerEnvConfig | None = None,
+                 **kwargs: Any):
+        self.config = _make_config(config, kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r}; choose one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.config.dt)))
+        self.core = BatchCore(self.config, 1)
+        lo, hi = obs_bounds(self.config)
+        self.observation_space = spaces.Box(lo, hi, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self.obs_index = obs_layout(self.config)
+        self._ready = False
+        self._renderer = None
+        self._trail: list[tuple[float, float]] = []
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.core.rngs[0] = self.np_random
+        self.core.reset_one(0, options)
+        self._ready = True
+        self._trail = []
+        return self.core.last_obs[0].copy(), self.core.info_one(0, None)
+
+    def step(self, action: Any):
+        if not self._ready:
+            raise RuntimeError("step() called before reset() (or after the episode ended): call reset()")
+        a = _check_action(action, self.action_space.shape)
+        obs, reward, terminated, info = self.core.step(a.reshape(1))
+        if terminated[0]:
+            self._ready = False
+        if self.render_mode == "human":
+            self.render()
+        return (obs[0].copy(), float(reward[0]), bool(terminated[0]), False,
+                self.core.info_one(0, info))
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        from trailer_env.render import render_frame
+
+        frame, self._renderer = render_frame(self, self._renderer, self._trail)
+        if self.render_mode == "human":
+            from trailer_env.render import show_frame
+
+            show_frame(frame)
+            return None
+        return frame
+
+    def close(self):
+        if self._renderer is not None:
+            from trailer_env.render import close_renderer
+
+            close_renderer(self._renderer)
+            self._renderer = None
+
+
+class TractorTrailerVectorEnv(VectorEnv):
+    """Native batched version of :class:`TractorTrailerEnv` (numpy arrays over ``num_envs``).
+
+    Same physics and task code as the single env (one :class:`BatchCore`); sub-env ``i`` is
+    seeded with ``seed + i`` as Gymnasium's sync vector env does, so it is step for step equal
+    to a single env reset with that seed.  Autoreset mode: same step (the returned observation
+    of a finished sub-env is its new episode's first; ``info["final_obs"]`` and
+    ``info["final_info"]`` hold the last ones).  Truncation at ``max_episode_steps``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": [], "render_fps": 10}
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 300,
+                 config: TrailerEnvConfig | None = None, **kwargs: Any):
+        kwargs.pop("render_mode", None)
+        self.config = _make_config(config, kwargs)
+        if int(num_envs) < 1:
+            raise ValueError(f"num_envs={num_envs!r} must be >= 1")
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = max_episode_steps
+        self.core = BatchCore(self.config, self.num_envs, max_episode_steps)
+        lo, hi = obs_bounds(self.config)
+        self.single_observation_space = spaces.Box(lo, hi, dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self.observation_space = spaces.Box(np.tile(lo, (self.num_envs, 1)), np.tile(hi, (self.num_envs, 1)), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, 1), dtype=np.float32)
+        self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.config.dt)))
+        self.obs_index = obs_layout(self.config)
+        self._ready = False
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
+            self.core.rngs = [np.random.default_rng(s) for s in seeds]
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seeds[0])
+        for i in range(self.num_envs):
+            self.core.reset_one(i, options)
+        self._ready = True
+        return self.core.last_obs.copy(), self._infos(None)
+
+    def step(self, actions: Any):
+        if not self._ready:
+            raise RuntimeError("step() called before reset(): call reset()")
+        a = _check_action(actions, (self.num_envs, 1))[:, 0]
+        obs, reward, terminated, info = self.core.step(a)
+        truncated = (np.zeros(self.num_envs, dtype=bool) if self.max_episode_steps is None
+                     else (self.core.t >= self.max_episode_steps) & ~terminated)
+        infos = self._infos(info)
+        done = np.nonzero(terminated | truncated)[0]
+        if done.size:
+            infos["final_obs"] = np.array([obs[i].copy() if i in set(done) else None
+                                           for i in range(self.num_envs)], dtype=object)
+            infos["_final_obs"] = terminated | truncated
+            infos["final_info"] = {k: v.copy() for k, v in infos.items()
+                                   if not k.startswith("final") and not k.startswith("_final")}
+            infos["_final_info"] = terminated | truncated
+            obs = obs.copy()
+            for i in done:
+                self.core.reset_one(int(i), None)
+                obs[i] = self.core.last_obs[i]
+        return obs.copy(), reward.astype(np.float64), terminated, truncated, infos
+
+    def _infos(self, info: dict[str, np.ndarray] | None) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if info is not None:
+            out.update({k: np.asarray(v).copy() for k, v in info.items()})
+        ep = self.core.episode
+        for key in ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e"):
+            out[key] = np.array([np.nan if e[key] is None else e[key] for e in ep], dtype=np.float64)
+        for k, v in self.core.true_state(np.arange(self.num_envs)).items():
+            out[f"state_{k}"] = v.copy()
+        return out
+
+    @staticmethod
+    def termination_name(code: int) -> str:
+        """Name of a ``info['termination']`` code."""
+        return TERMINATION_NAMES[int(code)]
