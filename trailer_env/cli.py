@@ -186,8 +186,20 @@ def _simulate_linear(params: VehicleParams, args: argparse.Namespace) -> Traject
 
 #: ``--model`` name -> ``(params, args) -> Trajectory``; add a model by adding an entry here
 #: (its options, e.g. ``--tyre`` or ``--mu``, to :func:`add_simulate_parser`).
+def _simulate_nonlinear(params: VehicleParams, args: argparse.Namespace) -> Trajectory:
+    from trailer_env.nonlinear_manoeuvres import BrakingScenario, run_nonlinear_manoeuvre
+
+    braking = None
+    if args.brake_axle is not None:
+        braking = BrakingScenario(args.brake_axle, args.brake_time, args.brake_demand)
+    return run_nonlinear_manoeuvre(params, args.manoeuvre, args.speed, math.radians(args.steer_deg),
+                                   args.duration, dt=args.dt, tyre=args.tyre, mu=args.mu,
+                                   braking=braking, **_profile_kwargs(args))
+
+
 SIMULATORS: dict[str, Callable[[VehicleParams, argparse.Namespace], Trajectory]] = {
     "linear": _simulate_linear,
+    "nonlinear": _simulate_nonlinear,
 }
 
 
@@ -219,6 +231,15 @@ def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--t0", type=duration_arg, default=None, help="start of the steer [s]")
     p.add_argument("--period", type=duration_arg, default=None, help="lane change: sine period [s] (2.5)")
     p.add_argument("--ramp", type=duration_arg, default=None, help="constant turn: steer ramp time [s] (0)")
+    p.add_argument("--tyre", default="fiala", choices=["linear", "fiala", "magic"],
+                   help="nonlinear model: axle tyre model")
+    p.add_argument("--mu", type=lambda x: _number(x, "--mu", 0.05, 1.5, lo_open=False, unit=""),
+                   default=0.8, help="nonlinear model: tyre-road friction [0.05, 1.5]")
+    p.add_argument("--brake-axle", default=None, choices=["front", "drive", "trailer"],
+                   help="nonlinear model: braking scenario, the axle braked from --brake-time on")
+    p.add_argument("--brake-time", type=duration_arg, default=2.0, help="braking start [s]")
+    p.add_argument("--brake-demand", type=lambda x: _number(x, "--brake-demand", 0.0, 1.0, lo_open=False, unit=""),
+                   default=1.0, help="braking demand, fraction of mu Fz (1 locks the axle)")
     p.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     p.set_defaults(handler=run_simulate)
     return p

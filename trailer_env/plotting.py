@@ -268,3 +268,58 @@ def make_figures(out_dir: str | os.PathLike, extra: Iterable[FigureBuilder] = ()
     for builder in [*EXTRA_FIGURES, *extra]:
         written.extend(Path(p) for p in builder(out))
     return written
+
+
+# ---------------------------------------------------------------------------------------------
+# Nonlinear comparisons
+# ---------------------------------------------------------------------------------------------
+def plot_nonlinear_comparison(out_dir: Path) -> list[Path]:
+    """Fig. B-4 (15 m/s, 7 deg constant turn) linear vs saturating tyres, and a drive-axle lock.
+
+    :param out_dir: output directory
+    """
+    from trailer_env.nonlinear_manoeuvres import BrakingScenario, run_nonlinear_manoeuvre
+
+    out = Path(out_dir)
+    mack = get_preset("thesis-mack")
+    written = []
+    lin = run_linear_manoeuvre(mack, "constant-turn", 15.0, math.radians(7.0), 20.0, t0=0.5)
+    runs = [("linear model", lin)] + [
+        (f"nonlinear, {tyre}, mu={mu:g}",
+         run_nonlinear_manoeuvre(mack, "constant-turn", 15.0, math.radians(7.0), 20.0, tyre=tyre,
+                                 mu=mu, t0=0.5))
+        for tyre, mu in (("fiala", 0.8), ("magic", 0.8), ("fiala", 0.3))]
+    fig = _new_figure(figsize=(11, 4.5), dpi=DPI)
+    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    for label, tr in runs:
+        ax1.plot(tr.X, tr.Y, label=label)
+        ay = np.gradient(tr.states[:, 0], tr.t) + tr.speed * tr.states[:, 1]
+        ax2.plot(tr.t, ay / 9.81, label=label)
+    ax1.set(xlabel="X [m]", ylabel="Y [m]", title="tractor cg path, 15 m/s, 7 deg step steer")
+    ax1.set_aspect("equal", adjustable="datalim")
+    ax2.set(xlabel="t [s]", ylabel="tractor lateral acceleration [g]", title="lateral acceleration")
+    ax1.legend(fontsize=8)
+    ax2.grid(True)
+    written.append(_save(fig, out / "nonlinear_B-4_comparison.png"))
+    # jackknife under braking
+    fig = _new_figure(figsize=(11, 4.5), dpi=DPI)
+    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    for label, brk in (("no braking", None), ("drive axle locked at 3 s", BrakingScenario("drive", 3.0, 1.0)),
+                       ("trailer axle locked at 3 s", BrakingScenario("trailer", 3.0, 1.0))):
+        tr = run_nonlinear_manoeuvre(mack, "constant-turn", 25.0, math.radians(1.0), 8.0, tyre="fiala",
+                                     mu=0.3, braking=brk, t0=0.0)
+        ax1.plot(tr.t, np.degrees(tr.articulation), label=label)
+        ax2.plot(tr.X, tr.Y, label=label)
+    ax1.axhline(30, color="k", ls=":", lw=1)
+    ax1.axhline(-30, color="k", ls=":", lw=1)
+    ax1.set(xlabel="t [s]", ylabel="articulation psi [deg]", ylim=(-120, 120),
+            title="25 m/s, 1 deg steer, mu = 0.3, Fiala tyres")
+    ax1.legend(fontsize=8)
+    ax1.grid(True)
+    ax2.set(xlabel="X [m]", ylabel="Y [m]", title="tractor cg path")
+    ax2.set_aspect("equal", adjustable="datalim")
+    written.append(_save(fig, out / "nonlinear_jackknife_braking.png"))
+    return written
+
+
+register_figure(plot_nonlinear_comparison)
