@@ -1,0 +1,97 @@
+"""Evaluation of any controller with SB3's ``predict`` protocol on held-out seeds.
+
+Held-out seeds: ``EVAL_SEED_BASE + k`` for ``k < n`` (``eval_seeds(n)``), i.e. 10_000_000,
+10_000_001, ...  They are disjoint from the training seeds of ``train.py`` (sub-env ``i`` of
+a run with ``--seed s`` is seeded ``s * 1000 + i``, and the PD gains were tuned on seeds
+>= 1_000_000 below 10_000_000), as long as ``seed * 1000 + num_envs < 10_000_000``.
+
+Every episode runs in a fresh single env ``gym.make(env_id)`` reset with ``reset(seed=s)``,
+so results do not depend on batching, and PPO, the zero and the PD controller see the same
+episodes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import trailer_env  # noqa: F401  (registers the ids)
+
+__all__ = ["EVAL_SEED_BASE", "eval_seeds", "evaluate", "NormalizedPolicy"]
+
+EVAL_SEED_BASE = 10_000_000
+
+
+def eval_seeds(n: int) -> list[int]:
+    """The documented held-out evaluation seeds ``10_000_000 + k``, ``k < n``."""
+    return [EVAL_SEED_BASE + k for k in range(int(n))]
+
+
+class NormalizedPolicy:
+    """An SB3 model plus (optional) ``VecNormalize`` statistics as one ``predict`` object.
+
+    ``predict`` normalises the raw observation with the frozen statistics, then asks the model.
+    """
+
+    def __init__(self, model: Any, vecnormalize: Any = None):
+        self.model = model
+        self.vecnormalize = vecnormalize
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.vecnormalize is not None:
+            obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def evaluate(controller: Any, env_id: str, seeds: list[int], deterministic: bool = True,
+             env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run one episode per seed with ``controller.predict``; summary statistics as a dict.
+
+    Returns ``episodes``, ``mean_return``, ``std_return``, ``mean_length``, ``success_rate``
+    (no termination: the episode ran to the time limit), ``jackknife_rate``,
+    ``spin_out_rate``, ``lane_departure_rate`` and per-episode ``returns``, ``lengths``,
+    ``terminations`` and ``seeds``.
+    """
+    env = gym.make(env_id, **(env_kwargs or {}))
+    returns, lengths, terms = [], [], []
+    try:
+        for s in seeds:
+            obs, _ = env.reset(seed=int(s))
+            total, n, term, state, start = 0.0, 0, "none", None, True
+            while True:
+                action, state = controller.predict(obs, state=state, episode_start=np.array([start]),
+                                                   deterministic=deterministic)
+                start = False
+                action = np.clip(np.asarray(action, dtype=np.float32).reshape(env.action_space.shape), -1, 1)
+                obs, reward, terminated, truncated, info = env.step(action)
+                total += float(reward)
+                n += 1
+                if terminated or truncated:
+                    term = info.get("termination", "none") if terminated else "none"
+                    break
+            returns.append(total)
+            lengths.append(n)
+            terms.append(str(term))
+    finally:
+        env.close()
+    k = max(len(seeds), 1)
+    r = np.asarray(returns, dtype=np.float64)
+    return {
+        "env_id": env_id,
+        "episodes": len(seeds),
+        "mean_return": float(r.mean()) if r.size else float("nan"),
+        "std_return": float(r.std()) if r.size else float("nan"),
+        "mean_length": float(np.mean(lengths)) if lengths else float("nan"),
+        "success_rate": sum(t == "none" for t in terms) / k,
+        "jackknife_rate": sum(t == "jackknife" for t in terms) / k,
+        "spin_out_rate": sum(t == "spin_out" for t in terms) / k,
+        "lane_departure_rate": sum(t == "lane_departure" for t in terms) / k,
+        "seeds": [int(s) for s in seeds],
+        "returns": [float(x) for x in returns],
+        "lengths": [int(x) for x in lengths],
+        "terminations": terms,
+    }

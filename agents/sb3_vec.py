@@ -1,0 +1,125 @@
+"""Stable-baselines3 ``VecEnv`` adapter for the native batched :class:`TractorTrailerVectorEnv`.
+
+SB3 expects its own vector-env conventions (``dones = terminated | truncated``, a list of
+info dicts, ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]`` for the
+sub-envs that finished, ``info["episode"] = {"r", "l", "t"}`` for the Monitor-style episode
+statistics behind ``ep_rew_mean``).  The native env resets finished sub-envs in the same
+step (``info["final_obs"]``), which is exactly SB3's autoreset convention, so the adapter
+only translates the bookkeeping: no per-env Python loop over physics, one batched step.
+
+    >>> from agents.sb3_vec import make_sb3_vec_env
+    >>> venv = make_sb3_vec_env("trailer_env/TractorTrailer-v0", num_envs=8)
+    >>> venv.seed(1000); obs = venv.reset()       # sub-env i seeded 1000 + i
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+import trailer_env  # noqa: F401  (registers the ids)
+
+__all__ = ["SB3VecEnvAdapter", "make_sb3_vec_env"]
+
+
+class SB3VecEnvAdapter(VecEnv):
+    """Wrap a Gymnasium ``VectorEnv`` with same-step autoreset (``TractorTrailerVectorEnv``) as an SB3 ``VecEnv``.
+
+    :param venv: the batched env (``gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")``
+        or a :class:`~trailer_env.envs.env.TractorTrailerVectorEnv`).
+    """
+
+    def __init__(self, venv: gym.vector.VectorEnv):
+        self.venv = venv
+        self._actions: np.ndarray | None = None
+        n = int(venv.num_envs)
+        self._ep_ret = np.zeros(n)
+        self._ep_len = np.zeros(n, dtype=np.int64)
+        self._t0 = time.time()
+        super().__init__(n, venv.single_observation_space, venv.single_action_space)
+
+    # --------------------------------------------------------------------------- core API
+    def reset(self) -> VecEnvObs:
+        seeds = self._seeds if all(s is not None for s in self._seeds) else None
+        options = self._options[0] if self._options and self._options[0] else None
+        obs, infos = self.venv.reset(seed=seeds, options=options)
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._ep_ret[:] = 0.0
+        self._ep_len[:] = 0
+        self._reset_seeds()
+        self._reset_options()
+        return np.asarray(obs, dtype=np.float32)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        a = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
+        self._actions = np.clip(a, -1.0, 1.0)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+        self._actions = None
+        terminated = np.asarray(terminated, dtype=bool)
+        truncated = np.asarray(truncated, dtype=bool)
+        dones = terminated | truncated
+        reward = np.asarray(reward, dtype=np.float64)
+        self._ep_ret += reward
+        self._ep_len += 1
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        term_codes = info.get("termination")
+        for i in np.nonzero(dones)[0]:
+            d = infos[i]
+            d["terminal_observation"] = np.asarray(info["final_obs"][i], dtype=np.float32)
+            d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            d["episode"] = {"r": float(self._ep_ret[i]), "l": int(self._ep_len[i]),
+                            "t": round(time.time() - self._t0, 6)}
+            if term_codes is not None:
+                d["termination"] = int(term_codes[i])
+            self._ep_ret[i] = 0.0
+            self._ep_len[i] = 0
+        return np.asarray(obs, dtype=np.float32), reward.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    # ------------------------------------------------------------------ minimal attribute API
+    def _target(self) -> Any:
+        return getattr(self.venv, "unwrapped", self.venv)
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        n = len(list(self._get_indices(indices)))
+        if attr_name == "render_mode":
+            return [None] * n
+        value = getattr(self._target(), attr_name)  # AttributeError if missing (SB3 relies on it)
+        return [value] * n
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self._target(), attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> list[Any]:
+        n = len(list(self._get_indices(indices)))
+        result = getattr(self._target(), method_name)(*method_args, **method_kwargs)
+        return [result] * n
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False] * len(list(self._get_indices(indices)))
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        raise NotImplementedError("rendering is not supported by the batched env adapter")
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        raise NotImplementedError("rendering is not supported by the batched env adapter; "
+                                  "use a single env with render_mode='rgb_array'")
+
+
+def make_sb3_vec_env(env_id: str, num_envs: int = 8, **env_kwargs: Any) -> SB3VecEnvAdapter:
+    """SB3 ``VecEnv`` over the native batched env of ``env_id``."""
+    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    return SB3VecEnvAdapter(venv)
