@@ -168,6 +168,7 @@ def test_figures(tmp_path, capsys):
         "root_locus_thesis-mack.png", "root_locus_thesis-scale-1-14.png",
         "fig_B-1_lane_change_4ms.png", "fig_B-2_lane_change_15ms.png", "fig_B-3_lane_change_25ms.png",
         "fig_B-4_constant_turn_15ms.png", "similitude.md",
+        "nonlinear_B-4_comparison.png", "nonlinear_jackknife_braking.png",
     ])
     for name in names:
         if name.endswith(".png"):
