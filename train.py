@@ -1,6 +1,6 @@
 """Train PPO (stable-baselines3) on the tractor-semitrailer env, CleanRL style: one file, one ``Args``.
 
-    python train.py                                   # defaults below (~10-15 min on 2 cores)
+    python train.py                                   # defaults: 2M steps, ~12 min on 2 cores (~2900 env-steps/s)
     python train.py --env-id trailer_env/TractorTrailer-v0 --total-timesteps 100000
     python train.py --hyperparams-yaml ppo.yml        # RL-Zoo format overrides
     python train.py --resume runs/<run_dir> --total-timesteps 600000   # continue a run
@@ -41,7 +41,7 @@ import numpy as np
 class Args:
     env_id: str = "trailer_env/TractorTrailerNonlinear-v0"
     """Gymnasium id of the environment to train on (``trailer_env/TractorTrailer-v0`` is the linear one)."""
-    total_timesteps: int = 300_000
+    total_timesteps: int = 2_000_000
     """Total env steps (over all sub-envs) to train for; with ``--resume`` the total including the steps already done."""
     num_envs: int = 8
     """Number of sub-envs of the native batched env."""
@@ -75,7 +75,7 @@ class Args:
     """Experiment name, part of the run directory name."""
     device: str = "cpu"
     """Torch device."""
-    checkpoint_freq: int = 50_000
+    checkpoint_freq: int = 100_000
     """Env steps between checkpoints (taken at the next rollout boundary)."""
     eval_episodes: int = 50
     """Held-out evaluation episodes per controller (seeds 10_000_000 + k)."""
