@@ -227,6 +227,25 @@ def test_locked_axle_below_velocity_floor_is_viscous():
     assert axle_force(TyreModel.FIALA, 0.0, 0.0, FZ_AX, C_AX, MU, 1.0) == (0.0, 0.0)
 
 
+def test_braked_rolling_axle_continuous_through_standstill():
+    """The braking force of a rolling axle must not jump at vx = 0.
+
+    The locked axle is regularised below V_EPS (previous test); a partly braked axle needs the
+    same, otherwise an explicit integrator cannot bring a braked vehicle to rest (see
+    tests/test_nonlinear.py::test_braking_in_a_straight_line_comes_to_rest).
+    """
+    eps = 1e-6 * V_EPS
+    for model in ALL_MODELS:
+        for brake in (0.3, 0.8, 0.999):
+            # away from stand-still the demanded fraction of mu Fz opposes the rolling
+            for vx in (V_EPS, 1.0, 20.0, -5.0):
+                fx, _ = axle_force(model, vx, 0.0, FZ_AX, C_AX, MU, brake)
+                assert fx == pytest.approx(-math.copysign(brake * MU * FZ_AX, vx), rel=1e-12)
+            fx_p, _ = axle_force(model, eps, 0.0, FZ_AX, C_AX, MU, brake)
+            fx_m, _ = axle_force(model, -eps, 0.0, FZ_AX, C_AX, MU, brake)
+            assert abs(fx_p - fx_m) <= 1e-3 * MU * FZ_AX, (model, brake, fx_p, fx_m)
+
+
 def test_axle_force_vectorised_equals_scalar():
     rng = np.random.default_rng(7)
     n = 50
