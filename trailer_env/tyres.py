@@ -118,7 +118,7 @@ def axle_force(model: TyreModel, vx, vy, fz, C, mu, brake):
     # rolling, possibly braked: friction ellipse shares mu fz between fx and fy
     mu_lat = mu * np.sqrt(np.maximum(1.0 - brake_c * brake_c, 0.0))
     fy_roll = free_rolling_lateral(model, vx, vy, fz, C, mu_lat)
-    fx_roll = -brake_c * fmax * np.sign(vx)
+    fx_roll = -brake_c * fmax * vx / np.maximum(np.abs(vx), V_EPS)  # continuous through vx = 0
     # locked: pure sliding friction opposite to the contact velocity
     speed = np.maximum(np.sqrt(vx * vx + vy * vy), V_EPS)
     fx = select(locked, -fmax * vx / speed, fx_roll)
