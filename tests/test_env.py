@@ -217,7 +217,7 @@ def test_vector_env_seed_list_and_names():
     assert np.array_equal(o1, o2)
     with pytest.raises(ValueError):
         venv.reset(seed=[1, 2])
-    assert [TractorTrailerVectorEnv.termination_name(c) for c in range(4)] == list(TERMINATION_NAMES)
+    assert [TractorTrailerVectorEnv.termination_name(c) for c in range(5)] == list(TERMINATION_NAMES)
 
 
 # ------------------------------------------------------------------------------ payload

@@ -39,7 +39,7 @@ class TrailerEnvConfig:
     preset: str = "thesis-mack"
     tyre: str = "fiala"  #: nonlinear model only: "linear", "fiala", "magic"
     dt: float = _f(0.1, "s", 0.01, 1.0, "control period (render_fps = 1/dt)")
-    n_substeps: int = _f(10, "-", 1, 100, "RK4 sub-steps per control step (nonlinear)")
+    n_substeps: int = _f(5, "-", 1, 100, "RK4 sub-steps per control step (nonlinear; 5 at dt=0.1: see docs/nonlinear.md)")
     steer_cmd_max: float = _f(0.1, "rad", 0.005, 0.7, "road-wheel command at action = +-1")
     steer_tau: float = _f(0.05, "s", 0.001, 1.0, "steering actuator lag")
     steer_rate_max: float = _f(0.35, "rad/s", 0.01, 10.0, "steering rate limit (nonlinear)")
@@ -66,6 +66,7 @@ class TrailerEnvConfig:
     brake_duration_range: tuple[float, float] = _f((1.0, 3.0), "s", 0.1, 20.0, "braking duration")
     brake_trailer_share: float = _f(0.4, "-", 0.0, 1.0, "share of braking events on the trailer axle (rest: drive axle)")
     event_window: tuple[float, float] = _f((2.0, 20.0), "s", 0.0, 600.0, "start time range of gusts and braking")
+    stop_speed: float = _f(1.0, "m/s", 0.2, 10.0, "episode ends (no penalty) when braking slows the truck below this")
     lane_limit: float = _f(1.8, "m", 0.3, 5.0, "lane departure: |offset| of tractor or trailer axle beyond this")
     articulation_noise: float = _f(0.0, "rad", 0.0, 0.2, "hitch-angle sensor noise (std)")
     articulation_bias: float = _f(0.0, "rad", -0.2, 0.2, "hitch-angle sensor bias")

@@ -36,7 +36,7 @@ class Obs:
     KAPPA = 5  #: first of the curvature preview samples [1/m]
 
 
-TERMINATION_NAMES = ("none", "jackknife", "spin_out", "lane_departure")
+TERMINATION_NAMES = ("none", "jackknife", "spin_out", "lane_departure", "stopped")
 HISTORY = 200  #: steps of articulation history kept for the classification
 ROAD_MARGIN = 150.0  #: [m] road beyond the longest episode (preview and braking)
 
@@ -309,6 +309,7 @@ class BatchCore:
         depart = (np.abs(st["ey"]) > cfg.lane_limit) | (np.abs(trailer_off) > cfg.lane_limit)
         bad = ~np.all(np.isfinite(self.Zs), axis=1)
         reason = np.zeros(self.n, dtype=np.int64)
+        reason[st["u"] < cfg.stop_speed] = 4  # at rest after braking: a safe end, no penalty
         reason[depart] = 3
         reason[spin] = 2
         reason[jack | bad] = 1

@@ -77,7 +77,8 @@ class TractorTrailerEnv(gym.Env):
     ## Episode End
     Termination: jackknife (``|psi - psi_ss| > 30 deg`` or ``|psi| > 60 deg``), spin-out
     (tractor body slip > 30 deg, nonlinear model), or lane departure (tractor cg or trailer axle
-    more than ``lane_limit`` from the centre).  ``info["termination"]`` names the reason,
+    more than ``lane_limit`` from the centre); ``stopped`` (no penalty) when braking brings the
+    truck below ``stop_speed``.  ``info["termination"]`` names the reason,
     ``info["jackknife_class"]`` the class.  Truncation: only by ``max_episode_steps`` (300 steps
     = 30 s) of the registration.
 
