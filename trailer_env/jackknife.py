@@ -78,7 +78,8 @@ def articulation_exceeded(psi, psi_ss, criteria: JackknifeCriteria = JackknifeCr
 
 def spun_out(u, v, criteria: JackknifeCriteria = JackknifeCriteria()):
     """Boolean (array): the tractor body slip angle exceeds the spin-out limit."""
-    return np.abs(np.arctan2(v, np.maximum(np.abs(u), 1e-9))) > criteria.spin_slip_limit
+    # |atan(v / |u|)| > limit  <=>  |v| > tan(limit) |u|  (no arctangent: the same test as the env kernel)
+    return np.abs(v) > math.tan(criteria.spin_slip_limit) * np.abs(u)
 
 
 def classify(psi_err: np.ndarray, tractor_heading_err: np.ndarray,

@@ -97,6 +97,60 @@ def lateral_acceleration(Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.n
 
 
 # ---------------------------------------------------------------------------------------------
+# Row functions: one vehicle, written once for the compiled kernels and the pure-Python path
+# ---------------------------------------------------------------------------------------------
+@jitable
+def curvature_row(krow, s, ds):
+    """Curvature of one grid row at arc length ``s`` (same arithmetic as :func:`curvature_at`)."""
+    g = krow.shape[0]
+    q = np.maximum(s, 0.0) / ds
+    i = np.minimum(np.floor(q), g - 2.0)
+    f = q - i
+    ii = int(i)
+    return krow[ii] * (1.0 - f) + krow[ii + 1] * f
+
+
+@jitable
+def rhs_row(z, u, p, krow, ds, tyre, out):
+    """Augmented derivative of one vehicle into ``out`` (12,)."""
+    kappa = curvature_row(krow, z[9], ds)
+    d = plant_rhs(z[2], z[3], z[4], z[5], z[6], z[7], z[8], u[0], u[1], u[2], u[3], u[4],
+                  u[5], p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10],
+                  p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], tyre)
+    for j in range(9):
+        out[j] = d[j]
+    ln = lane_rhs(z[4], z[5], z[6], z[10], z[11], kappa)
+    out[9] = ln[0]
+    out[10] = ln[1]
+    out[11] = ln[2]
+
+
+@jitable
+def rk4_row(x, u, p, krow, ds, dt, n_sub, tyre, work):
+    """``n_sub`` RK4 sub-steps of one vehicle, in place on ``x``; ``work`` is (5, 12) scratch.
+
+    Returns the lateral acceleration ``vdot + u r1`` at the new state.
+    """
+    h = dt / n_sub
+    xt, k1, k2, k3, k4 = work[0], work[1], work[2], work[3], work[4]
+    for _ in range(n_sub):
+        rhs_row(x, u, p, krow, ds, tyre, k1)
+        for j in range(12):
+            xt[j] = x[j] + (0.5 * h) * k1[j]
+        rhs_row(xt, u, p, krow, ds, tyre, k2)
+        for j in range(12):
+            xt[j] = x[j] + (0.5 * h) * k2[j]
+        rhs_row(xt, u, p, krow, ds, tyre, k3)
+        for j in range(12):
+            xt[j] = x[j] + h * k3[j]
+        rhs_row(xt, u, p, krow, ds, tyre, k4)
+        for j in range(12):
+            x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    rhs_row(x, u, p, krow, ds, tyre, k1)
+    return k1[5] + x[4] * x[6]
+
+
+# ---------------------------------------------------------------------------------------------
 # numba backend: the same functions, compiled, one vehicle per loop iteration
 # ---------------------------------------------------------------------------------------------
 _KERNELS: dict = {}
@@ -105,56 +159,15 @@ _KERNELS: dict = {}
 def _build_kernels():  # pragma: no cover - compiled code is exercised through step()
     import numba
 
-    @numba.njit(cache=True)
-    def _rhs_row(z, u, p, krow, ds, tyre, out):
-        g = krow.shape[0]
-        q = max(z[9], 0.0) / ds
-        i = min(np.floor(q), g - 2.0)
-        f = q - i
-        ii = int(i)
-        kappa = krow[ii] * (1.0 - f) + krow[ii + 1] * f
-        d = plant_rhs(z[2], z[3], z[4], z[5], z[6], z[7], z[8], u[0], u[1], u[2], u[3], u[4],
-                      u[5], p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10],
-                      p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], tyre)
-        for j in range(9):
-            out[j] = d[j]
-        ln = lane_rhs(z[4], z[5], z[6], z[10], z[11], kappa)
-        out[9] = ln[0]
-        out[10] = ln[1]
-        out[11] = ln[2]
-
     def _make(parallel):
         rng = numba.prange if parallel else range
 
         @numba.njit(cache=True, parallel=parallel)
         def kernel(Zs, Uin, P, K, ds, dt, n_sub, tyre, out, ay):
-            n = Zs.shape[0]
-            h = dt / n_sub
-            for r in rng(n):
+            for r in rng(Zs.shape[0]):
                 x = Zs[r].copy()
-                xt = np.empty(12)
-                k1 = np.empty(12)
-                k2 = np.empty(12)
-                k3 = np.empty(12)
-                k4 = np.empty(12)
-                u = Uin[r]
-                p = P[r]
-                krow = K[r]
-                for _ in range(n_sub):
-                    _rhs_row(x, u, p, krow, ds, tyre, k1)
-                    for j in range(12):
-                        xt[j] = x[j] + (0.5 * h) * k1[j]
-                    _rhs_row(xt, u, p, krow, ds, tyre, k2)
-                    for j in range(12):
-                        xt[j] = x[j] + (0.5 * h) * k2[j]
-                    _rhs_row(xt, u, p, krow, ds, tyre, k3)
-                    for j in range(12):
-                        xt[j] = x[j] + h * k3[j]
-                    _rhs_row(xt, u, p, krow, ds, tyre, k4)
-                    for j in range(12):
-                        x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-                _rhs_row(x, u, p, krow, ds, tyre, k1)
-                ay[r] = k1[5] + x[4] * x[6]
+                work = np.empty((5, 12))
+                ay[r] = rk4_row(x, Uin[r], P[r], K[r], ds, dt, n_sub, tyre, work)
                 for j in range(12):
                     out[r, j] = x[j]
 

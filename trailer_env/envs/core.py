@@ -15,6 +15,8 @@ import numpy as np
 
 from trailer_env import jackknife as jk
 from trailer_env import sim
+from trailer_env._jitable import HAVE_NUMBA
+from trailer_env.envs import task
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
 from trailer_env.linear import LaneInput, LaneState, discretize, lane_model
 from trailer_env.nonlinear import PIdx, PlantConfig, plant_vector
@@ -37,7 +39,7 @@ class Obs:
 
 
 TERMINATION_NAMES = ("none", "jackknife", "spin_out", "lane_departure", "stopped")
-HISTORY = 200  #: steps of articulation history kept for the classification
+HISTORY = task.HISTORY
 ROAD_MARGIN = 150.0  #: [m] road beyond the longest episode (preview and braking)
 
 
@@ -104,6 +106,26 @@ class BatchCore:
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         self.last_obs = np.zeros((n, obs_bounds(cfg)[0].size), dtype=np.float32)
         self.obs_lo, self.obs_hi = obs_bounds(cfg)
+        self.lo64, self.hi64 = self.obs_lo.astype(np.float64), self.obs_hi.astype(np.float64)
+        self.prev_t = np.asarray(cfg.preview_times, dtype=np.float64)
+        self.res = np.zeros((n, task.N_R))
+        self.cls = np.zeros(n, dtype=np.int64)
+        crit = jk.JackknifeCriteria()
+        c = np.zeros(task.N_C)
+        c[[task.C.DT, task.C.NSUB, task.C.STEER_CMD_MAX, task.C.STEER_MAX]] = (
+            cfg.dt, cfg.n_substeps, cfg.steer_cmd_max, self.plant_cfg.steer_max)
+        c[[task.C.LANE_LIMIT, task.C.W_LANE, task.C.W_ART, task.C.W_STEER, task.C.W_RATE]] = (
+            cfg.lane_limit, cfg.w_lane, cfg.w_articulation, cfg.w_steer, cfg.w_steer_rate)
+        c[[task.C.JK_PEN, task.C.DEP_PEN, task.C.STOP_SPEED]] = (
+            cfg.jackknife_penalty, cfg.departure_penalty, cfg.stop_speed)
+        c[[task.C.ERR_LIMIT, task.C.ABS_LIMIT, task.C.SPIN_TAN]] = (
+            crit.error_limit, crit.absolute_limit, math.tan(crit.spin_slip_limit))
+        c[[task.C.L_EFF, task.C.D, task.C.L_T, task.C.L_REAR]] = (
+            self.l_eff, self.full.d, self.full.e + self.full.h, self.l_rear)
+        c[[task.C.BIAS, task.C.DS, task.C.LINEAR, task.C.TYRE]] = (
+            cfg.articulation_bias, cfg.road_ds, 1.0 if self.linear else 0.0, self.tyre)
+        self.consts = c
+        self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
 
     # ------------------------------------------------------------------------------ reset
     def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:
@@ -197,17 +219,21 @@ class BatchCore:
             "gust": tuple(self.gust[i]) if gust_on else None,
             "brake": brake if brake_on else None,
         }
-        obs = self._observe(np.array([i]))
-        self.last_obs[i] = obs[0]
-        self.prev_art_err[i] = self._art_err_obs(obs)[0]
+        self.prev_art_err[i] = task.observe_row(i, self.Zs, self.ay, self.speed0, self.K,
+                                                self._noise(np.array([i])),
+                                                self.consts, self.prev_t, self.lo64, self.hi64,
+                                                self.last_obs)
 
     # ------------------------------------------------------------------------------ helpers
-    def _kappa(self, idx: np.ndarray, ahead: np.ndarray | float = 0.0) -> np.ndarray:
-        s = self._s(idx) + ahead
-        return sim.curvature_at(self.K[idx], s, self.cfg.road_ds)
-
-    def _s(self, idx: np.ndarray) -> np.ndarray:
-        return self.Zs[idx, sim.Z.S]
+    def _noise(self, idx: np.ndarray) -> np.ndarray:
+        """Sensor noise (N, 2) for envs ``idx`` drawn from their generators (zeros if noise-free)."""
+        noise = np.zeros((self.n, 2))
+        cfg = self.cfg
+        if cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0:
+            for i in idx:
+                noise[i, 0] = cfg.articulation_noise * self.rngs[i].standard_normal()
+                noise[i, 1] = cfg.articulation_rate_noise * self.rngs[i].standard_normal()
+        return noise
 
     def true_state(self, idx: np.ndarray) -> dict[str, np.ndarray]:
         """Named true state of envs ``idx`` (road frame and bodies)."""
@@ -221,120 +247,42 @@ class BatchCore:
                 "delta": z[:, sim.Z.DELTA], "u": z[:, sim.Z.U], "s": z[:, sim.Z.S],
                 "x": z[:, sim.Z.X], "y": z[:, sim.Z.Y], "theta1": z[:, sim.Z.THETA1]}
 
-    def _observe(self, idx: np.ndarray) -> np.ndarray:
-        cfg = self.cfg
-        st = self.true_state(idx)
-        u = st["u"]
-        cols = [st["ey"], st["epsi"], st["r1"], self.ay[idx], u]
-        for tp in cfg.preview_times:
-            cols.append(self._kappa(idx, u * tp))
-        cols.append(st["delta"])
-        psi_m = st["psi"] + cfg.articulation_bias
-        rate_m = st["r2"] - st["r1"]
-        if cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0:
-            psi_m = psi_m.copy()
-            rate_m = rate_m.copy()
-            for k, i in enumerate(idx):
-                psi_m[k] += cfg.articulation_noise * self.rngs[i].standard_normal()
-                rate_m[k] += cfg.articulation_rate_noise * self.rngs[i].standard_normal()
-        cols += [psi_m, rate_m]
-        obs = np.stack(cols, axis=-1)
-        return np.clip(obs, self.obs_lo, self.obs_hi).astype(np.float32)  # sensor ranges
-
-    def _art_err_obs(self, obs: np.ndarray) -> np.ndarray:
-        """|observed articulation - steady value the observed curvature implies| [rad]."""
-        psi_ss = -self.l_eff * obs[:, Obs.KAPPA].astype(np.float64)
-        return np.abs(obs[:, -2].astype(np.float64) - psi_ss)
-
-    def _inputs(self, idx: np.ndarray, delta_cmd: np.ndarray) -> np.ndarray:
-        time = self.t[idx] * self.cfg.dt
-        g0, gd, gf = self.gust[idx].T
-        in_gust = (time >= g0) & (time < g0 + gd)
-        wind = np.where(in_gust, gf * 0.5 * (1.0 - np.cos(2 * np.pi * (time - g0) / gd)), 0.0)
-        b0, bd, ba, bv = self.brake[idx].T
-        braking = (ba > 0) & (time >= b0) & (time < b0 + bd)
-        u = np.zeros((idx.size, 6))
-        u[:, 0] = delta_cmd
-        for axle in (1, 2, 3):
-            u[:, axle] = np.where(braking & (ba == axle), bv, 0.0)
-        u[:, 4] = wind
-        u[:, 5] = np.where(braking, 0.0, 1.0)
-        return u
-
     # ------------------------------------------------------------------------------ step
     def step(self, actions: np.ndarray):
-        """Advance every env one control step; returns obs, reward, terminated, info arrays."""
-        cfg = self.cfg
-        idx = np.arange(self.n)
-        a = actions.astype(np.float64)
-        cmd = np.clip(a, -1.0, 1.0) * cfg.steer_cmd_max
-        u = self._inputs(idx, cmd)
-        if self.linear:
-            cmd_sat = np.clip(cmd, -self.plant_cfg.steer_max, self.plant_cfg.steer_max)
-            lin_u = np.stack([cmd_sat, self._kappa(idx), u[:, 4]], axis=-1)
-            z = self.Zs[:, :7]
-            new = np.zeros_like(z)
-            for j in range(7):  # explicit, order-fixed matrix-vector products (exactly per row)
-                new += self.Ad[:, :, j] * z[:, j, None]
-            for j in range(3):
-                new += self.Bd[:, :, j] * lin_u[:, j, None]
-            ay = np.zeros(self.n)
-            for j in range(7):
-                ay += self.Arow[:, j] * new[:, j]
-            for j in range(3):
-                ay += self.Brow[:, j] * lin_u[:, j]
-            self.ay = ay + self.speed0 * new[:, LaneState.R1]
-            self.Zs[:, :7] = new
-            self.Zs[:, sim.Z.S] += self.speed0 * cfg.dt
-        else:
-            self.Zs, self.ay = sim.step(self.Zs, u, self.P, self.K, cfg.road_ds, cfg.dt,
-                                        cfg.n_substeps, self.tyre, cfg.backend)
-        self.t += 1
-        obs = self._observe(idx)
-        st = self.true_state(idx)
-        kappa = self._kappa(idx)
-        # reward terms, from the observation (what a hitch-angle sensor reports)
-        art_err = self._art_err_obs(obs)
-        growth = np.maximum(art_err - self.prev_art_err, 0.0)
-        r_lane = cfg.w_lane * (1.0 - np.minimum((obs[:, Obs.EY] / cfg.lane_limit) ** 2, 1.0))
-        r_art = -cfg.w_articulation * np.degrees(growth)
-        r_steer = -cfg.w_steer * a**2 - cfg.w_steer_rate * (a - self.prev_action) ** 2
-        # termination, from the true state (the physical definitions)
-        psi_ss = -self.l_eff * kappa
-        jack = jk.articulation_exceeded(st["psi"], psi_ss)
-        spin = np.zeros(self.n, dtype=bool) if self.linear else jk.spun_out(st["u"], st["v"])
-        trailer_off = (st["ey"] - self.full.d * np.sin(st["epsi"])
-                       - (self.full.e + self.full.h) * np.sin(st["epsi"] + st["psi"])
-                       - 0.5 * kappa * self.l_rear**2)
-        depart = (np.abs(st["ey"]) > cfg.lane_limit) | (np.abs(trailer_off) > cfg.lane_limit)
-        bad = ~np.all(np.isfinite(self.Zs), axis=1)
-        reason = np.zeros(self.n, dtype=np.int64)
-        reason[st["u"] < cfg.stop_speed] = 4  # at rest after braking: a safe end, no penalty
-        reason[depart] = 3
-        reason[spin] = 2
-        reason[jack | bad] = 1
+        """Advance every env one control step (:func:`trailer_env.envs.task.task_row`).
+
+        Returns ``obs, reward, terminated, info`` (arrays over the batch).
+        """
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        noise = self._noise(np.arange(self.n))
+        task.step_batch((self.Zs, a, self.prev_action, self.prev_art_err, self.t, self.ay,
+                         self.gust, self.brake, self.P, self.K, self.Ad, self.Bd, self.Arow,
+                         self.Brow, self.speed0, self.hist, self.hist_len, noise, self.consts,
+                         self.prev_t, self.lo64, self.hi64, self.last_obs, self.res),
+                        self.use_numba)
+        res = self.res
+        reason = res[:, task.R.REASON].astype(np.int64)
         terminated = reason > 0
-        r_term = np.where(reason == 3, -cfg.departure_penalty, 0.0)
-        r_term = np.where((reason == 1) | (reason == 2), -cfg.jackknife_penalty, r_term)
-        reward = r_lane + r_art + r_steer + r_term
-        # history for the classification
-        slot = self.hist_len % HISTORY
-        self.hist[idx, slot] = np.stack([st["psi"] - psi_ss, st["epsi"], st["epsi"] + st["psi"]], -1)
-        self.hist_len += 1
         cls = np.zeros(self.n, dtype=np.int64)
         for i in np.nonzero(reason == 1)[0]:
             cls[i] = int(self.classify(i))
         cls[reason == 2] = int(jk.Event.SPIN_OUT)
-        self.prev_action = a.copy()
-        self.prev_art_err = art_err
-        self.last_obs = obs
-        info = {
-            "reward_lane": r_lane, "reward_articulation": r_art, "reward_steer": r_steer,
-            "reward_terminal": r_term, "termination": reason, "jackknife_class": cls,
-            "trailer_offset": trailer_off, "articulation_error": st["psi"] - psi_ss,
-            "steer_command": cmd, "wind_force": u[:, 4], "braking": u[:, 5] == 0.0,
+        self.cls = cls
+        return self.last_obs, res[:, task.R.REWARD], terminated
+
+    def step_info(self) -> dict[str, np.ndarray]:
+        """Per-step info arrays of the last :meth:`step` (vector env convention)."""
+        res = self.res
+        return {
+            "reward_lane": res[:, task.R.R_LANE].copy(), "reward_articulation": res[:, task.R.R_ART].copy(),
+            "reward_steer": res[:, task.R.R_STEER].copy(), "reward_terminal": res[:, task.R.R_TERM].copy(),
+            "termination": res[:, task.R.REASON].astype(np.int64), "jackknife_class": self.cls.copy(),
+            "trailer_offset": res[:, task.R.TRAILER_OFFSET].copy(),
+            "articulation_error": res[:, task.R.ART_ERR].copy(),
+            "steer_command": res[:, task.R.CMD].copy(), "wind_force": res[:, task.R.WIND].copy(),
+            "braking": res[:, task.R.BRAKING] > 0.5,
         }
-        return obs, reward, terminated, info
+
 
     def classify(self, i: int) -> jk.Event:
         """Classify env ``i``'s articulation event from its recorded history."""
@@ -343,13 +291,29 @@ class BatchCore:
         h = self.hist[i, order]
         return jk.classify(h[:, 0], h[:, 1], h[:, 2])
 
-    def info_one(self, i: int, step_info: dict[str, np.ndarray] | None) -> dict[str, Any]:
-        """The info dict of env ``i`` (single env convention)."""
-        st = {k: float(v[0]) for k, v in self.true_state(np.array([i])).items()}
-        info: dict[str, Any] = {"state": st, "episode": dict(self.episode[i]), "t": float(self.t[i] * self.cfg.dt)}
-        if step_info is not None:
-            for k, v in step_info.items():
-                info[k] = v[i].item() if hasattr(v[i], "item") else v[i]
-            info["termination"] = TERMINATION_NAMES[int(step_info["termination"][i])]
-            info["jackknife_class"] = jk.EVENT_NAMES[jk.Event(int(step_info["jackknife_class"][i]))]
+    _STATE_KEYS_LIN = ("ey", "epsi", "v", "r1", "r2", "psi", "delta")
+    _STATE_KEYS_NL = ("x", "y", "theta1", "psi", "u", "v", "r1", "r2", "delta", "s", "ey", "epsi")
+    _RES_KEYS = ("reward_lane", "reward_articulation", "reward_steer", "reward_terminal")
+
+    def info_one(self, i: int, stepped: bool) -> dict[str, Any]:
+        """The info dict of env ``i`` (single env convention), after reset or after a step."""
+        z = self.Zs[i].tolist()
+        if self.linear:
+            st = dict(zip(self._STATE_KEYS_LIN, z[:7]))
+            st["u"] = float(self.speed0[i])
+            st["s"] = z[9]
+        else:
+            st = dict(zip(self._STATE_KEYS_NL, z))
+        info: dict[str, Any] = {"state": st, "episode": dict(self.episode[i]),
+                                "t": float(self.t[i]) * self.cfg.dt}
+        if stepped:
+            r = self.res[i].tolist()
+            info.update(zip(self._RES_KEYS, r[:4]))
+            info["termination"] = TERMINATION_NAMES[int(r[task.R.REASON])]
+            info["jackknife_class"] = jk.EVENT_NAMES[jk.Event(int(self.cls[i]))]
+            info["trailer_offset"] = r[task.R.TRAILER_OFFSET]
+            info["articulation_error"] = r[task.R.ART_ERR]
+            info["steer_command"] = r[task.R.CMD]
+            info["wind_force"] = r[task.R.WIND]
+            info["braking"] = r[task.R.BRAKING] > 0.5
         return info

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -23,6 +24,10 @@ def _make_config(config: TrailerEnvConfig | None, kwargs: dict[str, Any]) -> Tra
 
 def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     a = np.asarray(action, dtype=np.float64)
+    if a.shape == (1,) and shape == (1,):  # fast path of the single env
+        v = float(a[0])
+        if math.isfinite(v) and -1.0 - 1e-6 <= v <= 1.0 + 1e-6:
+            return a
     if a.shape != shape:
         raise ValueError(f"action has shape {a.shape}; expected {shape} (normalised steering in [-1, 1])")
     if not np.all(np.isfinite(a)):
@@ -119,19 +124,19 @@ class TractorTrailerEnv(gym.Env):
         self.core.reset_one(0, options)
         self._ready = True
         self._trail = []
-        return self.core.last_obs[0].copy(), self.core.info_one(0, None)
+        return self.core.last_obs[0].copy(), self.core.info_one(0, False)
 
     def step(self, action: Any):
         if not self._ready:
             raise RuntimeError("step() called before reset() (or after the episode ended): call reset()")
         a = _check_action(action, self.action_space.shape)
-        obs, reward, terminated, info = self.core.step(a.reshape(1))
+        obs, reward, terminated = self.core.step(a.reshape(1))
         if terminated[0]:
             self._ready = False
         if self.render_mode == "human":
             self.render()
         return (obs[0].copy(), float(reward[0]), bool(terminated[0]), False,
-                self.core.info_one(0, info))
+                self.core.info_one(0, True))
 
     def render(self):
         if self.render_mode is None:
@@ -201,7 +206,8 @@ class TractorTrailerVectorEnv(VectorEnv):
         if not self._ready:
             raise RuntimeError("step() called before reset(): call reset()")
         a = _check_action(actions, (self.num_envs, 1))[:, 0]
-        obs, reward, terminated, info = self.core.step(a)
+        obs, reward, terminated = self.core.step(a)
+        obs, reward, info = obs.copy(), reward.copy(), self.core.step_info()
         truncated = (np.zeros(self.num_envs, dtype=bool) if self.max_episode_steps is None
                      else (self.core.t >= self.max_episode_steps) & ~terminated)
         infos = self._infos(info)
