@@ -179,13 +179,20 @@ def plant_vector(p: VehicleParams, cfg: PlantConfig, mu: float | None = None) ->
 @jitable
 def _body_forces(psi, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct,
                  fzf, fzr, fzt, mu, xw, tyre):
+    """See :func:`_body_forces_cs` (this form computes ``cos psi``, ``sin psi`` itself)."""
+    return _body_forces_cs(np.cos(psi), np.sin(psi), U, v, r1, r2, dl, bf, br, bt, fw, a, b, d,
+                           e, h, cf, cr, ct, fzf, fzr, fzt, mu, xw, tyre)
+
+
+@jitable
+def _body_forces_cs(c, s, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct,
+                    fzf, fzr, fzt, mu, xw, tyre):
     """Axle forces resolved on the bodies, and the trailer cg velocity (scalars or arrays).
 
     Returns ``(F1x, F1y, N1, F2x, F2y, N2, u2, v2, fxf, fyf, fxr, fyr, fxt, fyt)``: body 1
     (tractor, tractor axes, moment about its cg), body 2 (trailer, trailer axes), the trailer
     cg velocity and the wheel-frame forces of each axle.
     """
-    c, s = np.cos(psi), np.sin(psi)
     cd, sd = np.cos(dl), np.sin(dl)
     vfy_b = v + a * r1  # front axle lateral velocity, tractor axes
     fxf, fyf = axle_force(tyre, U * cd + vfy_b * sd, -U * sd + vfy_b * cd, fzf, cf, mu, bf)
@@ -210,10 +217,10 @@ def _accelerations(psi, U, v, r1, r2, dl, bf, br, bt, fw, hold, m1, I1, a, b, d,
     The symmetric 3x3 system for ``(vdot, r1dot, r2dot)`` is solved by cofactors after the
     ``u`` row is eliminated (Schur complement); with ``hold = 1`` that row is dropped.
     """
-    F1x, F1y, N1, F2x, F2y, N2, u2, v2, _, _, _, _, _, _ = _body_forces(
-        psi, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct, fzf, fzr, fzt, mu,
-        xw, tyre)
     c, s = np.cos(psi), np.sin(psi)
+    F1x, F1y, N1, F2x, F2y, N2, u2, v2, _, _, _, _, _, _ = _body_forces_cs(
+        c, s, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct, fzf, fzr, fzt, mu,
+        xw, tyre)
     # trailer cg acceleration = J wdot + (b2x, b2y), trailer axes
     b2x = -v2 * r1 + e * r2 * (r2 - r1)
     b2y = u2 * r1

@@ -49,8 +49,9 @@ N_Z = len(Z)
 @jitable
 def lane_rhs(U, v, r1, ey, epsi, kappa):
     """Frenet kinematics of the tractor cg: ``(sdot, e_ydot, e_psidot)``."""
-    sdot = (U * np.cos(epsi) - v * np.sin(epsi)) / (1.0 - kappa * ey)
-    return sdot, U * np.sin(epsi) + v * np.cos(epsi), r1 - kappa * sdot
+    ce, se = np.cos(epsi), np.sin(epsi)
+    sdot = (U * ce - v * se) / (1.0 - kappa * ey)
+    return sdot, U * se + v * ce, r1 - kappa * sdot
 
 
 def curvature_at(K: np.ndarray, s: np.ndarray, ds: float) -> np.ndarray:

@@ -109,6 +109,9 @@ class BatchCore:
         self.lo64, self.hi64 = self.obs_lo.astype(np.float64), self.obs_hi.astype(np.float64)
         self.prev_t = np.asarray(cfg.preview_times, dtype=np.float64)
         self.res = np.zeros((n, task.N_R))
+        #: per-env episode quantities as arrays (vector-env infos); NaN where not applicable
+        self.episode_arrays = {k: np.full(n, np.nan) for k in
+                               ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e")}
         self.cls = np.zeros(n, dtype=np.int64)
         crit = jk.JackknifeCriteria()
         c = np.zeros(task.N_C)
@@ -219,6 +222,9 @@ class BatchCore:
             "gust": tuple(self.gust[i]) if gust_on else None,
             "brake": brake if brake_on else None,
         }
+        for key, arr in self.episode_arrays.items():
+            val = self.episode[i][key]
+            arr[i] = np.nan if val is None else val
         self.prev_art_err[i] = task.observe_row(i, self.Zs, self.ay, self.speed0, self.K,
                                                 self._noise(np.array([i])),
                                                 self.consts, self.prev_t, self.lo64, self.hi64,

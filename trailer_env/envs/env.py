@@ -213,8 +213,10 @@ class TractorTrailerVectorEnv(VectorEnv):
         infos = self._infos(info)
         done = np.nonzero(terminated | truncated)[0]
         if done.size:
-            infos["final_obs"] = np.array([obs[i].copy() if i in set(done) else None
-                                           for i in range(self.num_envs)], dtype=object)
+            final_obs = np.empty(self.num_envs, dtype=object)
+            for i in done:
+                final_obs[i] = obs[i].copy()
+            infos["final_obs"] = final_obs
             infos["_final_obs"] = terminated | truncated
             infos["final_info"] = {k: v.copy() for k, v in infos.items()
                                    if not k.startswith("final") and not k.startswith("_final")}
@@ -229,9 +231,8 @@ class TractorTrailerVectorEnv(VectorEnv):
         out: dict[str, Any] = {}
         if info is not None:
             out.update({k: np.asarray(v).copy() for k, v in info.items()})
-        ep = self.core.episode
-        for key in ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e"):
-            out[key] = np.array([np.nan if e[key] is None else e[key] for e in ep], dtype=np.float64)
+        for key, arr in self.core.episode_arrays.items():
+            out[key] = arr.copy()
         for k, v in self.core.true_state(np.arange(self.num_envs)).items():
             out[f"state_{k}"] = v.copy()
         return out
