@@ -351,6 +351,10 @@ def register_subcommand(name: str, add_parser: AddParser) -> None:
     SUBCOMMANDS.append((name, add_parser))
 
 
+from trailer_env import cli_bench as _cli_bench  # noqa: E402  (bench, evaluate)
+_cli_bench.register(register_subcommand)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every registered subcommand."""
     parser = argparse.ArgumentParser(prog=PROG, description="Tractor-semitrailer dynamics (thesis "
