@@ -450,3 +450,19 @@ def test_speed_must_be_positive():
     for U in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="forward speed U"):
             linear.state_space(MACK, U)
+
+
+def test_expm_small_matches_scipy():
+    from scipy.linalg import expm
+
+    from trailer_env.linear import expm_small, lane_model
+
+    rng = np.random.default_rng(0)
+    for scale in (1e-3, 0.3, 3.0, 40.0):
+        M = rng.standard_normal((10, 10)) * scale
+        ref = expm(M)
+        assert np.allclose(expm_small(M), ref, rtol=1e-11, atol=1e-13 * np.abs(ref).max())
+    A, B = lane_model(MACK, 25.0, 0.05)
+    blk = np.zeros((10, 10))
+    blk[:7, :7], blk[:7, 7:] = A * 0.1, B * 0.1
+    assert np.allclose(expm_small(blk), expm(blk), rtol=1e-12, atol=1e-14)
