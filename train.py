@@ -65,6 +65,11 @@ class Args:
     """Entropy bonus coefficient."""
     net_arch: str = "64,64"
     """Hidden layer sizes of the policy and value MLPs, comma separated."""
+    residual: str = "none"
+    """Base controller under a residual policy: "none" (plain PPO) or "lqr" (PPO learns a
+    bounded correction to the LQR's action, see agents/residual.py)."""
+    residual_scale: float = 0.5
+    """Authority of the residual correction: action = clip(base + scale * ppo, -1, 1)."""
     vec_normalize: bool = True
     """Normalise observations and rewards with VecNormalize (statistics saved to vecnormalize.pkl)."""
     hyperparams_yaml: str = ""
@@ -274,7 +279,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     tb_dir = run_dir / "tb"
 
+    from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
+
     venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs)
+    cfg = gym.make(args.env_id).unwrapped.config
+    base = make_base(args.residual, cfg)
+    if base is not None:
+        venv = ResidualVecEnv(venv, base, args.residual_scale)
     if args.resume:
         steps, model_path, vn_path = latest_checkpoint(ckpt_dir)
         env = VecNormalize.load(str(vn_path), venv) if vn_path is not None else venv
@@ -352,10 +363,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     # ---------------------------------------------------------------- evaluation
     if vecnorm is not None:
         vecnorm.training, vecnorm.norm_reward = False, False
-    cfg = gym.make(args.env_id).unwrapped.config
     seeds = eval_seeds(args.eval_episodes)
-    controllers = {"ppo": NormalizedPolicy(model, vecnorm), "zero": make_controller("zero", cfg),
-                   "pd": make_controller("pd", cfg)}
+    policy = NormalizedPolicy(model, vecnorm)
+    if base is not None:
+        policy = ResidualPolicy(policy, base, args.residual_scale)
+    controllers = {"ppo": policy, "zero": make_controller("zero", cfg),
+                   "pd": make_controller("pd", cfg), "lqr": make_base("lqr", cfg)}
     evals = {"env_id": args.env_id, "episodes": len(seeds), "seeds": seeds,
              "num_timesteps": int(model.num_timesteps), "train_fps": fps,
              "controllers": {k: evaluate(c, args.env_id, seeds) for k, c in controllers.items()}}

@@ -260,7 +260,29 @@ def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str) -> Any:
         vn.training, vn.norm_reward = False, False
     else:
         env.close()
-    return NormalizedPolicy(model, vn)
+    policy = NormalizedPolicy(model, vn)
+    meta = _residual_meta(model_path)
+    if meta is not None:
+        from agents.residual import ResidualPolicy, make_base
+
+        base_name, scale = meta
+        if base_name != "none":
+            policy = ResidualPolicy(policy, make_base(base_name, _env_config(env_id)), scale)
+    return policy
+
+
+def _residual_meta(model_path: Path) -> tuple[str, float] | None:
+    """``(base, scale)`` of a residual policy from the run's ``args.json`` or ``<stem>.json``."""
+    import json
+
+    for cand in (model_path.with_suffix(".json"), model_path.with_name("args.json")):
+        if cand.exists():
+            try:
+                args = json.loads(cand.read_text()).get("args", {})
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"cannot read training arguments {cand}: {exc}") from None
+            return str(args.get("residual", "none")), float(args.get("residual_scale", 0.5))
+    return None
 
 
 def load_controller(name_or_path: str, env_id: str) -> Any:

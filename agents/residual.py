@@ -1,0 +1,71 @@
+"""Residual policies: a learned correction added to a classical controller's action.
+
+``a = clip(a_base(obs) + scale * a_ppo(obs), -1, 1)`` with ``a_base`` the LQR of
+:mod:`agents.lqr`.  PPO then learns what the linear design misses (tyre saturation, load,
+braking events) instead of relearning lane keeping from scratch; ``scale`` bounds its
+authority.  The wrapper sits *below* ``VecNormalize`` during training (the base controller sees
+the raw observation), and :class:`ResidualPolicy` reproduces the composition at evaluation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+BASES = ("none", "lqr")
+
+
+def make_base(name: str, env_config: Any) -> Any | None:
+    """The base controller called ``name`` (``none`` gives ``None``)."""
+    if name == "none":
+        return None
+    if name == "lqr":
+        from agents.lqr import LQRController
+
+        return LQRController(env_config)
+    raise ValueError(f"residual base {name!r}; choose one of {BASES}")
+
+
+class ResidualVecEnv(VecEnvWrapper):
+    """SB3 vec-env wrapper: the agent's action is a correction to ``base``'s action."""
+
+    def __init__(self, venv: Any, base: Any, scale: float):
+        super().__init__(venv)
+        if not (np.isfinite(scale) and 0.0 < scale <= 2.0):
+            raise ValueError(f"residual scale {scale!r} must be in (0, 2]")
+        self.base, self.scale = base, float(scale)
+        self._obs: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        self._obs = self.venv.reset()
+        return self._obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        base, _ = self.base.predict(self._obs)
+        total = np.clip(np.asarray(base, np.float32).reshape(actions.shape)
+                        + self.scale * np.asarray(actions, np.float32), -1.0, 1.0)
+        self.venv.step_async(total.astype(np.float32))
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs = obs  # after an autoreset this is the new episode's first observation
+        return obs, rewards, dones, infos
+
+
+class ResidualPolicy:
+    """``predict`` of base + scale * learned correction (same composition as training)."""
+
+    def __init__(self, learned: Any, base: Any, scale: float):
+        self.learned, self.base, self.scale = learned, base, float(scale)
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        corr, state = self.learned.predict(obs, state=state, episode_start=episode_start,
+                                           deterministic=deterministic)
+        base, _ = self.base.predict(obs)
+        out = np.clip(np.asarray(base, np.float32).reshape(np.shape(corr))
+                      + self.scale * np.asarray(corr, np.float32), -1.0, 1.0)
+        return out.astype(np.float32), state
