@@ -176,3 +176,9 @@ def test_figures(tmp_path, capsys):
             assert 10_000 < size < 400_000
     assert "| C_t/F_zt |" in (tmp_path / "similitude.md").read_text()
     assert capsys.readouterr().out.count("wrote ") == len(names)
+
+
+def test_train_subcommand_hands_over_to_train_py(capsys):
+    assert cli.main(["train", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--total-timesteps" in out and "--resume" in out

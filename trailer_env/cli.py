@@ -365,11 +365,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _train_script() -> Path:
+    """The repository's ``train.py`` (next to the package in a source checkout)."""
+    return Path(__file__).resolve().parents[1] / "train.py"
+
+
+def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``train ...``: listed in the help; :func:`main` hands its arguments to ``train.py``."""
+    p = subparsers.add_parser("train", help="train PPO (train.py; see trailer-env train --help)",
+                              add_help=False)
+    p.set_defaults(handler=lambda args: _run_train([]))
+    return p
+
+
+def _run_train(rest: Sequence[str]) -> int:
+    """``trailer-env train ARGS``: run ``train.py`` with its own argument parser."""
+    import runpy
+
+    script = _train_script()
+    if not script.exists():
+        print(f"{PROG} train: error: {script} not found; train from a source checkout", file=sys.stderr)
+        return 2
+    saved = sys.argv
+    sys.argv = [str(script), *rest]
+    try:
+        runpy.run_path(str(script), run_name="__main__")
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 0
+    finally:
+        sys.argv = saved
+    return 0
+
+
+register_subcommand("train", add_train_parser)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return the exit code (2 for bad input, 1 if output cannot be written).
 
     :param argv: arguments without the program name (default: ``sys.argv[1:]``)
     """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["train"]:  # train.py owns its arguments (one dataclass, see train.py --help)
+        return _run_train(argv[1:])
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
