@@ -70,6 +70,8 @@ class Args:
     bounded correction to the LQR's action, see agents/residual.py)."""
     residual_scale: float = 0.5
     """Authority of the residual correction: action = clip(base + scale * ppo, -1, 1)."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian policy (exploration noise)."""
     vec_normalize: bool = True
     """Normalise observations and rewards with VecNormalize (statistics saved to vecnormalize.pkl)."""
     hyperparams_yaml: str = ""
@@ -300,7 +302,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         model = PPO("MlpPolicy", env, learning_rate=args.learning_rate, n_steps=args.n_steps,
                     batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
                     gae_lambda=args.gae_lambda, clip_range=args.clip_range, ent_coef=args.ent_coef,
-                    policy_kwargs={"net_arch": {"pi": arch, "vf": arch}}, tensorboard_log=str(tb_dir),
+                    policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": args.log_std_init}, tensorboard_log=str(tb_dir),
                     device=args.device, seed=args.seed, verbose=0)
     env.seed(train_seed)  # after PPO's own set_random_seed (which would seed seed + i)
     vecnorm = env if isinstance(env, VecNormalize) else None
