@@ -57,7 +57,7 @@ LINEAR, NONLINEAR = trailer_env.ENV_IDS
 TEST_SEED_BASE = {LINEAR: 20_000_000, NONLINEAR: 20_000_000}
 MAX_TEST_EPISODES = 1_000_000
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models"
-CONTROLLER_NAMES = ("zero", "pd", "lqr", "ppo")
+CONTROLLER_NAMES = ("zero", "pd", "lqr", "ppo", "ppo_linear")
 
 
 def test_seeds(env_id: str, n: int) -> list[int]:
@@ -285,12 +285,16 @@ def _residual_meta(model_path: Path) -> tuple[str, float] | None:
     return None
 
 
+#: shipped baselines: ``ppo`` is the main one (trained on the nonlinear variant)
+SHIPPED_MODELS = {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo_linear": "ppo_linear"}
+
+
 def load_controller(name_or_path: str, env_id: str) -> Any:
     """A ``predict`` object: ``zero``, ``pd``, ``lqr``, ``ppo`` (shipped model) or a PPO path.
 
-    ``ppo`` loads ``agents/models/ppo_<linear|nonlinear>.zip`` for the env's model if shipped,
-    else the main baseline ``agents/models/ppo_nonlinear.zip``, with its sibling
-    ``<name>.vecnormalize.pkl``.  A path is a run directory of ``train.py`` (``model.zip`` and
+    ``ppo`` (or ``ppo_nonlinear``) loads the main baseline ``agents/models/ppo_nonlinear.zip``,
+    ``ppo_linear`` the one trained on the linear variant, each with its sibling
+    ``<name>.vecnormalize.pkl`` and ``<name>.json`` (training arguments).  A path is a run directory of ``train.py`` (``model.zip`` and
     ``vecnormalize.pkl``) or a model ``.zip`` (with an optional sibling
     ``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl``).  Unusable files raise ``ValueError``
     naming the file.
@@ -303,14 +307,13 @@ def load_controller(name_or_path: str, env_id: str) -> Any:
         from agents.lqr import LQRController
 
         return LQRController(cfg)
-    if key.lower() == "ppo":
-        variant = "linear" if cfg.model == "linear" else "nonlinear"
-        for stem in dict.fromkeys((f"ppo_{variant}", "ppo_nonlinear")):
-            zp = SHIPPED_MODEL_DIR / f"{stem}.zip"
-            if zp.exists():
-                return _load_ppo(zp, SHIPPED_MODEL_DIR / f"{stem}.vecnormalize.pkl", env_id)
-        raise ValueError(f"no shipped PPO model: {SHIPPED_MODEL_DIR / 'ppo_nonlinear.zip'} does not "
-                         "exist; train one with train.py and pass its run directory or model .zip")
+    if key.lower() in SHIPPED_MODELS:
+        stem = SHIPPED_MODELS[key.lower()]
+        zp = SHIPPED_MODEL_DIR / f"{stem}.zip"
+        if zp.exists():
+            return _load_ppo(zp, SHIPPED_MODEL_DIR / f"{stem}.vecnormalize.pkl", env_id)
+        raise ValueError(f"no shipped PPO model: {zp} does not exist; train one with train.py "
+                         "and pass its run directory or model .zip")
     path = Path(key)
     if path.is_dir():
         zp = path / "model.zip"

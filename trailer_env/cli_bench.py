@@ -97,9 +97,15 @@ def run_bench(args: argparse.Namespace) -> int:
     names = list(dict.fromkeys(args.controllers))
     controllers = {}
     for name in names:
-        label = name if name.lower() in ("zero", "pd", "lqr", "ppo") else Path(name).stem
-        if label == "model":
-            label = Path(name).resolve().parent.name
+        label, _, path = name.partition("=")  # LABEL=PATH names a run directory or model
+        if path:
+            name = path
+        elif name.lower() in ("zero", "pd", "lqr", "ppo", "ppo_linear", "ppo_nonlinear"):
+            label = name
+        else:
+            label = Path(name).stem
+            if label == "model":
+                label = Path(name).resolve().parent.name
         controllers[label] = load_controller(name, args.env)
     result = run_benchmark(args.env, controllers, args.episodes, scen, args.out,
                            progress=not args.no_progress, plots=not args.no_plots)
