@@ -65,12 +65,12 @@ class Args:
     """Entropy bonus coefficient."""
     net_arch: str = "64,64"
     """Hidden layer sizes of the policy and value MLPs, comma separated."""
-    residual: str = "none"
+    residual: str = "lqr"
     """Base controller under a residual policy: "none" (plain PPO) or "lqr" (PPO learns a
     bounded correction to the LQR's action, see agents/residual.py)."""
-    residual_scale: float = 0.5
+    residual_scale: float = 0.2
     """Authority of the residual correction: action = clip(base + scale * ppo, -1, 1)."""
-    log_std_init: float = 0.0
+    log_std_init: float = -1.0
     """Initial log standard deviation of the Gaussian policy (exploration noise)."""
     vec_normalize: bool = True
     """Normalise observations and rewards with VecNormalize (statistics saved to vecnormalize.pkl)."""
