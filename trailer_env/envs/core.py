@@ -113,6 +113,8 @@ class BatchCore:
         self.episode_arrays = {k: np.full(n, np.nan) for k in
                                ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e")}
         self.cls = np.zeros(n, dtype=np.int64)
+        self._zero_noise = np.zeros((n, 2))
+        self._all = np.arange(n)
         crit = jk.JackknifeCriteria()
         c = np.zeros(task.N_C)
         c[[task.C.DT, task.C.NSUB, task.C.STEER_CMD_MAX, task.C.STEER_MAX]] = (
@@ -233,12 +235,13 @@ class BatchCore:
     # ------------------------------------------------------------------------------ helpers
     def _noise(self, idx: np.ndarray) -> np.ndarray:
         """Sensor noise (N, 2) for envs ``idx`` drawn from their generators (zeros if noise-free)."""
-        noise = np.zeros((self.n, 2))
         cfg = self.cfg
-        if cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0:
-            for i in idx:
-                noise[i, 0] = cfg.articulation_noise * self.rngs[i].standard_normal()
-                noise[i, 1] = cfg.articulation_rate_noise * self.rngs[i].standard_normal()
+        if not (cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0):
+            return self._zero_noise  # read-only to the kernel
+        noise = np.zeros((self.n, 2))
+        for i in idx:
+            noise[i, 0] = cfg.articulation_noise * self.rngs[i].standard_normal()
+            noise[i, 1] = cfg.articulation_rate_noise * self.rngs[i].standard_normal()
         return noise
 
     def true_state(self, idx: np.ndarray) -> dict[str, np.ndarray]:
@@ -260,7 +263,7 @@ class BatchCore:
         Returns ``obs, reward, terminated, info`` (arrays over the batch).
         """
         a = np.ascontiguousarray(actions, dtype=np.float64)
-        noise = self._noise(np.arange(self.n))
+        noise = self._noise(self._all)
         task.step_batch((self.Zs, a, self.prev_action, self.prev_art_err, self.t, self.ay,
                          self.gust, self.brake, self.P, self.K, self.Ad, self.Bd, self.Arow,
                          self.Brow, self.speed0, self.hist, self.hist_len, noise, self.consts,
@@ -269,11 +272,12 @@ class BatchCore:
         res = self.res
         reason = res[:, task.R.REASON].astype(np.int64)
         terminated = reason > 0
-        cls = np.zeros(self.n, dtype=np.int64)
-        for i in np.nonzero(reason == 1)[0]:
-            cls[i] = int(self.classify(i))
-        cls[reason == 2] = int(jk.Event.SPIN_OUT)
-        self.cls = cls
+        cls = self.cls
+        cls[:] = 0
+        if terminated.any():
+            for i in np.nonzero(reason == 1)[0]:
+                cls[i] = int(self.classify(i))
+            cls[reason == 2] = int(jk.Event.SPIN_OUT)
         return self.last_obs, res[:, task.R.REWARD], terminated
 
     def step_info(self) -> dict[str, np.ndarray]:
