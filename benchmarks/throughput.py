@@ -68,6 +68,27 @@ def vector_rate(env_id: str, n: int, env_steps: int) -> float:
     return n * reps / (time.perf_counter() - t0)
 
 
+STEADY = {"lane_limit": 5.0, "speed_range": (10.0, 12.0), "gust_probability": 0.0,
+          "brake_probability": 0.0, "kappa_max": 0.0, "psi0_range": (0.0, 0.0)}
+
+
+def vector_step_rate(env_id: str, n: int, env_steps: int) -> float:
+    """Env-steps per second of the vector env when no episode ends in the timing window.
+
+    Settings in :data:`STEADY` keep every episode alive for the 300 steps measured, so this is
+    the cost of a step alone (the random-action figure also pays for the resets).
+    """
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **STEADY)
+    venv.reset(seed=0)
+    a = np.zeros((n, 1), np.float32)
+    venv.step(a)
+    reps = min(250, max(3, env_steps // n))
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        venv.step(a)
+    return n * reps / (time.perf_counter() - t0)
+
+
 def vector_peak_memory(env_id: str, n: int) -> float:
     """Peak traced memory [MiB] of creating, resetting and stepping the vector env."""
     tracemalloc.start()
@@ -104,17 +125,36 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         return out
 
     venv.step_wait = timed
-    env = VecNormalize(venv, gamma=args.gamma)
+    inner_env = venv
+    base_time = [0.0]
+    if args.residual != "none":
+        from agents.residual import ResidualVecEnv, make_base
+
+        base = make_base(args.residual, gym.make(args.env_id).unwrapped.config)
+        predict = base.predict
+
+        def timed_predict(obs, *a, **k):
+            t = time.perf_counter()
+            out = predict(obs, *a, **k)
+            base_time[0] += time.perf_counter() - t
+            return out
+
+        base.predict = timed_predict
+        inner_env = ResidualVecEnv(venv, base, args.residual_scale)
+    env = VecNormalize(inner_env, gamma=args.gamma)
     arch = [int(x) for x in args.net_arch.split(",")]
     model = PPO("MlpPolicy", env, learning_rate=args.learning_rate, n_steps=args.n_steps,
                 batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
                 gae_lambda=args.gae_lambda, clip_range=args.clip_range, ent_coef=args.ent_coef,
-                policy_kwargs={"net_arch": arch}, seed=0, device="cpu", verbose=0)
+                policy_kwargs={"net_arch": arch, "log_std_init": args.log_std_init}, seed=0,
+                device="cpu", verbose=0)
     t0 = time.perf_counter()
     model.learn(steps)
     wall = time.perf_counter() - t0
     return {"steps": model.num_timesteps, "wall_s": wall, "env_s": spent[0],
-            "env_share": spent[0] / wall, "env_steps_per_s": model.num_timesteps / wall}
+            "env_share": spent[0] / wall, "base_controller_s": base_time[0],
+            "base_controller_share": base_time[0] / wall,
+            "env_steps_per_s": model.num_timesteps / wall}
 
 
 def import_time() -> float:
@@ -133,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     steps = 2000 if args.quick else 20000
     rep = 1 if args.quick else args.repeats
-    res: dict = {"single": {}, "vector": {}, "machine": {"cpus": os.cpu_count()}}
+    res: dict = {"single": {}, "vector": {}, "vector_step_only": {}, "machine": {"cpus": os.cpu_count()}}
     for eid in BASELINES + trailer_env.ENV_IDS:
         res["single"][eid] = statistics.median(single_env_rate(eid, steps) for _ in range(rep))
     cart = res["single"]["CartPole-v1"]
@@ -142,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
         for n in (1, 64, 1024, 4096):
             res["vector"][eid][n] = statistics.median(
                 vector_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep))
+        res["vector_step_only"][eid] = {
+            n: statistics.median(vector_step_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep))
+            for n in (1, 64, 1024, 4096)}
     res["peak_memory_mib_4096"] = {eid: vector_peak_memory(eid, 4096) for eid in trailer_env.ENV_IDS}
     res["ppo"] = ppo_env_share(4096 if args.quick else 32768)
     res["import_s"] = import_time()
@@ -152,13 +195,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{'vector env (env-steps/s)':42s} " + " ".join(f"{'N=' + str(n):>11s}" for n in (1, 64, 1024, 4096)))
     for eid, d in res["vector"].items():
         print(f"{eid:42s} " + " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096)))
+    print("step only (no resets in the window):")
+    for eid, d in res["vector_step_only"].items():
+        print(f"{eid:42s} " + " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096)))
     lin = trailer_env.ENV_IDS[0]
-    print(f"linear / nonlinear at N=4096: {res['vector'][lin][4096] / res['vector'][nl][4096]:.1f}x; "
-          f"nonlinear N=4096 / 1e6 target: {res['vector'][nl][4096] / 1e6:.2f}")
+    so = res["vector_step_only"]
+    print(f"step only, linear / nonlinear at N=4096: {so[lin][4096] / so[nl][4096]:.1f}x; "
+          f"nonlinear N=4096 / 1e6 target: {so[nl][4096] / 1e6:.2f} (random actions: "
+          f"{res['vector'][nl][4096] / 1e6:.2f})")
     print("peak memory at N=4096 [MiB]: " + ", ".join(f"{k}: {v:.1f}" for k, v in res["peak_memory_mib_4096"].items()))
     p = res["ppo"]
     print(f"PPO default config: {p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
-          f"of {p['wall_s']:.1f} s")
+          f"(+ LQR base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s")
     print(f"import trailer_env: {res['import_s']:.2f} s")
     if args.out:
         tmp = args.out + ".tmp"
