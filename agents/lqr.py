@@ -228,13 +228,24 @@ class LQRController(Controller):
         return d.K, d.P, d.eigs
 
     def _schedule(self, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        u = np.asarray(speed, dtype=np.float64)
+        """Gains at ``speed``: linear interpolation of the tables, the same arithmetic as
+        ``np.interp`` (slope times offset plus left value; clamped outside the grid) but with the
+        bracketing index found once for all tables."""
+        u = np.atleast_1d(np.asarray(speed, dtype=np.float64))
         g = self.speeds
+        j = np.clip(np.searchsorted(g, u, side="right") - 1, 0, g.size - 2)
+        lo, hi = u < g[0], u >= g[-1]
+        dx = (u - g[j])[:, None]
+        span = (g[j + 1] - g[j])[:, None]
 
         def interp(table: np.ndarray) -> np.ndarray:
-            return np.stack([np.interp(u, g, table[:, j]) for j in range(table.shape[1])], axis=-1)
+            t = table if table.ndim == 2 else table[:, None]
+            out = (t[j + 1] - t[j]) / span * dx + t[j]
+            out[lo] = t[0]
+            out[hi] = t[-1]
+            return out if table.ndim == 2 else out[:, 0]
 
-        return interp(self._K), interp(self._Nx), np.interp(u, g, self._Nu), interp(self._Arow)
+        return interp(self._K), interp(self._Nx), interp(self._Nu), interp(self._Arow)
 
     # ---------------------------------------------------------------------------- control
     def estimate_state(self, obs: np.ndarray) -> np.ndarray:
@@ -269,6 +280,16 @@ class LQRController(Controller):
         x = self.estimate_state(obs)
         delta = self.command(x, obs[:, i["speed"]], obs[:, i["kappa_0"]])
         return delta / self.config.steer_cmd_max
+
+    def _schedule_reference(self, speed: np.ndarray):
+        """``np.interp`` per table column (the definition :meth:`_schedule` reproduces; tests)."""
+        u = np.asarray(speed, dtype=np.float64)
+        g = self.speeds
+
+        def interp(table: np.ndarray) -> np.ndarray:
+            return np.stack([np.interp(u, g, table[:, j]) for j in range(table.shape[1])], axis=-1)
+
+        return interp(self._K), interp(self._Nx), np.interp(u, g, self._Nu), interp(self._Arow)
 
     def state_vector(self, state: dict[str, Any]) -> np.ndarray:
         """Lane-model state (7,) from the env's ``info["state"]`` dict (full-state feedback)."""

@@ -136,3 +136,13 @@ def test_keeps_straight_lane_at_low_speed(env_id, name):
     assert tr
     if name != "zero":
         assert abs(obs[0]) < 0.05
+
+
+def test_lqr_schedule_equals_np_interp_bitwise():
+    from agents.lqr import LQRController
+
+    ctl = LQRController()
+    rng = np.random.default_rng(0)
+    u = np.concatenate([rng.uniform(0.0, 50.0, 500), ctl.speeds, [ctl.speeds[0] - 1, ctl.speeds[-1] + 1]])
+    for fast, ref in zip(ctl._schedule(u), ctl._schedule_reference(u)):
+        assert np.array_equal(fast, ref)
