@@ -248,7 +248,7 @@ class LQRController(Controller):
         return interp(self._K), interp(self._Nx), interp(self._Nu), interp(self._Arow)
 
     # ---------------------------------------------------------------------------- control
-    def estimate_state(self, obs: np.ndarray) -> np.ndarray:
+    def estimate_state(self, obs: np.ndarray, sched: tuple | None = None) -> np.ndarray:
         """``x_hat`` (n, 7) from observations (n, n_obs): V1 from the accelerometer (see above)."""
         i = self.idx
         obs = np.asarray(obs, dtype=np.float64)
@@ -260,25 +260,33 @@ class LQRController(Controller):
         x[:, LaneState.PSI] = obs[:, i["psi"]]
         x[:, LaneState.DELTA] = obs[:, i["delta"]]
         u = np.maximum(obs[:, i["speed"]], self.speeds[0])
-        _, _, _, arow = self._schedule(u)
+        _, _, _, arow = self._schedule(u) if sched is None else sched
         rest = np.sum(arow * x, axis=1)  # x[V1] = 0 here
         x[:, LaneState.V1] = (obs[:, i["ay"]] - u * x[:, LaneState.R1] - rest) / arow[:, LaneState.V1]
         return x
 
-    def command(self, x: np.ndarray, speed: np.ndarray | float, kappa: np.ndarray | float = 0.0
-                ) -> np.ndarray:
+    def command(self, x: np.ndarray, speed: np.ndarray | float, kappa: np.ndarray | float = 0.0,
+                sched: tuple | None = None) -> np.ndarray:
         """Road-wheel command [rad] ``u_ss - K (x - x_ss)`` for states ``x`` (n, 7) (full-state use)."""
         x = np.atleast_2d(np.asarray(x, dtype=np.float64))
         n = x.shape[0]
         u = np.broadcast_to(np.asarray(speed, dtype=np.float64), (n,))
         kap = np.broadcast_to(np.asarray(kappa, dtype=np.float64), (n,))
-        K, Nx, Nu, _ = self._schedule(u)
+        K, Nx, Nu, _ = self._schedule(u) if sched is None else sched
         return Nu * kap - np.sum(K * (x - Nx * kap[:, None]), axis=1)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         i = self.idx
-        x = self.estimate_state(obs)
-        delta = self.command(x, obs[:, i["speed"]], obs[:, i["kappa_0"]])
+        obs = np.asarray(obs, dtype=np.float64)
+        speed = obs[:, i["speed"]]
+        u = np.maximum(speed, self.speeds[0])
+        if np.array_equal(u, speed):  # one schedule serves the estimate and the command
+            sched = self._schedule(u)
+            x = self.estimate_state(obs, sched)
+            delta = self.command(x, speed, obs[:, i["kappa_0"]], sched)
+        else:
+            x = self.estimate_state(obs)
+            delta = self.command(x, speed, obs[:, i["kappa_0"]])
         return delta / self.config.steer_cmd_max
 
     def _schedule_reference(self, speed: np.ndarray):
