@@ -25,7 +25,6 @@ import argparse
 import ast
 import dataclasses
 import json
-import os
 import random
 import re
 import sys
@@ -195,19 +194,21 @@ def parse_args(argv: list[str] | None = None) -> Args:
 
 # ------------------------------------------------------------------------------- helpers
 def atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    """Write ``text`` to ``path`` atomically."""
+    from trailer_env._io import atomic_write
+
+    atomic_write(path, text)
 
 
 def save_model_atomic(model: Any, vecnorm: Any, model_path: Path, vecnorm_path: Path | None) -> None:
-    tmp = model_path.with_name(model_path.name + ".tmp")
-    model.save(tmp)
-    os.replace(tmp, model_path)
+    """Save the model (and the VecNormalize statistics) atomically."""
+    from trailer_env._io import atomic_path
+
+    with atomic_path(model_path, suffix=".zip") as tmp:
+        model.save(tmp)
     if vecnorm is not None and vecnorm_path is not None:
-        tmp = vecnorm_path.with_name(vecnorm_path.name + ".tmp")
-        vecnorm.save(str(tmp))
-        os.replace(tmp, vecnorm_path)
+        with atomic_path(vecnorm_path, suffix=".pkl") as tmp:
+            vecnorm.save(str(tmp))
 
 
 def checkpoint_paths(ckpt_dir: Path, steps: int) -> tuple[Path, Path]:

@@ -33,7 +33,6 @@ import csv
 import io
 import json
 import math
-import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +40,8 @@ from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
+
+from trailer_env._io import atomic_write as _atomic_write
 
 import trailer_env
 from agents.controllers import make_controller
@@ -379,15 +380,8 @@ def _clean(x: Any) -> Any:
 
 
 def atomic_write(path: Path, data: str | bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory + ``os.replace``."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    mode = "wb" if isinstance(data, bytes) else "w"
-    with open(tmp, mode, **({} if isinstance(data, bytes) else {"encoding": "utf-8", "newline": ""})) as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Write ``data`` to ``path`` atomically (see :func:`trailer_env._io.atomic_write`)."""
+    _atomic_write(path, data)
 
 
 def dumps(obj: Any) -> str:

@@ -24,7 +24,6 @@ from __future__ import annotations
 import functools
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -34,6 +33,7 @@ from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
 from trailer_env import kinematics
+from trailer_env._io import atomic_path
 from trailer_env.linear import LinState, state_space
 from trailer_env.params import VehicleParams
 
@@ -371,14 +371,6 @@ def trajectory_to_csv(traj: Trajectory, path: str | os.PathLike) -> Path:
     path = Path(path)
     data = np.column_stack([traj.t, traj.X, traj.Y, traj.x_hitch, traj.y_hitch, traj.x_trailer,
                             traj.y_trailer, traj.articulation])
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            np.savetxt(fh, data, fmt="%.12g", delimiter=",", header=",".join(CSV_COLUMNS), comments="")
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        np.savetxt(fh, data, fmt="%.12g", delimiter=",", header=",".join(CSV_COLUMNS), comments="")
     return path

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -23,6 +22,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from trailer_env import linear
+from trailer_env._io import atomic_path, atomic_write
 from trailer_env.manoeuvres import Trajectory, run_linear_manoeuvre
 from trailer_env.params import VehicleParams
 from trailer_env.presets import get_preset
@@ -57,17 +57,8 @@ def _new_figure(**kwargs: Any) -> Any:
 def _save(fig: Any, path: str | os.PathLike) -> Path:
     """Write ``fig`` as PNG to ``path`` atomically; return the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, format="png", dpi=DPI)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 
@@ -259,12 +250,7 @@ def make_figures(out_dir: str | os.PathLike, extra: Iterable[FigureBuilder] = ()
         written.append(plot_trajectory(traj, out / spec.filename, title=title))
     md = out / "similitude.md"
     table = similitude_table(full, scale, 15.0)
-    fd, tmp = tempfile.mkstemp(prefix=".similitude.", suffix=".md", dir=out)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(table.markdown)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, md)
-    written.append(md)
+    written.append(atomic_write(md, table.markdown))
     for builder in [*EXTRA_FIGURES, *extra]:
         written.extend(Path(p) for p in builder(out))
     return written

@@ -22,7 +22,7 @@ from enum import IntEnum
 import numpy as np
 
 from trailer_env._jitable import HAVE_NUMBA, jitable
-from trailer_env.nonlinear import N_INPUT, N_PARAM, N_STATE, PIdx, plant_rhs
+from trailer_env.nonlinear import N_INPUT, N_PARAM, N_STATE, plant_rhs
 from trailer_env.tyres import TyreModel
 
 

@@ -18,7 +18,7 @@ from trailer_env import sim
 from trailer_env._jitable import HAVE_NUMBA
 from trailer_env.envs import task
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
-from trailer_env.linear import LaneInput, LaneState, discretize, lane_model
+from trailer_env.linear import LaneState, discretize, lane_model
 from trailer_env.nonlinear import PIdx, PlantConfig, plant_vector
 from trailer_env.params import G, VehicleParams
 from trailer_env.payload import Payload, max_payload, trailer_with_payload
