@@ -41,6 +41,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from agents.evaluation import run_episode
 from trailer_env._io import atomic_write as _atomic_write
 
 import trailer_env
@@ -333,28 +334,6 @@ def load_controller(name_or_path: str, env_id: str) -> Any:
 # ---------------------------------------------------------------------------------------------
 # Running
 # ---------------------------------------------------------------------------------------------
-def run_episode(env: gym.Env, controller: Any, seed: int, options: dict[str, Any] | None = None
-                ) -> dict[str, Any]:
-    """One recorded episode: ``obs (T+1, n)``, ``actions (T,)``, ``rewards (T,)``, ``infos`` (T+1)."""
-    obs, info = env.reset(seed=int(seed), options=options)
-    observations, actions, rewards, infos = [obs], [], [], [info]
-    state, start = None, True
-    while True:
-        action, state = controller.predict(obs, state=state, episode_start=np.array([start]),
-                                           deterministic=True)
-        start = False
-        action = np.clip(np.asarray(action, dtype=np.float32).reshape(env.action_space.shape), -1, 1)
-        obs, reward, terminated, truncated, info = env.step(action)
-        observations.append(obs)
-        actions.append(float(action[0]))
-        rewards.append(float(reward))
-        infos.append(info)
-        if terminated or truncated:
-            break
-    return {"obs": np.array(observations), "actions": np.array(actions),
-            "rewards": np.array(rewards), "infos": infos}
-
-
 def measure(env: gym.Env, record: dict[str, Any]) -> dict[str, Any]:
     """:func:`agents.metrics.episode_metrics` of a recorded episode of ``env``."""
     u = env.unwrapped

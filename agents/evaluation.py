@@ -47,6 +47,28 @@ class NormalizedPolicy:
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
+def run_episode(env: gym.Env, controller: Any, seed: int, options: dict[str, Any] | None = None,
+                deterministic: bool = True) -> dict[str, Any]:
+    """One recorded episode: ``obs (T+1, n)``, ``actions (T,)``, ``rewards (T,)``, ``infos`` (T+1)."""
+    obs, info = env.reset(seed=int(seed), options=options)
+    observations, actions, rewards, infos = [obs], [], [], [info]
+    state, start = None, True
+    while True:
+        action, state = controller.predict(obs, state=state, episode_start=np.array([start]),
+                                           deterministic=deterministic)
+        start = False
+        action = np.clip(np.asarray(action, dtype=np.float32).reshape(env.action_space.shape), -1, 1)
+        obs, reward, terminated, truncated, info = env.step(action)
+        observations.append(obs)
+        actions.append(float(action[0]))
+        rewards.append(float(reward))
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return {"obs": np.array(observations), "actions": np.array(actions),
+            "rewards": np.array(rewards), "infos": infos}
+
+
 def evaluate(controller: Any, env_id: str, seeds: list[int], deterministic: bool = True,
              env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run one episode per seed with ``controller.predict``; summary statistics as a dict.
@@ -60,22 +82,10 @@ def evaluate(controller: Any, env_id: str, seeds: list[int], deterministic: bool
     returns, lengths, terms = [], [], []
     try:
         for s in seeds:
-            obs, _ = env.reset(seed=int(s))
-            total, n, term, state, start = 0.0, 0, "none", None, True
-            while True:
-                action, state = controller.predict(obs, state=state, episode_start=np.array([start]),
-                                                   deterministic=deterministic)
-                start = False
-                action = np.clip(np.asarray(action, dtype=np.float32).reshape(env.action_space.shape), -1, 1)
-                obs, reward, terminated, truncated, info = env.step(action)
-                total += float(reward)
-                n += 1
-                if terminated or truncated:
-                    term = info.get("termination", "none") if terminated else "none"
-                    break
-            returns.append(total)
-            lengths.append(n)
-            terms.append(str(term))
+            rec = run_episode(env, controller, s, deterministic=deterministic)
+            returns.append(sum(rec["rewards"].tolist()))  # sequential sum, as accumulated
+            lengths.append(len(rec["rewards"]))
+            terms.append(str(rec["infos"][-1].get("termination", "none")))
     finally:
         env.close()
     k = max(len(seeds), 1)

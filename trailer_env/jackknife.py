@@ -32,6 +32,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from trailer_env._jitable import jitable
 from trailer_env.nonlinear import NLState, PIdx, derivatives, diagnostics
 from trailer_env.tyres import TyreModel
 
@@ -70,16 +71,27 @@ def steady_articulation(P: np.ndarray, curvature) -> np.ndarray:
     return -l_eff * np.asarray(curvature)
 
 
+@jitable
+def articulation_limit_exceeded(psi, psi_ss, error_limit, absolute_limit):
+    """The terminal articulation test on plain numbers (shared with the env's task kernel)."""
+    return (np.abs(psi - psi_ss) > error_limit) | (np.abs(psi) > absolute_limit)
+
+
+@jitable
+def slip_limit_exceeded(u, v, tan_limit):
+    """``|atan(v / |u|)| > limit``, written ``|v| > tan(limit) |u|`` (no arctangent)."""
+    return np.abs(v) > tan_limit * np.abs(u)
+
+
 def articulation_exceeded(psi, psi_ss, criteria: JackknifeCriteria = JackknifeCriteria()):
     """Boolean (array): the terminal articulation definition is met."""
-    psi = np.asarray(psi)
-    return (np.abs(psi - psi_ss) > criteria.error_limit) | (np.abs(psi) > criteria.absolute_limit)
+    return articulation_limit_exceeded(np.asarray(psi), psi_ss, criteria.error_limit,
+                                       criteria.absolute_limit)
 
 
 def spun_out(u, v, criteria: JackknifeCriteria = JackknifeCriteria()):
     """Boolean (array): the tractor body slip angle exceeds the spin-out limit."""
-    # |atan(v / |u|)| > limit  <=>  |v| > tan(limit) |u|  (no arctangent: the same test as the env kernel)
-    return np.abs(v) > math.tan(criteria.spin_slip_limit) * np.abs(u)
+    return slip_limit_exceeded(u, v, math.tan(criteria.spin_slip_limit))
 
 
 def classify(psi_err: np.ndarray, tractor_heading_err: np.ndarray,

@@ -15,6 +15,7 @@ from enum import IntEnum
 import numpy as np
 
 from trailer_env._jitable import HAVE_NUMBA, jitable
+from trailer_env.jackknife import articulation_limit_exceeded, slip_limit_exceeded
 from trailer_env.sim import curvature_row, rk4_row
 
 
@@ -160,8 +161,8 @@ def task_row(r, Zs, A, prev_a, prev_art, t, ay, gust, brake, P, K, Ad, Bd, Arow,
     # termination from the true state
     psi_ss = -c[15] * kappa
     art_err = psi - psi_ss
-    jack = np.abs(art_err) > c[12] or np.abs(psi) > c[13]
-    spin = c[21] < 0.5 and np.abs(v) > c[14] * np.abs(u)
+    jack = articulation_limit_exceeded(psi, psi_ss, c[12], c[13])
+    spin = c[21] < 0.5 and slip_limit_exceeded(u, v, c[14])
     toff = ey - c[16] * np.sin(epsi) - c[17] * np.sin(epsi + psi) - 0.5 * kappa * c[18] * c[18]
     depart = np.abs(ey) > c[4] or np.abs(toff) > c[4]
     finite = True
