@@ -506,3 +506,47 @@ def test_random_episodes_are_finite(env_id):
 def test_many_random_episodes_are_finite(env_id):
     n, reasons = _random_episodes(env_id, 10_000, 256, seed=1)
     assert n >= 10_000 and reasons[1:].sum() > 0
+
+
+def _random_curvature_reference(rng, length, ds, kappa_max, straight=(40.0, 250.0),
+                                arc=(60.0, 300.0), transition=(20.0, 60.0)):
+    """The road generator written with ``rng.uniform`` and ``rng.choice`` (the oracle of the
+    cheaper draws in :func:`trailer_env.road.random_curvature`)."""
+    n = int(np.ceil(length / ds)) + 2
+    knots_s, knots_k = [0.0, 30.0], [0.0, 0.0]
+    s = 30.0
+    while s < length + ds:
+        s += rng.uniform(*straight)
+        knots_s.append(s)
+        knots_k.append(0.0)
+        k = 0.0 if kappa_max <= 0 else rng.uniform(0.3, 1.0) * kappa_max * rng.choice([-1.0, 1.0])
+        s += rng.uniform(*transition)
+        knots_s += [s]
+        knots_k += [k]
+        s += rng.uniform(*arc)
+        knots_s += [s]
+        knots_k += [k]
+        s += rng.uniform(*transition)
+        knots_s += [s]
+        knots_k += [0.0]
+    return np.interp(np.arange(n) * ds, knots_s, knots_k)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_random_road_equals_uniform_and_choice_draws(seed):
+    from trailer_env.road import random_curvature
+
+    kmax = (0.0, 0.001, 0.0025, 0.02)[seed % 4]
+    length = 500.0 + 37.0 * seed
+    ref = _random_curvature_reference(np.random.default_rng(seed), length, 2.0, kmax)
+    got = random_curvature(np.random.default_rng(seed), length, 2.0, kmax)
+    np.testing.assert_array_equal(got, ref)
+
+
+def test_cheap_uniform_draw_is_generator_uniform():
+    """The env draws ``lo + (hi - lo) * rng.random()`` for ``rng.uniform(lo, hi)``: same bits."""
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    for lo, hi in [(8.0, 30.0), (0.0, 1.0), (0.25, 1.0), (-0.3, 0.3), (-0.035, 0.035), (0.15, 1.0),
+                   (2.0, 20.0), (-1.0, 1.0), (1e-3, 7e4)]:
+        for _ in range(2000):
+            assert a.uniform(lo, hi) == lo + (hi - lo) * b.random()

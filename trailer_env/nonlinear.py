@@ -164,16 +164,16 @@ def plant_vector(p: VehicleParams, cfg: PlantConfig, mu: float | None = None) ->
     if cfg.load_dependent_stiffness:
         ref = cfg.fz_ref if cfg.fz_ref is not None else fz
         stiff = [float(load_dependent_stiffness(c, f, r)) for c, f, r in zip(stiff, fz, ref)]
-    vec = np.empty(N_PARAM)
-    vec[[PIdx.M1, PIdx.I1, PIdx.A, PIdx.B, PIdx.D]] = (p.m1, p.I1, p.a, p.b, p.d)
-    vec[[PIdx.M2, PIdx.I2, PIdx.E, PIdx.H]] = (p.m2, p.I2, p.e, p.h)
-    vec[[PIdx.CF, PIdx.CR, PIdx.CT]] = stiff
-    vec[[PIdx.FZF, PIdx.FZR, PIdx.FZT]] = [max(f, 0.0) for f in fz]
+    vec = [0.0] * N_PARAM  # filled by name; one array at the end (resets call this per episode)
+    vec[PIdx.M1], vec[PIdx.I1], vec[PIdx.A], vec[PIdx.B], vec[PIdx.D] = p.m1, p.I1, p.a, p.b, p.d
+    vec[PIdx.M2], vec[PIdx.I2], vec[PIdx.E], vec[PIdx.H] = p.m2, p.I2, p.e, p.h
+    vec[PIdx.CF], vec[PIdx.CR], vec[PIdx.CT] = stiff
+    vec[PIdx.FZF], vec[PIdx.FZR], vec[PIdx.FZT] = (max(f, 0.0) for f in fz)
     vec[PIdx.MU] = cfg.mu if mu is None else mu
     vec[PIdx.XW] = 0.5 * p.trailer_length if cfg.wind_cp is None else cfg.wind_cp
-    vec[[PIdx.STEER_MAX, PIdx.STEER_RATE, PIdx.STEER_TAU]] = (
+    vec[PIdx.STEER_MAX], vec[PIdx.STEER_RATE], vec[PIdx.STEER_TAU] = (
         cfg.steer_max, cfg.steer_rate_max, cfg.steer_tau)
-    return vec
+    return np.array(vec, dtype=np.float64)
 
 
 @jitable

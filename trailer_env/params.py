@@ -27,6 +27,19 @@ from typing import Any
 G = 9.81  # [m/s^2] gravitational acceleration (thesis Table D-3)
 
 
+_RANGED: dict[type, tuple[tuple[str, float, float, bool], ...]] = {}
+
+
+def _ranged_fields(cls: type) -> tuple[tuple[str, float, float, bool], ...]:
+    """``(name, lo, hi, lo_open)`` of every ranged field of ``cls`` (computed once per class)."""
+    table = _RANGED.get(cls)
+    if table is None:
+        table = tuple((f.name, f.metadata["range"][0], f.metadata["range"][1], f.metadata["lo_open"])
+                      for f in dataclasses.fields(cls) if "range" in f.metadata)
+        _RANGED[cls] = table
+    return table
+
+
 def _p(unit: str, lo: float, hi: float, doc: str, *, lo_open: bool = False) -> Any:
     """A dataclass field with unit, allowed closed (or half-open) range and description."""
     return field(metadata={"unit": unit, "range": (lo, hi), "lo_open": lo_open, "doc": doc})
@@ -63,20 +76,21 @@ class VehicleParams:
     trailer_width: float = _p("m", 0.0, 5.0, "trailer body width", lo_open=True)
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            if "range" not in f.metadata:
-                continue
-            value = getattr(self, f.name)
-            lo, hi = f.metadata["range"]
-            lo_open = f.metadata["lo_open"]
-            ok = (isinstance(value, numbers.Real) and not isinstance(value, bool)
-                  and math.isfinite(value))
-            ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
+        for name, lo, hi, lo_open in _ranged_fields(type(self)):
+            value = getattr(self, name)
+            # exact float (the common case) first; any other Real is checked the general way
+            if type(value) is float:
+                ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
+            else:
+                ok = (isinstance(value, numbers.Real) and not isinstance(value, bool)
+                      and math.isfinite(value))
+                ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
             if not ok:
+                md = {f.name: f.metadata for f in dataclasses.fields(self)}[name]
                 bracket = "(" if lo_open else "["
                 raise ValueError(
-                    f"{self.name}: parameter {f.name}={value!r} [{f.metadata['unit']}] "
-                    f"({f.metadata['doc']}) is outside the allowed range {bracket}{lo:g}, {hi:g}]"
+                    f"{self.name}: parameter {name}={value!r} [{md['unit']}] "
+                    f"({md['doc']}) is outside the allowed range {bracket}{lo:g}, {hi:g}]"
                 )
         if self.e + self.h <= 0.0:
             raise ValueError(

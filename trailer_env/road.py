@@ -22,19 +22,29 @@ def random_curvature(rng: np.random.Generator, length: float, ds: float, kappa_m
     """
     n = int(np.ceil(length / ds)) + 2
     knots_s, knots_k = [0.0, 30.0], [0.0, 0.0]
+    # draws in the order and with the bits of ``rng.uniform(lo, hi)`` / ``rng.choice([-1, 1])``
+    # (``lo + (hi - lo) * rng.random()`` and ``rng.integers(0, 2)`` are those very draws), cheaper
+    rand, integers = rng.random, rng.integers
+    s_lo, s_w = straight[0], straight[1] - straight[0]
+    a_lo, a_w = arc[0], arc[1] - arc[0]
+    t_lo, t_w = transition[0], transition[1] - transition[0]
     s = 30.0
     while s < length + ds:
-        s += rng.uniform(*straight)
+        s += s_lo + s_w * rand()
         knots_s.append(s)
         knots_k.append(0.0)
-        k = 0.0 if kappa_max <= 0 else rng.uniform(0.3, 1.0) * kappa_max * rng.choice([-1.0, 1.0])
-        s += rng.uniform(*transition)
+        if kappa_max <= 0:
+            k = 0.0
+        else:
+            mag = 0.3 + (1.0 - 0.3) * rand()
+            k = mag * kappa_max * (-1.0, 1.0)[int(integers(0, 2))]
+        s += t_lo + t_w * rand()
         knots_s.append(s)
         knots_k.append(k)
-        s += rng.uniform(*arc)
+        s += a_lo + a_w * rand()
         knots_s.append(s)
         knots_k.append(k)
-        s += rng.uniform(*transition)
+        s += t_lo + t_w * rand()
         knots_s.append(s)
         knots_k.append(0.0)
     grid = np.arange(n) * ds

@@ -65,6 +65,12 @@ def obs_bounds(cfg: TrailerEnvConfig) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+assert [r.name for r in task.R] == ["R_LANE", "R_ART", "R_STEER", "R_TERM", "REASON", "TRAILER_OFFSET",
+                                   "ART_ERR", "CMD", "WIND", "BRAKING", "REWARD"]  # info_one unpacks
+_REASON, _REWARD = int(task.R.REASON), int(task.R.REWARD)
+_EVENT_NAMES = {int(e): name for e, name in jk.EVENT_NAMES.items()}  #: by integer code
+
+
 class BatchCore:
     """N episodes of the lane-keeping task, advanced together."""
 
@@ -131,6 +137,10 @@ class BatchCore:
             cfg.articulation_bias, cfg.road_ds, 1.0 if self.linear else 0.0, self.tyre)
         self.consts = c
         self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
+        self._act = np.zeros(n)  #: actions of the step being taken (kernel input)
+        self._args = self._kernel_args(self._zero_noise)
+        self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
+        self._kern = task.batch_kernel(n, self.use_numba)
 
     # ------------------------------------------------------------------------------ reset
     def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:
@@ -141,26 +151,31 @@ class BatchCore:
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
         L = self.full.trailer_length
-        speed = rng.uniform(*cfg.speed_range)
+        rand = rng.random
+
+        def uniform(lo_hi: tuple[float, float]) -> float:
+            # the draw of rng.uniform(lo, hi), bit for bit (lo + (hi - lo) * next_double), cheaper
+            return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * rand()
+
+        speed = uniform(cfg.speed_range)
         mmax = max_payload(self.full)
         for _ in range(100):  # loads that would put the cg too near the axle are redrawn
-            mass = rng.uniform(*cfg.payload_fraction_range) * mmax
-            length = rng.uniform(*cfg.payload_length_fraction_range) * L
-            front = rng.uniform(0.0, 1.0) * (L - length)
+            mass = uniform(cfg.payload_fraction_range) * mmax
+            length = uniform(cfg.payload_length_fraction_range) * L
+            front = rand() * (L - length)
             p = trailer_with_payload(self.full, Payload(mass, front, length))
             if p.h >= cfg.min_cg_ahead_of_axle:
                 break
-        mu = rng.uniform(*cfg.mu_range)
+        mu = uniform(cfg.mu_range)
         road_seed = int(rng.integers(2**63 - 1))
-        ey0, epsi0, psi0 = (rng.uniform(*cfg.ey0_range), rng.uniform(*cfg.epsi0_range),
-                            rng.uniform(*cfg.psi0_range))
-        gust_on = rng.uniform() < cfg.gust_probability
-        gust = (rng.uniform(*cfg.event_window), rng.uniform(*cfg.gust_duration_range),
-                rng.uniform(-1.0, 1.0) * cfg.gust_force_max)
-        brake_on = (not self.linear) and rng.uniform() < cfg.brake_probability
-        brake_axle = "trailer" if rng.uniform() < cfg.brake_trailer_share else "drive"
-        brake = (rng.uniform(*cfg.event_window), rng.uniform(*cfg.brake_duration_range), brake_axle,
-                 rng.uniform(*cfg.brake_demand_range))
+        ey0, epsi0, psi0 = uniform(cfg.ey0_range), uniform(cfg.epsi0_range), uniform(cfg.psi0_range)
+        gust_on = rand() < cfg.gust_probability
+        gust = (uniform(cfg.event_window), uniform(cfg.gust_duration_range),
+                (-1.0 + 2.0 * rand()) * cfg.gust_force_max)
+        brake_on = (not self.linear) and rand() < cfg.brake_probability
+        brake_axle = "trailer" if rand() < cfg.brake_trailer_share else "drive"
+        brake = (uniform(cfg.event_window), uniform(cfg.brake_duration_range), brake_axle,
+                 uniform(cfg.brake_demand_range))
         # scripted overrides
         speed = float(opts.get("speed", speed))
         if any(k in opts for k in ("payload_mass", "payload_front", "payload_length")):
@@ -210,8 +225,8 @@ class BatchCore:
         else:
             self.P[i] = plant_vector(p, self.plant_cfg, mu)
             z = self.Zs[i]
-            z[[sim.Z.Y, sim.Z.THETA1, sim.Z.PSI, sim.Z.U]] = (ey0, epsi0, psi0, speed)
-            z[[sim.Z.EY, sim.Z.EPSI]] = (ey0, epsi0)
+            z[sim.Z.Y], z[sim.Z.THETA1], z[sim.Z.PSI], z[sim.Z.U] = ey0, epsi0, psi0, speed
+            z[sim.Z.EY], z[sim.Z.EPSI] = ey0, epsi0
         self.speed0[i] = speed
         self.t[i] = 0
         self.prev_action[i] = 0.0
@@ -227,10 +242,9 @@ class BatchCore:
         for key, arr in self.episode_arrays.items():
             val = self.episode[i][key]
             arr[i] = np.nan if val is None else val
-        self.prev_art_err[i] = task.observe_row(i, self.Zs, self.ay, self.speed0, self.K,
-                                                self._noise(np.array([i])),
-                                                self.consts, self.prev_t, self.lo64, self.hi64,
-                                                self.last_obs)
+        self.prev_art_err[i] = task.observe(i, self.Zs, self.ay, self.speed0, self.K,
+                                            self._noise(np.array([i])), self.consts, self.prev_t,
+                                            self.lo64, self.hi64, self.last_obs, self.use_numba)
 
     # ------------------------------------------------------------------------------ helpers
     def _noise(self, idx: np.ndarray) -> np.ndarray:
@@ -257,18 +271,26 @@ class BatchCore:
                 "x": z[:, sim.Z.X], "y": z[:, sim.Z.Y], "theta1": z[:, sim.Z.THETA1]}
 
     # ------------------------------------------------------------------------------ step
+    def _kernel_args(self, noise: np.ndarray) -> tuple:
+        """The arrays of :func:`trailer_env.envs.task.task_row` (persistent; updated in place)."""
+        return (self.Zs, self._act, self.prev_action, self.prev_art_err, self.t, self.ay,
+                self.gust, self.brake, self.P, self.K, self.Ad, self.Bd, self.Arow, self.Brow,
+                self.speed0, self.hist, self.hist_len, noise, self.consts, self.prev_t,
+                self.lo64, self.hi64, self.last_obs, self.res)
+
+    def _run(self) -> None:
+        if self._noisy:
+            self._kern(*self._kernel_args(self._noise(self._all)))
+        else:
+            self._kern(*self._args)
+
     def step(self, actions: np.ndarray):
         """Advance every env one control step (:func:`trailer_env.envs.task.task_row`).
 
         Returns ``obs, reward, terminated, info`` (arrays over the batch).
         """
-        a = np.ascontiguousarray(actions, dtype=np.float64)
-        noise = self._noise(self._all)
-        task.step_batch((self.Zs, a, self.prev_action, self.prev_art_err, self.t, self.ay,
-                         self.gust, self.brake, self.P, self.K, self.Ad, self.Bd, self.Arow,
-                         self.Brow, self.speed0, self.hist, self.hist_len, noise, self.consts,
-                         self.prev_t, self.lo64, self.hi64, self.last_obs, self.res),
-                        self.use_numba)
+        self._act[:] = actions
+        self._run()
         res = self.res
         reason = res[:, task.R.REASON].astype(np.int64)
         terminated = reason > 0
@@ -279,6 +301,19 @@ class BatchCore:
                 cls[i] = int(self.classify(i))
             cls[reason == 2] = int(jk.Event.SPIN_OUT)
         return self.last_obs, res[:, task.R.REWARD], terminated
+
+    def step_one(self, action: float) -> tuple[float, bool]:
+        """:meth:`step` for a batch of one (the single env): ``(reward, terminated)``."""
+        self._act[0] = action
+        self._run()
+        r = self.res[0]
+        reason = int(r[_REASON])
+        self.cls[0] = 0
+        if reason == 1:
+            self.cls[0] = int(self.classify(0))
+        elif reason == 2:
+            self.cls[0] = int(jk.Event.SPIN_OUT)
+        return float(r[_REWARD]), reason > 0
 
     def step_info(self) -> dict[str, np.ndarray]:
         """Per-step info arrays of the last :meth:`step` (vector env convention)."""
@@ -303,7 +338,6 @@ class BatchCore:
 
     _STATE_KEYS_LIN = ("ey", "epsi", "v", "r1", "r2", "psi", "delta")
     _STATE_KEYS_NL = ("x", "y", "theta1", "psi", "u", "v", "r1", "r2", "delta", "s", "ey", "epsi")
-    _RES_KEYS = ("reward_lane", "reward_articulation", "reward_steer", "reward_terminal")
 
     def info_one(self, i: int, stepped: bool) -> dict[str, Any]:
         """The info dict of env ``i`` (single env convention), after reset or after a step."""
@@ -317,13 +351,13 @@ class BatchCore:
         info: dict[str, Any] = {"state": st, "episode": dict(self.episode[i]),
                                 "t": float(self.t[i]) * self.cfg.dt}
         if stepped:
-            r = self.res[i].tolist()
-            info.update(zip(self._RES_KEYS, r[:4]))
-            info["termination"] = TERMINATION_NAMES[int(r[task.R.REASON])]
-            info["jackknife_class"] = jk.EVENT_NAMES[jk.Event(int(self.cls[i]))]
-            info["trailer_offset"] = r[task.R.TRAILER_OFFSET]
-            info["articulation_error"] = r[task.R.ART_ERR]
-            info["steer_command"] = r[task.R.CMD]
-            info["wind_force"] = r[task.R.WIND]
-            info["braking"] = r[task.R.BRAKING] > 0.5
+            # unpacked in task.R order (checked at import); attribute look-ups cost more than the dict
+            lane, art, steer, term, reason, toff, art_err, cmd, wind, braking, _ = self.res[i].tolist()
+            info.update({
+                "reward_lane": lane, "reward_articulation": art, "reward_steer": steer,
+                "reward_terminal": term, "termination": TERMINATION_NAMES[int(reason)],
+                "jackknife_class": _EVENT_NAMES[int(self.cls[i])], "trailer_offset": toff,
+                "articulation_error": art_err, "steer_command": cmd, "wind_force": wind,
+                "braking": braking > 0.5,
+            })
         return info

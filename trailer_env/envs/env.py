@@ -22,12 +22,17 @@ def _make_config(config: TrailerEnvConfig | None, kwargs: dict[str, Any]) -> Tra
     return config if config is not None else TrailerEnvConfig.from_kwargs(**kwargs)
 
 
+def _single_action(action: Any) -> float:
+    """The single env's action as a float, validated like :func:`_check_action`."""
+    if type(action) is np.ndarray and action.shape == (1,):  # fast path
+        v = float(action[0])
+        if math.isfinite(v) and -1.0 - 1e-6 <= v <= 1.0 + 1e-6:
+            return v
+    return float(_check_action(action, (1,))[0])
+
+
 def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     a = np.asarray(action, dtype=np.float64)
-    if a.shape == (1,) and shape == (1,):  # fast path of the single env
-        v = float(a[0])
-        if math.isfinite(v) and -1.0 - 1e-6 <= v <= 1.0 + 1e-6:
-            return a
     if a.shape != shape:
         raise ValueError(f"action has shape {a.shape}; expected {shape} (normalised steering in [-1, 1])")
     if not np.all(np.isfinite(a)):
@@ -129,14 +134,12 @@ class TractorTrailerEnv(gym.Env):
     def step(self, action: Any):
         if not self._ready:
             raise RuntimeError("step() called before reset() (or after the episode ended): call reset()")
-        a = _check_action(action, self.action_space.shape)
-        obs, reward, terminated = self.core.step(a.reshape(1))
-        if terminated[0]:
+        reward, terminated = self.core.step_one(_single_action(action))
+        if terminated:
             self._ready = False
         if self.render_mode == "human":
             self.render()
-        return (obs[0].copy(), float(reward[0]), bool(terminated[0]), False,
-                self.core.info_one(0, True))
+        return self.core.last_obs[0].copy(), reward, terminated, False, self.core.info_one(0, True)
 
     def render(self):
         if self.render_mode is None:

@@ -225,18 +225,38 @@ def _build():  # pragma: no cover - compiled code is exercised through step_batc
 
     _KERNELS["serial"] = make(False)
     _KERNELS["parallel"] = make(True)
+    _KERNELS["observe"] = numba.njit(cache=True)(observe_row)
 
 
-def step_batch(arrays: tuple, use_numba: bool) -> None:
-    """Run :func:`task_row` for every env; ``arrays`` in :func:`task_row`'s order (without r, work)."""
-    n = arrays[0].shape[0]
+def observe(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs, use_numba: bool) -> float:
+    """:func:`observe_row` for env ``r`` (compiled with numba, else in Python; identical results)."""
     if use_numba:
         if not HAVE_NUMBA:
             raise ImportError("backend='numba' needs numba: pip install 'trailer-env[fast]'")
         if not _KERNELS:
             _build()
-        _KERNELS["parallel" if n >= PARALLEL_MIN_BATCH else "serial"](*arrays)
-        return
+        return _KERNELS["observe"](r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs)
+    return observe_row(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs)
+
+
+def batch_kernel(n: int, use_numba: bool):
+    """The function that runs :func:`task_row` for every env of a batch of ``n``: called with the
+    arrays of :func:`task_row`'s signature (without ``r`` and ``work``)."""
+    if use_numba:
+        if not HAVE_NUMBA:
+            raise ImportError("backend='numba' needs numba: pip install 'trailer-env[fast]'")
+        if not _KERNELS:
+            _build()
+        return _KERNELS["parallel" if n >= PARALLEL_MIN_BATCH else "serial"]
+    return _python_batch
+
+
+def _python_batch(*arrays) -> None:
     work = np.empty((6, 12))
-    for r in range(n):
+    for r in range(arrays[0].shape[0]):
         task_row(r, *arrays, work)
+
+
+def step_batch(arrays: tuple, use_numba: bool) -> None:
+    """Run :func:`task_row` for every env; ``arrays`` in :func:`task_row`'s order (without r, work)."""
+    batch_kernel(arrays[0].shape[0], use_numba)(*arrays)
