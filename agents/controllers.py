@@ -47,7 +47,10 @@ class Controller:
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
         """SB3 protocol: actions of shape ``(1,)`` or ``(n, 1)``, float32 in [-1, 1]; ``state`` passes through."""
         obs, single = _as_batch(observation)
-        a = np.clip(np.nan_to_num(self.act(obs), nan=0.0), -1.0, 1.0).astype(np.float32)[:, None]
+        # nan -> 0, +-inf -> +-1, the rest clipped to [-1, 1] (np.clip(np.nan_to_num(.)), cheaper)
+        a = np.minimum(np.maximum(self.act(obs), -1.0), 1.0)
+        a[np.isnan(a)] = 0.0
+        a = a.astype(np.float32)[:, None]
         return (a[0] if single else a), state
 
 

@@ -184,6 +184,12 @@ class LQRController(Controller):
         self._Nx = np.array([g.Nx for g in self.grid])
         self._Nu = np.array([g.Nu for g in self.grid])
         self._Arow = np.array([g.Arow for g in self.grid])
+        self._table = np.concatenate([self._K, self._Nx, self._Nu[:, None], self._Arow], axis=1)
+        self._slope = (self._table[1:] - self._table[:-1]) / np.diff(self.speeds)[:, None]
+        i = self.idx  # observed states: lane-model index <- observation index
+        self._x_cols = np.array([LaneState.EY, LaneState.EPSI, LaneState.R1, LaneState.PSI,
+                                 LaneState.DELTA])
+        self._obs_cols = np.array([i["ey"], i["epsi"], i["yaw_rate"], i["psi"], i["delta"]])
 
     # ---------------------------------------------------------------------------- design
     def trailer_offset_row(self) -> np.ndarray:
@@ -233,19 +239,16 @@ class LQRController(Controller):
         bracketing index found once for all tables."""
         u = np.atleast_1d(np.asarray(speed, dtype=np.float64))
         g = self.speeds
-        j = np.clip(np.searchsorted(g, u, side="right") - 1, 0, g.size - 2)
-        lo, hi = u < g[0], u >= g[-1]
+        j = np.minimum(np.maximum(np.searchsorted(g, u, side="right") - 1, 0), g.size - 2)
         dx = (u - g[j])[:, None]
-        span = (g[j + 1] - g[j])[:, None]
-
-        def interp(table: np.ndarray) -> np.ndarray:
-            t = table if table.ndim == 2 else table[:, None]
-            out = (t[j + 1] - t[j]) / span * dx + t[j]
+        t = self._table  # K | Nx | Nu | Arow side by side: one interpolation for all of them
+        out = self._slope[j] * dx + t[j]  # slope = (t[j+1] - t[j]) / (g[j+1] - g[j]), tabulated
+        lo, hi = u < g[0], u >= g[-1]
+        if lo.any():
             out[lo] = t[0]
+        if hi.any():
             out[hi] = t[-1]
-            return out if table.ndim == 2 else out[:, 0]
-
-        return interp(self._K), interp(self._Nx), interp(self._Nu), interp(self._Arow)
+        return out[:, :N_X], out[:, N_X:2 * N_X], out[:, 2 * N_X], out[:, 2 * N_X + 1:]
 
     # ---------------------------------------------------------------------------- control
     def estimate_state(self, obs: np.ndarray, sched: tuple | None = None) -> np.ndarray:
@@ -253,15 +256,11 @@ class LQRController(Controller):
         i = self.idx
         obs = np.asarray(obs, dtype=np.float64)
         x = np.zeros((obs.shape[0], N_X))
-        x[:, LaneState.EY] = obs[:, i["ey"]]
-        x[:, LaneState.EPSI] = obs[:, i["epsi"]]
-        x[:, LaneState.R1] = obs[:, i["yaw_rate"]]
+        x[:, self._x_cols] = obs[:, self._obs_cols]  # ey, epsi, r1, psi, delta
         x[:, LaneState.R2] = obs[:, i["yaw_rate"]] + obs[:, i["psi_rate"]]
-        x[:, LaneState.PSI] = obs[:, i["psi"]]
-        x[:, LaneState.DELTA] = obs[:, i["delta"]]
         u = np.maximum(obs[:, i["speed"]], self.speeds[0])
         _, _, _, arow = self._schedule(u) if sched is None else sched
-        rest = np.sum(arow * x, axis=1)  # x[V1] = 0 here
+        rest = (arow * x).sum(axis=1)  # x[V1] = 0 here
         x[:, LaneState.V1] = (obs[:, i["ay"]] - u * x[:, LaneState.R1] - rest) / arow[:, LaneState.V1]
         return x
 
@@ -270,10 +269,13 @@ class LQRController(Controller):
         """Road-wheel command [rad] ``u_ss - K (x - x_ss)`` for states ``x`` (n, 7) (full-state use)."""
         x = np.atleast_2d(np.asarray(x, dtype=np.float64))
         n = x.shape[0]
-        u = np.broadcast_to(np.asarray(speed, dtype=np.float64), (n,))
-        kap = np.broadcast_to(np.asarray(kappa, dtype=np.float64), (n,))
-        K, Nx, Nu, _ = self._schedule(u) if sched is None else sched
-        return Nu * kap - np.sum(K * (x - Nx * kap[:, None]), axis=1)
+        kap = np.asarray(kappa, dtype=np.float64)
+        if kap.shape != (n,):
+            kap = np.broadcast_to(kap, (n,))
+        if sched is None:
+            sched = self._schedule(np.broadcast_to(np.asarray(speed, dtype=np.float64), (n,)))
+        K, Nx, Nu, _ = sched
+        return Nu * kap - (K * (x - Nx * kap[:, None])).sum(axis=1)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         i = self.idx
