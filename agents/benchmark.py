@@ -23,6 +23,8 @@ Runner
     :func:`run_benchmark` runs every controller on the same seeds and scenarios with single
     envs, records every step, measures each episode with :func:`agents.metrics.episode_metrics`
     and writes ``episodes.csv``, ``aggregate.json``, ``aggregate.md``, ``suite.json`` and plots
+    (when ``lqr`` is among the controllers, every other one also gets ``vs_lqr``: the paired
+    comparison of returns on the same seeds, :func:`agents.metrics.paired_comparison`)
     (every file through a temporary file and ``os.replace``).  Deterministic: the same
     arguments give the same numbers.
 """
@@ -46,7 +48,7 @@ from trailer_env._io import atomic_write as _atomic_write
 
 import trailer_env
 from agents.controllers import make_controller
-from agents.metrics import NUMERIC_METRICS, aggregate, episode_metrics
+from agents.metrics import NUMERIC_METRICS, aggregate, episode_metrics, paired_comparison
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.linear import critical_speed
 from trailer_env.payload import Payload, max_payload, trailer_with_payload
@@ -60,6 +62,8 @@ TEST_SEED_BASE = {LINEAR: 20_000_000, NONLINEAR: 20_000_000}
 MAX_TEST_EPISODES = 1_000_000
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models"
 CONTROLLER_NAMES = ("zero", "pd", "lqr", "ppo", "ppo_linear")
+#: every other controller is also compared with this one episode by episode (``vs_lqr``)
+PAIRED_REFERENCE = "lqr"
 
 
 def test_seeds(env_id: str, n: int) -> list[int]:
@@ -427,6 +431,13 @@ def run_benchmark(env_id: str, controllers: dict[str, Any], episodes: int,
     finally:
         bar.close()
         env.close()
+    ref = PAIRED_REFERENCE if PAIRED_REFERENCE in result else None
+    if ref is not None:
+        ret = {c: [r["return"] for r in rows if r["controller"] == c and r["kind"] == "test"]
+               for c in result}
+        for cname in result:
+            if cname != ref:
+                result[cname]["vs_" + ref] = paired_comparison(ret[cname], ret[ref])
     result = _clean(result)
     suite = {"env_id": env_id, "test_seeds": seeds, "test_seed_base": TEST_SEED_BASE[env_id],
              "controllers": list(controllers),
@@ -468,6 +479,12 @@ def _ci(entry: dict[str, Any], key: str, nd: int = 2, scale: float = 1.0) -> str
     return s
 
 
+def _pval(p: float | None) -> str:
+    if p is None or not math.isfinite(p):
+        return "n/a"
+    return f"{p:.2g}" if p >= 1e-4 else f"{p:.1e}"
+
+
 def markdown(result: dict[str, Any], env_id: str) -> str:
     """The Markdown tables of ``aggregate.md`` (test suite, then scenarios)."""
     any_entry = next(iter(result.values()))
@@ -489,6 +506,21 @@ def markdown(result: dict[str, Any], env_id: str) -> str:
     if any(classes.values()):
         lines += ["", "Jackknife classes: " + "; ".join(
             f"{n}: " + (", ".join(f"{k} {v}" for k, v in c.items()) or "none") for n, c in classes.items())]
+    key = "vs_" + PAIRED_REFERENCE
+    paired = {n: e[key] for n, e in result.items() if key in e}
+    if paired:
+        lines += ["", f"### Paired against `{PAIRED_REFERENCE}` (same test seeds)", "",
+                  f"Return difference per episode (controller - {PAIRED_REFERENCE}): mean [95% "
+                  "paired bootstrap CI], median, episodes better / equal / worse, and the two-sided "
+                  "sign-test p-value of better against worse.", "",
+                  "| controller | mean difference | median difference | better / equal / worse | "
+                  "win rate % | sign test p |",
+                  "|---|---|---|---|---|---|"]
+        for name, c in paired.items():
+            ci = c["mean_diff_ci95"]
+            lines.append(f"| {name} | {c['mean_diff']:+.1f} [{ci[0]:+.1f}, {ci[1]:+.1f}] | "
+                         f"{c['median_diff']:+.2f} | {c['wins']} / {c['ties']} / {c['losses']} | "
+                         f"{100 * c['win_rate']:.0f} | {_pval(c['sign_test_p'])} |")
     scen = list(any_entry.get("scenarios", {}))
     if scen:
         lines += ["", "### Scenarios (one scripted episode each)", "",

@@ -61,7 +61,7 @@ from typing import Any, Sequence
 import numpy as np
 from scipy import stats
 
-__all__ = ["episode_metrics", "aggregate", "bootstrap_ci", "iqm", "NUMERIC_METRICS",
+__all__ = ["episode_metrics", "aggregate", "bootstrap_ci", "iqm", "paired_comparison", "NUMERIC_METRICS",
            "BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED"]
 
 BOOTSTRAP_RESAMPLES = 2000
@@ -176,6 +176,28 @@ def bootstrap_ci(x: Sequence[float], statistic=np.mean, resamples: int = BOOTSTR
     alpha = 0.5 * (1.0 - level)
     lo, hi = np.quantile(vals, [alpha, 1.0 - alpha])
     return [float(lo), float(hi)]
+
+
+def paired_comparison(a: Sequence[float], b: Sequence[float], tol: float = 1e-9) -> dict[str, Any]:
+    """Controller ``a`` against ``b`` on the same episodes (same seeds: common random numbers).
+
+    ``a[k]`` and ``b[k]`` are the returns of episode ``k``.  Returns the mean difference
+    ``a - b`` with its paired 95% percentile-bootstrap CI (seeds resampled, fixed generator),
+    the median difference, the counts of episodes where ``a`` is better / equal (``|a - b| <=
+    tol``) / worse, the win rate (better / all) and the two-sided exact sign-test p-value of
+    wins against losses (ties dropped; ``scipy.stats.binomtest``).
+    """
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1:
+        raise ValueError(f"paired returns need equal 1-D shapes, got {a.shape} and {b.shape}")
+    d = a - b
+    wins, losses = int(np.sum(d > tol)), int(np.sum(d < -tol))
+    ties = int(d.size - wins - losses)
+    p = float(stats.binomtest(wins, wins + losses, 0.5).pvalue) if wins + losses else math.nan
+    return {"episodes": int(d.size), "mean_diff": _mean(d), "mean_diff_ci95": bootstrap_ci(d),
+            "median_diff": float(np.median(d)) if d.size else math.nan,
+            "wins": wins, "ties": ties, "losses": losses,
+            "win_rate": wins / d.size if d.size else math.nan, "sign_test_p": p}
 
 
 def _mean(x: np.ndarray) -> float:

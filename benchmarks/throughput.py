@@ -72,13 +72,14 @@ STEADY = {"lane_limit": 5.0, "speed_range": (10.0, 12.0), "gust_probability": 0.
           "brake_probability": 0.0, "kappa_max": 0.0, "psi0_range": (0.0, 0.0)}
 
 
-def vector_step_rate(env_id: str, n: int, env_steps: int) -> float:
+def vector_step_rate(env_id: str, n: int, env_steps: int, **settings) -> float:
     """Env-steps per second of the vector env when no episode ends in the timing window.
 
     Settings in :data:`STEADY` keep every episode alive for the 300 steps measured, so this is
     the cost of a step alone (the random-action figure also pays for the resets).
     """
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **STEADY)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **{**STEADY, **settings})
     venv.reset(seed=0)
     a = np.zeros((n, 1), np.float32)
     venv.step(a)
@@ -87,6 +88,39 @@ def vector_step_rate(env_id: str, n: int, env_steps: int) -> float:
     for _ in range(reps):
         venv.step(a)
     return n * reps / (time.perf_counter() - t0)
+
+
+def rhs_cost_ns(evals: int = 2_000_000) -> float:
+    """Nanoseconds per compiled right-hand-side evaluation of the nonlinear plant (Fiala tyres),
+    one core; a control step at the default ``n_substeps = 5`` costs 21 of them."""
+    import numba
+
+    from trailer_env import sim
+    from trailer_env.envs.config import TrailerEnvConfig
+    from trailer_env.envs.core import BatchCore
+
+    core = BatchCore(TrailerEnvConfig(), 1, 300)
+    core.rngs[0] = np.random.default_rng(0)
+    core.reset_one(0)
+    z = core.Zs[0].copy()
+    z[[sim.Z.V, sim.Z.R1, sim.Z.R2, sim.Z.DELTA, sim.Z.PSI]] = (0.3, 0.05, 0.04, 0.01, 0.02)
+    u = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 1.0])
+    rhs = sim.rhs_row
+
+    @numba.njit
+    def loop(z, u, p, k, n):
+        out = np.empty(12)
+        acc = 0.0
+        for i in range(n):
+            z[sim.Z.EPSI] = 1e-9 * i  # a new argument every call
+            rhs(z, u, p, k, 2.0, 1, out)
+            acc += out[7]
+        return acc
+
+    loop(z, u, core.P[0], core.K[0], 10)
+    t0 = time.perf_counter()
+    loop(z, u, core.P[0], core.K[0], evals)
+    return (time.perf_counter() - t0) / evals * 1e9
 
 
 def vector_peak_memory(env_id: str, n: int) -> float:
@@ -185,13 +219,16 @@ def main(argv: list[str] | None = None) -> int:
         res["vector_step_only"][eid] = {
             n: statistics.median(vector_step_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep))
             for n in (1, 64, 1024, 4096)}
+    nl = trailer_env.ENV_IDS[1]
+    res["vector_step_only_nsub2"] = {4096: statistics.median(
+        vector_step_rate(nl, 4096, steps * 20, n_substeps=2) for _ in range(rep))}
+    res["rhs_ns"] = statistics.median(rhs_cost_ns(200_000 if args.quick else 2_000_000) for _ in range(rep))
     res["peak_memory_mib_4096"] = {eid: vector_peak_memory(eid, 4096) for eid in trailer_env.ENV_IDS}
     res["ppo"] = ppo_env_share(4096 if args.quick else 32768)
     res["import_s"] = import_time()
     print(f"{'single env (gym.make)':42s} {'steps/s':>12s} {'x CartPole':>10s}")
     for eid, v in res["single"].items():
         print(f"{eid:42s} {v:12.0f} {v / cart:10.2f}")
-    nl = trailer_env.ENV_IDS[1]
     print(f"\n{'vector env (env-steps/s)':42s} " + " ".join(f"{'N=' + str(n):>11s}" for n in (1, 64, 1024, 4096)))
     for eid, d in res["vector"].items():
         print(f"{eid:42s} " + " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096)))
@@ -203,6 +240,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"step only, linear / nonlinear at N=4096: {so[lin][4096] / so[nl][4096]:.1f}x; "
           f"nonlinear N=4096 / 1e6 target: {so[nl][4096] / 1e6:.2f} (random actions: "
           f"{res['vector'][nl][4096] / 1e6:.2f})")
+    ceiling = (os.cpu_count() or 1) / (21 * res["rhs_ns"] * 1e-9)
+    print(f"nonlinear N=4096 step only with n_substeps=2 (h = 0.05 s): "
+          f"{res['vector_step_only_nsub2'][4096]:.0f} env-steps/s")
+    print(f"one right-hand side: {res['rhs_ns']:.0f} ns; 21 per control step at n_substeps=5 -> "
+          f"ceiling {ceiling:.0f} env-steps/s on {os.cpu_count()} cores (physics alone)")
     print("peak memory at N=4096 [MiB]: " + ", ".join(f"{k}: {v:.1f}" for k, v in res["peak_memory_mib_4096"].items()))
     p = res["ppo"]
     print(f"PPO default config: {p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "

@@ -11,7 +11,7 @@ import pytest
 
 import trailer_env
 from agents import benchmark as B
-from agents.metrics import aggregate, bootstrap_ci, episode_metrics, iqm
+from agents.metrics import aggregate, bootstrap_ci, episode_metrics, iqm, paired_comparison
 from trailer_env.cli import main
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import obs_layout
@@ -84,6 +84,29 @@ def test_iqm_and_bootstrap():
     assert all(math.isnan(v) for v in bootstrap_ci([math.nan]))
 
 
+def test_paired_comparison_hand_cases():
+    a = [10.0, 12.0, 5.0, 7.0, 7.0]
+    b = [9.0, 10.0, 6.0, 7.0, 3.0]
+    c = paired_comparison(a, b)
+    assert (c["wins"], c["ties"], c["losses"]) == (3, 1, 1)
+    assert c["mean_diff"] == pytest.approx(1.2) and c["median_diff"] == pytest.approx(1.0)
+    assert c["win_rate"] == pytest.approx(0.6)
+    assert c["sign_test_p"] == pytest.approx(0.625)  # 2 * P(X >= 3 | n = 4, p = 1/2) = 2 * 5/16
+    lo, hi = c["mean_diff_ci95"]
+    assert lo <= 1.2 <= hi
+    # a constant offset: every episode better, the CI collapses on it, p = 2 / 2^n
+    d = paired_comparison(np.arange(12.0) + 0.5, np.arange(12.0))
+    assert d["wins"] == 12 and d["mean_diff_ci95"] == [0.5, 0.5]
+    assert d["sign_test_p"] == pytest.approx(2.0 / 2**12)
+    # paired, not pooled: a large common spread does not hide a small consistent gain
+    base = np.random.default_rng(0).normal(0.0, 100.0, 200)
+    e = paired_comparison(base + 1.0, base)
+    assert e["mean_diff_ci95"][0] > 0.9
+    assert bootstrap_ci(base + 1.0)[0] < np.mean(base)  # the unpaired CIs overlap
+    with pytest.raises(ValueError, match="equal 1-D shapes"):
+        paired_comparison([1.0, 2.0], [1.0])
+
+
 def test_aggregate_keys_and_rates():
     rows = [_synthetic(), _synthetic("jackknife"), _synthetic("lane_departure"), _synthetic()]
     agg = aggregate(rows)
@@ -144,6 +167,15 @@ def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
     rows = list(csv.DictReader((out / "episodes.csv").open()))
     assert len(rows) == 3 * (2 + 2)
     assert "| lqr |" in (out / "aggregate.md").read_text()
+    # paired comparison with the LQR, from the same episodes as the table
+    assert "vs_lqr" not in data["lqr"]
+    ret = {c: [float(r["return"]) for r in rows if r["controller"] == c and r["kind"] == "test"]
+           for c in data}
+    for c in ("zero", "pd"):
+        v = data[c]["vs_lqr"]
+        assert v["wins"] + v["ties"] + v["losses"] == 2
+        assert v["mean_diff"] == pytest.approx(np.mean(ret[c]) - np.mean(ret["lqr"]), abs=1e-4)
+    assert "Paired against `lqr`" in (out / "aggregate.md").read_text()
     assert not list(out.glob(".*tmp*"))  # no temporary files left
     code, out2 = _bench(tmp_path, "b", "--no-plots")
     assert code == 0
