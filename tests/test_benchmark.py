@@ -174,7 +174,9 @@ def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
     for c in ("zero", "pd"):
         v = data[c]["vs_lqr"]
         assert v["wins"] + v["ties"] + v["losses"] == 2
-        assert v["mean_diff"] == pytest.approx(np.mean(ret[c]) - np.mean(ret["lqr"]), abs=1e-4)
+        assert v["mean_diff"] == pytest.approx(data[c]["return_mean"] - data["lqr"]["return_mean"],
+                                               abs=1e-9)
+        assert v["wins"] == sum(x > y for x, y in zip(ret[c], ret["lqr"]))  # CSV: 6 digits
     assert "Paired against `lqr`" in (out / "aggregate.md").read_text()
     assert not list(out.glob(".*tmp*"))  # no temporary files left
     code, out2 = _bench(tmp_path, "b", "--no-plots")
