@@ -40,6 +40,9 @@ import numpy as np
 class Args:
     env_id: str = "trailer_env/TractorTrailerNonlinear-v0"
     """Gymnasium id of the environment to train on (``trailer_env/TractorTrailer-v0`` is the linear one)."""
+    env_kwargs: str = ""
+    """JSON object of env settings (fields of trailer_env.envs.config.TrailerEnvConfig) for the
+    training envs only, e.g. '{"speed_range": [16, 30]}'; eval.json always uses the env's defaults."""
     total_timesteps: int = 2_000_000
     """Total env steps (over all sub-envs) to train for; with ``--resume`` the total including the steps already done."""
     num_envs: int = 8
@@ -178,6 +181,23 @@ def _safe_eval_policy_kwargs(text: str) -> dict[str, Any]:
     return eval(text, {"__builtins__": {}}, {"dict": dict, "nn": nn, "list": list})  # noqa: S307
 
 
+def training_env_kwargs(text: str) -> dict[str, Any]:
+    """``--env-kwargs`` parsed and checked against :class:`TrailerEnvConfig` (lists -> tuples)."""
+    if not text.strip():
+        return {}
+    try:
+        kw = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--env-kwargs {text!r} is not valid JSON: {exc}") from None
+    if not isinstance(kw, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object of env settings, got {text!r}")
+    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in kw.items()}
+    from trailer_env.envs.config import TrailerEnvConfig
+
+    TrailerEnvConfig.from_kwargs(**kw)  # ValueError naming an unknown or out-of-range field
+    return kw
+
+
 def parse_args(argv: list[str] | None = None) -> Args:
     explicit = vars(build_parser().parse_args(argv))
     values: dict[str, Any] = {}
@@ -189,7 +209,9 @@ def parse_args(argv: list[str] | None = None) -> Args:
         if explicit.get("hyperparams_yaml"):
             apply_hyperparams_yaml(values, explicit["hyperparams_yaml"], env_id)
     values.update(explicit)
-    return Args(**values)
+    args = Args(**values)
+    training_env_kwargs(args.env_kwargs)  # fail before any work
+    return args
 
 
 # ------------------------------------------------------------------------------- helpers
@@ -284,9 +306,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
 
-    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs)
-    cfg = gym.make(args.env_id).unwrapped.config
-    base = make_base(args.residual, cfg)
+    env_kwargs = training_env_kwargs(args.env_kwargs)
+    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs, **env_kwargs)
+    cfg = gym.make(args.env_id).unwrapped.config  # the env's defaults: evaluation
+    base = make_base(args.residual, gym.make(args.env_id, **env_kwargs).unwrapped.config)
     if base is not None:
         venv = ResidualVecEnv(venv, base, args.residual_scale)
     if args.resume:

@@ -134,3 +134,49 @@ def test_pd_keeps_lane_linear_straight():
                 break
         assert t == 299 and trunc
         assert abs(info["state"]["ey"]) < 0.5
+
+
+def test_env_kwargs_parsed_and_checked():
+    sys.path.insert(0, str(ROOT))
+    import train
+
+    assert train.training_env_kwargs("") == {}
+    assert train.training_env_kwargs('{"speed_range": [16, 30], "mu_range": [0.2, 0.9]}') == {
+        "speed_range": (16, 30), "mu_range": (0.2, 0.9)}
+    with pytest.raises(ValueError, match="speed_range"):
+        train.parse_args(["--env-kwargs", '{"speed_range": [40, 30]}'])
+    with pytest.raises(ValueError, match="unknown setting"):
+        train.parse_args(["--env-kwargs", '{"bogus": 1}'])
+    with pytest.raises(ValueError, match="JSON object"):
+        train.parse_args(["--env-kwargs", "[1, 2]"])
+    with pytest.raises(ValueError, match="not valid JSON"):
+        train.parse_args(["--env-kwargs", "{speed_range: 3}"])
+
+
+def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
+    """train.py builds its training envs with the settings; eval.json uses the env's defaults."""
+    sys.path.insert(0, str(ROOT))
+    import train
+    from agents import sb3_vec
+
+    made = []
+    real = sb3_vec.make_sb3_vec_env
+
+    def spy(env_id, num_envs=8, **kw):
+        venv = real(env_id, num_envs=num_envs, **kw)
+        made.append((kw, venv))
+        return venv
+
+    monkeypatch.setattr(sb3_vec, "make_sb3_vec_env", spy)
+    ev = train.main([*TINY, "--out-dir", str(tmp_path), "--env-kwargs", '{"speed_range": [11, 12]}',
+                     "--residual", "none"])
+    (kw, venv), = made
+    assert kw == {"speed_range": (11, 12)}
+    assert venv.venv.unwrapped.config.speed_range == (11, 12)
+    (run,) = list(tmp_path.iterdir())
+    assert json.loads(json.loads((run / "args.json").read_text())["args"]["env_kwargs"]) == {
+        "speed_range": [11, 12]}
+    # evaluation on the default distribution: speeds outside the training range occur
+    env = gym.make(NONLINEAR)
+    speeds = [env.reset(seed=s)[1]["episode"]["speed"] for s in ev["seeds"]]
+    assert ev["controllers"]["ppo"]["seeds"] == ev["seeds"] and max(speeds) > 12.0
