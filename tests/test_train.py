@@ -153,6 +153,7 @@ def test_env_kwargs_parsed_and_checked():
         train.parse_args(["--env-kwargs", "{speed_range: 3}"])
 
 
+@pytest.mark.filterwarnings("ignore::tqdm.TqdmExperimentalWarning")  # SB3's rich progress bar
 def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
     """train.py builds its training envs with the settings; eval.json uses the env's defaults."""
     sys.path.insert(0, str(ROOT))
