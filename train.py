@@ -76,6 +76,9 @@ class Args:
     """Initial log standard deviation of the Gaussian policy (exploration noise)."""
     vec_normalize: bool = True
     """Normalise observations and rewards with VecNormalize (statistics saved to vecnormalize.pkl)."""
+    trailer_offset_weight: float = 0.0
+    """Training-reward shaping: subtract this times min((trailer-axle offset / lane_limit)^2, 1)
+    per step (the trailer axle's counterpart of the lane term); eval.json uses the env's reward."""
     hyperparams_yaml: str = ""
     """Optional RL-Zoo format YAML (top-level key = env id) overriding hyperparameters; explicit flags win."""
     out_dir: str = "runs"
@@ -307,7 +310,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
 
     env_kwargs = training_env_kwargs(args.env_kwargs)
-    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs, **env_kwargs)
+    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs,
+                            trailer_offset_weight=args.trailer_offset_weight, **env_kwargs)
     cfg = gym.make(args.env_id).unwrapped.config  # the env's defaults: evaluation
     base = make_base(args.residual, gym.make(args.env_id, **env_kwargs).unwrapped.config)
     if base is not None:

@@ -33,9 +33,16 @@ class SB3VecEnvAdapter(VecEnv):
 
     :param venv: the batched env (``gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")``
         or a :class:`~trailer_env.envs.env.TractorTrailerVectorEnv`).
+    :param trailer_offset_weight: training-reward shaping ``w >= 0``: the reward handed to the
+        learner is the env's reward minus ``w * min((trailer_offset / lane_limit)^2, 1)`` (the
+        trailer axle's counterpart of the env's lane term).  The episode statistics
+        (``info["episode"]``, ``ep_rew_mean``) stay the env's own return.
     """
 
-    def __init__(self, venv: gym.vector.VectorEnv):
+    def __init__(self, venv: gym.vector.VectorEnv, trailer_offset_weight: float = 0.0):
+        if not (np.isfinite(trailer_offset_weight) and trailer_offset_weight >= 0.0):
+            raise ValueError(f"trailer_offset_weight={trailer_offset_weight!r} must be finite and >= 0")
+        self.trailer_offset_weight = float(trailer_offset_weight)
         self.venv = venv
         self._actions: np.ndarray | None = None
         n = int(venv.num_envs)
@@ -83,7 +90,12 @@ class SB3VecEnvAdapter(VecEnv):
                 d["termination"] = int(term_codes[i])
             self._ep_ret[i] = 0.0
             self._ep_len[i] = 0
-        return np.asarray(obs, dtype=np.float32), reward.astype(np.float32), dones, infos
+        learner_reward = reward
+        if self.trailer_offset_weight > 0.0:
+            limit = self._target().config.lane_limit
+            toff = np.asarray(info["trailer_offset"], dtype=np.float64)
+            learner_reward = reward - self.trailer_offset_weight * np.minimum((toff / limit) ** 2, 1.0)
+        return np.asarray(obs, dtype=np.float32), learner_reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
         self.venv.close()
@@ -119,7 +131,8 @@ class SB3VecEnvAdapter(VecEnv):
                                   "use a single env with render_mode='rgb_array'")
 
 
-def make_sb3_vec_env(env_id: str, num_envs: int = 8, **env_kwargs: Any) -> SB3VecEnvAdapter:
-    """SB3 ``VecEnv`` over the native batched env of ``env_id``."""
+def make_sb3_vec_env(env_id: str, num_envs: int = 8, trailer_offset_weight: float = 0.0,
+                     **env_kwargs: Any) -> SB3VecEnvAdapter:
+    """SB3 ``VecEnv`` over the native batched env of ``env_id`` (see :class:`SB3VecEnvAdapter`)."""
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
-    return SB3VecEnvAdapter(venv)
+    return SB3VecEnvAdapter(venv, trailer_offset_weight=trailer_offset_weight)

@@ -172,7 +172,7 @@ def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
     ev = train.main([*TINY, "--out-dir", str(tmp_path), "--env-kwargs", '{"speed_range": [11, 12]}',
                      "--residual", "none"])
     (kw, venv), = made
-    assert kw == {"speed_range": (11, 12)}
+    assert kw == {"speed_range": (11, 12), "trailer_offset_weight": 0.0}
     assert venv.venv.unwrapped.config.speed_range == (11, 12)
     (run,) = list(tmp_path.iterdir())
     assert json.loads(json.loads((run / "args.json").read_text())["args"]["env_kwargs"]) == {
@@ -181,3 +181,34 @@ def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
     env = gym.make(NONLINEAR)
     speeds = [env.reset(seed=s)[1]["episode"]["speed"] for s in ev["seeds"]]
     assert ev["controllers"]["ppo"]["seeds"] == ev["seeds"] and max(speeds) > 12.0
+
+
+def test_trailer_offset_shaping_changes_only_the_learner_reward():
+    from agents.sb3_vec import make_sb3_vec_env
+    from trailer_env.envs import task
+
+    out = {}
+    for w in (0.0, 0.7):
+        venv = make_sb3_vec_env(NONLINEAR, num_envs=3, trailer_offset_weight=w)
+        native = venv.venv.unwrapped
+        venv.seed(5)
+        venv.reset()
+        rewards, env_rewards, offsets, eps = [], [], [], []
+        for k in range(120):
+            venv.step_async(np.full((3, 1), 0.3 * np.sin(0.1 * k), np.float32))
+            _, r, dones, infos = venv.step_wait()
+            rewards.append(r)
+            env_rewards.append(native.core.res[:, task.R.REWARD].copy())  # the env's own reward
+            offsets.append(native.core.res[:, task.R.TRAILER_OFFSET].copy())
+            eps += [i["episode"]["r"] for i in infos if "episode" in i]
+        out[w] = (np.array(rewards), np.array(env_rewards), np.array(offsets), eps)
+    r0, e0, t0, eps0 = out[0.0]
+    r1, e1, t1, eps1 = out[0.7]
+    np.testing.assert_array_equal(e0, e1)  # same episodes: shaping does not touch the env
+    np.testing.assert_allclose(r0, e0.astype(np.float32))
+    expected = e1 - 0.7 * np.minimum((t1 / 1.8) ** 2, 1.0)
+    np.testing.assert_allclose(r1, expected.astype(np.float32), rtol=1e-6, atol=1e-6)
+    assert np.any(np.abs(r1 - r0) > 1e-3)
+    assert eps0 == eps1 and len(eps0) > 0  # episode statistics are the env's return
+    with pytest.raises(ValueError, match="trailer_offset_weight"):
+        make_sb3_vec_env(NONLINEAR, num_envs=1, trailer_offset_weight=-1.0)
