@@ -148,7 +148,9 @@ def ppo_env_share(steps: int) -> dict[str, float]:
 
     args = train.Args()
     torch.set_num_threads(1)
-    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs)
+    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs,
+                            trailer_offset_weight=args.trailer_offset_weight,
+                            **train.training_env_kwargs(args.env_kwargs))
     spent = [0.0]
     inner = venv.step_wait
 
