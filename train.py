@@ -1,6 +1,6 @@
 """Train PPO (stable-baselines3) on the tractor-semitrailer env, CleanRL style: one file, one ``Args``.
 
-    python train.py                                   # defaults: 2M steps, ~12 min on 2 cores (~2900 env-steps/s)
+    python train.py                                   # defaults: 8M steps, ~13 min on 2 cores (~10k env-steps/s)
     python train.py --env-id trailer_env/TractorTrailer-v0 --total-timesteps 100000
     python train.py --hyperparams-yaml ppo.yml        # RL-Zoo format overrides
     python train.py --resume runs/<run_dir> --total-timesteps 600000   # continue a run
@@ -43,9 +43,9 @@ class Args:
     env_kwargs: str = ""
     """JSON object of env settings (fields of trailer_env.envs.config.TrailerEnvConfig) for the
     training envs only, e.g. '{"speed_range": [16, 30]}'; eval.json always uses the env's defaults."""
-    total_timesteps: int = 2_000_000
+    total_timesteps: int = 8_000_000
     """Total env steps (over all sub-envs) to train for; with ``--resume`` the total including the steps already done."""
-    num_envs: int = 8
+    num_envs: int = 16
     """Number of sub-envs of the native batched env."""
     seed: int = 1
     """Seed of random, numpy, torch and the envs (sub-env i seeded seed * 1000 + i)."""
@@ -53,11 +53,11 @@ class Args:
     """Adam learning rate of PPO."""
     n_steps: int = 256
     """Steps per sub-env per rollout (rollout size = n_steps * num_envs)."""
-    batch_size: int = 256
+    batch_size: int = 1024
     """Minibatch size of the PPO update."""
     n_epochs: int = 10
     """Epochs over each rollout in the PPO update."""
-    gamma: float = 0.99
+    gamma: float = 0.995
     """Discount factor."""
     gae_lambda: float = 0.95
     """GAE lambda."""
