@@ -259,12 +259,17 @@ class BatchCore:
         return noise
 
     def true_state(self, idx: np.ndarray) -> dict[str, np.ndarray]:
-        """Named true state of envs ``idx`` (road frame and bodies)."""
-        z = self.Zs[idx]
+        """Named true state of envs ``idx`` (road frame and bodies); fresh arrays."""
+        return self.true_state_of(self.Zs[idx], self.speed0[idx])
+
+    def true_state_of(self, z: np.ndarray, speed0: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Named columns of state rows ``z`` (views into ``z``); ``speed0`` (default: all envs')
+        is the linear model's speed."""
         if self.linear:
+            u = (self.speed0 if speed0 is None else speed0).copy()
             return {"ey": z[:, LaneState.EY], "epsi": z[:, LaneState.EPSI], "v": z[:, LaneState.V1],
                     "r1": z[:, LaneState.R1], "r2": z[:, LaneState.R2], "psi": z[:, LaneState.PSI],
-                    "delta": z[:, LaneState.DELTA], "u": self.speed0[idx], "s": z[:, sim.Z.S]}
+                    "delta": z[:, LaneState.DELTA], "u": u, "s": z[:, sim.Z.S]}
         return {"ey": z[:, sim.Z.EY], "epsi": z[:, sim.Z.EPSI], "v": z[:, sim.Z.V],
                 "r1": z[:, sim.Z.R1], "r2": z[:, sim.Z.R2], "psi": z[:, sim.Z.PSI],
                 "delta": z[:, sim.Z.DELTA], "u": z[:, sim.Z.U], "s": z[:, sim.Z.S],

@@ -233,11 +233,12 @@ class TractorTrailerVectorEnv(VectorEnv):
     def _infos(self, info: dict[str, np.ndarray] | None) -> dict[str, Any]:
         out: dict[str, Any] = {}
         if info is not None:
-            out.update({k: np.asarray(v).copy() for k, v in info.items()})
+            out.update(info)  # fresh arrays from BatchCore.step_info
         for key, arr in self.core.episode_arrays.items():
             out[key] = arr.copy()
-        for k, v in self.core.true_state(np.arange(self.num_envs)).items():
-            out[f"state_{k}"] = v.copy()
+        z = self.core.Zs.copy()  # one copy; the named states are its columns
+        for k, v in self.core.true_state_of(z).items():
+            out[f"state_{k}"] = v
         return out
 
     @staticmethod
