@@ -313,7 +313,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs,
                             trailer_offset_weight=args.trailer_offset_weight, **env_kwargs)
     cfg = gym.make(args.env_id).unwrapped.config  # the env's defaults: evaluation
-    base = make_base(args.residual, gym.make(args.env_id, **env_kwargs).unwrapped.config)
+    base = make_base(args.residual, venv.venv.unwrapped.config)  # the training envs' settings
     if base is not None:
         venv = ResidualVecEnv(venv, base, args.residual_scale)
     if args.resume:

@@ -78,13 +78,10 @@ class VehicleParams:
     def __post_init__(self) -> None:
         for name, lo, hi, lo_open in _ranged_fields(type(self)):
             value = getattr(self, name)
-            # exact float (the common case) first; any other Real is checked the general way
-            if type(value) is float:
-                ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
-            else:
-                ok = (isinstance(value, numbers.Real) and not isinstance(value, bool)
-                      and math.isfinite(value))
-                ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
+            # a plain float (the common case) skips the slower isinstance checks
+            ok = (type(value) is float
+                  or (isinstance(value, numbers.Real) and not isinstance(value, bool)))
+            ok = ok and math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
             if not ok:
                 md = {f.name: f.metadata for f in dataclasses.fields(self)}[name]
                 bracket = "(" if lo_open else "["

@@ -137,9 +137,9 @@ class BatchCore:
             cfg.articulation_bias, cfg.road_ds, 1.0 if self.linear else 0.0, self.tyre)
         self.consts = c
         self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
+        self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
         self._act = np.zeros(n)  #: actions of the step being taken (kernel input)
         self._args = self._kernel_args(self._zero_noise)
-        self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
         self._kern = task.batch_kernel(n, self.use_numba)
 
     # ------------------------------------------------------------------------------ reset
@@ -250,7 +250,7 @@ class BatchCore:
     def _noise(self, idx: np.ndarray) -> np.ndarray:
         """Sensor noise (N, 2) for envs ``idx`` drawn from their generators (zeros if noise-free)."""
         cfg = self.cfg
-        if not (cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0):
+        if not self._noisy:
             return self._zero_noise  # read-only to the kernel
         noise = np.zeros((self.n, 2))
         for i in idx:
@@ -299,12 +299,9 @@ class BatchCore:
         res = self.res
         reason = res[:, task.R.REASON].astype(np.int64)
         terminated = reason > 0
-        cls = self.cls
-        cls[:] = 0
-        if terminated.any():
-            for i in np.nonzero(reason == 1)[0]:
-                cls[i] = int(self.classify(i))
-            cls[reason == 2] = int(jk.Event.SPIN_OUT)
+        self.cls[:] = 0
+        for i in np.nonzero(terminated)[0]:
+            self.cls[i] = self._end_class(i, int(reason[i]))
         return self.last_obs, res[:, task.R.REWARD], terminated
 
     def step_one(self, action: float) -> tuple[float, bool]:
@@ -313,12 +310,14 @@ class BatchCore:
         self._run()
         r = self.res[0]
         reason = int(r[_REASON])
-        self.cls[0] = 0
-        if reason == 1:
-            self.cls[0] = int(self.classify(0))
-        elif reason == 2:
-            self.cls[0] = int(jk.Event.SPIN_OUT)
+        self.cls[0] = self._end_class(0, reason)
         return float(r[_REWARD]), reason > 0
+
+    def _end_class(self, i: int, reason: int) -> int:
+        """Event class of env ``i``'s termination code: classified jackknife, spin-out, or none."""
+        if reason == 1:
+            return int(self.classify(i))
+        return int(jk.Event.SPIN_OUT) if reason == 2 else int(jk.Event.NONE)
 
     def step_info(self) -> dict[str, np.ndarray]:
         """Per-step info arrays of the last :meth:`step` (vector env convention)."""

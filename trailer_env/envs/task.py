@@ -4,7 +4,7 @@
 the plant (steering command, gust, braking), the physics (exact ZOH for the linear model, RK4 of
 :mod:`trailer_env.sim` for the nonlinear one), the observation, the reward terms, the
 termination code and the articulation history.  With numba it runs inside one compiled loop
-over the batch (:func:`step_batch`); without, the same function runs in a Python loop, with
+over the batch (:func:`batch_kernel`); without, the same function runs in a Python loop, with
 bit-identical results.
 """
 
@@ -207,7 +207,7 @@ _KERNELS: dict = {}
 PARALLEL_MIN_BATCH = 512  #: batches at least this large use the multi-threaded kernel
 
 
-def _build():  # pragma: no cover - compiled code is exercised through step_batch()
+def _build():  # pragma: no cover - compiled code is exercised through batch_kernel()
     import numba
 
     def make(parallel):
@@ -228,26 +228,26 @@ def _build():  # pragma: no cover - compiled code is exercised through step_batc
     _KERNELS["observe"] = numba.njit(cache=True)(observe_row)
 
 
+def _compiled() -> dict:
+    """The compiled kernels (built, or loaded from numba's cache, on first use)."""
+    if not HAVE_NUMBA:
+        raise ImportError("backend='numba' needs numba: pip install 'trailer-env[fast]'")
+    if not _KERNELS:
+        _build()
+    return _KERNELS
+
+
 def observe(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs, use_numba: bool) -> float:
     """:func:`observe_row` for env ``r`` (compiled with numba, else in Python; identical results)."""
-    if use_numba:
-        if not HAVE_NUMBA:
-            raise ImportError("backend='numba' needs numba: pip install 'trailer-env[fast]'")
-        if not _KERNELS:
-            _build()
-        return _KERNELS["observe"](r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs)
-    return observe_row(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs)
+    fn = _compiled()["observe"] if use_numba else observe_row
+    return fn(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs)
 
 
 def batch_kernel(n: int, use_numba: bool):
     """The function that runs :func:`task_row` for every env of a batch of ``n``: called with the
     arrays of :func:`task_row`'s signature (without ``r`` and ``work``)."""
     if use_numba:
-        if not HAVE_NUMBA:
-            raise ImportError("backend='numba' needs numba: pip install 'trailer-env[fast]'")
-        if not _KERNELS:
-            _build()
-        return _KERNELS["parallel" if n >= PARALLEL_MIN_BATCH else "serial"]
+        return _compiled()["parallel" if n >= PARALLEL_MIN_BATCH else "serial"]
     return _python_batch
 
 
@@ -255,8 +255,3 @@ def _python_batch(*arrays) -> None:
     work = np.empty((6, 12))
     for r in range(arrays[0].shape[0]):
         task_row(r, *arrays, work)
-
-
-def step_batch(arrays: tuple, use_numba: bool) -> None:
-    """Run :func:`task_row` for every env; ``arrays`` in :func:`task_row`'s order (without r, work)."""
-    batch_kernel(arrays[0].shape[0], use_numba)(*arrays)
