@@ -1,0 +1,177 @@
+"""Golden values: the behaviour lock of the registered v0 ids.
+
+Stored digests (``tests/golden/v0.json``) of whole episodes of test seeds
+20_000_000..20_000_004 on both v0 ids, under the LQR and under a fixed random action sequence,
+through the single env and the native vector env, and of the ``aggregate.json`` of a small
+``trailer-env bench`` run.  Every refactor and speed-up must leave them green: v0 is published
+and its numbers must not move (Gymnasium's versioning: a change of dynamics, reward or spaces
+is a new id).
+
+Each digest is the SHA-256 of a canonical JSON text of the recorded values (floats by their
+shortest round-trip repr, so bit-exact).  Observations, rewards and flags are digested apart
+from the infos, so that a change of info conventions shows as exactly that.
+
+Regenerate (only in a commit that says why the values move)::
+
+    python tests/test_golden.py --write
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trailer_env  # noqa: F401  (registers the ids)
+
+GOLDEN = Path(__file__).resolve().parent / "golden" / "v0.json"
+V0_IDS = ("trailer_env/TractorTrailer-v0", "trailer_env/TractorTrailerNonlinear-v0")
+SEEDS = tuple(20_000_000 + k for k in range(5))
+RANDOM_ACTION_SEED = 12345
+VECTOR_STEPS = 320  #: past the 300-step time limit, so autoresets are covered
+BENCH_ARGS = ("--controllers", "zero,pd,lqr", "--episodes", "3", "--no-plots", "--no-progress")
+
+
+def _canon(x: Any) -> Any:
+    """JSON-ready, exact: floats as repr strings, arrays as dtype + nested lists."""
+    if isinstance(x, dict):
+        return {str(k): _canon(v) for k, v in sorted(x.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(x, (list, tuple)):
+        return [_canon(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return {"dtype": str(x.dtype), "shape": list(x.shape), "v": _canon(x.tolist())}
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return repr(float(x))
+    return x
+
+
+def digest(x: Any) -> str:
+    """SHA-256 of the canonical JSON of ``x``."""
+    text = json.dumps(_canon(x), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def random_actions(n: int, shape: tuple[int, ...]) -> np.ndarray:
+    """The fixed random action sequence (float32 in [-1, 1])."""
+    return np.random.default_rng(RANDOM_ACTION_SEED).uniform(-1, 1, (n, *shape)).astype(np.float32)
+
+
+def _lqr(env_id: str) -> Any:
+    from agents.lqr import LQRController
+
+    return LQRController(gym.make(env_id).unwrapped.config)
+
+
+def single_episode(env_id: str, policy: str, seed: int) -> dict[str, Any]:
+    """Digests of one single-env episode (``policy`` is ``lqr`` or ``random``)."""
+    env = gym.make(env_id)
+    ctrl = _lqr(env_id) if policy == "lqr" else None
+    acts = random_actions(300, (1,))
+    obs, info = env.reset(seed=seed)
+    O, Rw, F, I = [obs], [], [], [info]
+    for t in range(300):
+        a = ctrl.predict(obs, deterministic=True)[0] if ctrl is not None else acts[t]
+        obs, r, term, trunc, info = env.step(a)
+        O.append(obs)
+        Rw.append(r)
+        F.append((term, trunc))
+        I.append(info)
+        if term or trunc:
+            break
+    env.close()
+    return {"length": len(Rw), "return": repr(math.fsum(Rw)), "end": I[-1].get("termination"),
+            "obs": digest(np.array(O)), "rewards": digest(Rw), "flags": digest(F), "infos": digest(I)}
+
+
+def vector_run(env_id: str, policy: str) -> dict[str, Any]:
+    """Digests of ``VECTOR_STEPS`` steps of the native vector env over the five seeds."""
+    n = len(SEEDS)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    ctrl = _lqr(env_id) if policy == "lqr" else None
+    acts = random_actions(VECTOR_STEPS, (n, 1))
+    obs, info = venv.reset(seed=SEEDS[0])
+    O, Rw, F, I = [obs], [], [], [info]
+    for t in range(VECTOR_STEPS):
+        a = ctrl.predict(obs, deterministic=True)[0] if ctrl is not None else acts[t]
+        obs, r, term, trunc, info = venv.step(a)
+        O.append(obs)
+        Rw.append(r)
+        F.append((term, trunc))
+        I.append(info)
+    venv.close()
+    return {"return": repr(float(np.sum(Rw))), "obs": digest(np.array(O)), "rewards": digest(Rw),
+            "flags": digest(F), "infos": digest(I)}
+
+
+def bench_aggregate(env_id: str) -> str:
+    """Digest of ``aggregate.json`` of ``trailer-env bench`` (3 test seeds, every scenario)."""
+    exe = Path(sys.executable).with_name("trailer-env")
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([str(exe), "bench", "--env", env_id, *BENCH_ARGS, "--out", tmp],
+                       check=True, capture_output=True, text=True)
+        return digest(json.loads(Path(tmp, "aggregate.json").read_text()))
+
+
+def compute() -> dict[str, Any]:
+    """Every golden value (about a minute on one core)."""
+    out: dict[str, Any] = {}
+    for env_id in V0_IDS:
+        e: dict[str, Any] = {}
+        for policy in ("lqr", "random"):
+            e[f"single/{policy}"] = {str(s): single_episode(env_id, policy, s) for s in SEEDS}
+            e[f"vector/{policy}"] = vector_run(env_id, policy)
+        e["bench"] = bench_aggregate(env_id)
+        out[env_id] = e
+    return out
+
+
+def _stored() -> dict[str, Any]:
+    return json.loads(GOLDEN.read_text())
+
+
+@pytest.mark.parametrize("env_id", V0_IDS)
+@pytest.mark.parametrize("policy", ["lqr", "random"])
+def test_single_env_episodes_match_golden(env_id, policy):
+    want = _stored()[env_id][f"single/{policy}"]
+    for s in SEEDS:
+        assert single_episode(env_id, policy, s) == want[str(s)], f"{env_id} {policy} seed {s}"
+
+
+@pytest.mark.parametrize("env_id", V0_IDS)
+@pytest.mark.parametrize("policy", ["lqr", "random"])
+def test_vector_env_matches_golden(env_id, policy):
+    assert vector_run(env_id, policy) == _stored()[env_id][f"vector/{policy}"]
+
+
+@pytest.mark.parametrize("env_id", V0_IDS)
+def test_bench_aggregate_matches_golden(env_id):
+    assert bench_aggregate(env_id) == _stored()[env_id]["bench"]
+
+
+def test_digest_sees_the_last_bit():
+    """The oracle can fail: one ulp in one observation changes the digest."""
+    x = np.linspace(0, 1, 7)
+    y = x.copy()
+    y[3] = np.nextafter(y[3], 2.0)
+    assert digest(x) != digest(y) and digest(x) == digest(x.copy())
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        raise SystemExit("usage: python tests/test_golden.py --write")
+    GOLDEN.parent.mkdir(exist_ok=True)
+    GOLDEN.write_text(json.dumps(compute(), indent=1, sort_keys=True) + "\n")
+    print(f"wrote {GOLDEN}")
