@@ -50,9 +50,9 @@ import trailer_env
 from agents.controllers import make_controller
 from agents.metrics import NUMERIC_METRICS, aggregate, episode_metrics, paired_comparison
 from trailer_env.envs.config import TrailerEnvConfig
-from trailer_env.linear import critical_speed
-from trailer_env.payload import Payload, max_payload, trailer_with_payload
-from trailer_env.presets import get_preset
+from trailer_env.physics.linear import critical_speed
+from trailer_env.physics.payload import Payload, max_payload, trailer_with_payload
+from trailer_env.physics.presets import get_preset
 
 __all__ = ["TEST_SEED_BASE", "test_seeds", "Scenario", "SCENARIOS", "scenario_names",
            "load_controller", "run_episode", "run_benchmark", "SHIPPED_MODEL_DIR"]
@@ -208,7 +208,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("rear-loaded-sway",
              "maximum payload over the rear 60% of the deck (trailer cg 0.23 m ahead of its "
              "axle), straight road, 1.15 x that configuration's critical (sway) speed from "
-             "trailer_env.linear.critical_speed (22.05 m/s -> 25.4 m/s), initial articulation "
+             "trailer_env.physics.linear.critical_speed (22.05 m/s -> 25.4 m/s), initial articulation "
              "0.02 rad, mu 0.9",
              "trailer sway above the critical speed of a tail-heavy trailer (thesis Ch. 3 root "
              "locus; the oscillatory instability of car-trailer and semitrailer combinations, "

@@ -1,13 +1,13 @@
 """Gain-scheduled discrete LQR lane keeper designed on the env's own linearisation.
 
 Plant
-    :func:`trailer_env.linear.lane_model` of the env's preset with the **nominal load** (the
-    maximum payload spread uniformly over the deck, :func:`trailer_env.payload.full_uniform_payload`
-    through :func:`~trailer_env.payload.trailer_with_payload`, exactly what the env builds for
-    that load): state :class:`~trailer_env.linear.LaneState` ``x = [ey, epsi, V1, r1, r2, psi,
+    :func:`trailer_env.physics.linear.lane_model` of the env's preset with the **nominal load** (the
+    maximum payload spread uniformly over the deck, :func:`trailer_env.physics.payload.full_uniform_payload`
+    through :func:`~trailer_env.physics.payload.trailer_with_payload`, exactly what the env builds for
+    that load): state :class:`~trailer_env.physics.linear.LaneState` ``x = [ey, epsi, V1, r1, r2, psi,
     delta]`` (the 3-DOF yaw-plane model, the lane-error kinematics and the first-order steering
     actuator), inputs ``[delta_cmd, kappa, wind]``.  It is discretised at the control period
-    ``dt`` with the exact zero-order hold :func:`~trailer_env.linear.discretize` (the linear env
+    ``dt`` with the exact zero-order hold :func:`~trailer_env.physics.linear.discretize` (the linear env
     steps exactly this ``(Ad, Bd)``).
 
 Load
@@ -69,10 +69,10 @@ from scipy.linalg import solve_discrete_are
 
 from agents.controllers import Controller
 from trailer_env.envs.config import TrailerEnvConfig
-from trailer_env.linear import LaneInput, LaneState, discretize, lane_model
-from trailer_env.params import VehicleParams
-from trailer_env.payload import full_uniform_payload, trailer_with_payload
-from trailer_env.presets import get_preset
+from trailer_env.physics.linear import LaneInput, LaneState, discretize, lane_model
+from trailer_env.physics.params import VehicleParams
+from trailer_env.physics.payload import full_uniform_payload, trailer_with_payload
+from trailer_env.physics.presets import get_preset
 
 __all__ = ["LQRController", "dlqr", "controllability_rank", "nominal_vehicle", "steady_state"]
 

@@ -1,7 +1,7 @@
 """Accuracy of the fixed-step RK4 integrator of the nonlinear plant against a tight reference.
 
 For the control step ``dt = 0.05 s`` and ``n_sub`` RK4 sub-steps per control step, the states
-produced by :func:`trailer_env.nonlinear.rk4_step` are compared at every control step with
+produced by :func:`trailer_env.physics.nonlinear.rk4_step` are compared at every control step with
 ``scipy.integrate.solve_ivp`` (DOP853, ``rtol = atol = 1e-10``) integrating the same right-hand
 side over each control interval with the same held (zero-order-hold) input.
 
@@ -51,10 +51,10 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from trailer_env import jackknife as jk  # noqa: E402
-from trailer_env import nonlinear as nl  # noqa: E402
-from trailer_env.nonlinear import NLState  # noqa: E402
-from trailer_env.presets import THESIS_MACK  # noqa: E402
+from trailer_env.physics import jackknife as jk  # noqa: E402
+from trailer_env.physics import nonlinear as nl  # noqa: E402
+from trailer_env.physics.nonlinear import NLState  # noqa: E402
+from trailer_env.physics.presets import THESIS_MACK  # noqa: E402
 
 DT = 0.05  #: [s] control step
 N_SUBS = (1, 2, 4, 5, 10, 20)

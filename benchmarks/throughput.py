@@ -95,7 +95,7 @@ def rhs_cost_ns(evals: int = 2_000_000) -> float:
     one core; a control step at the default ``n_substeps = 5`` costs 21 of them."""
     import numba
 
-    from trailer_env import sim
+    from trailer_env.physics import sim
     from trailer_env.envs.config import TrailerEnvConfig
     from trailer_env.envs.core import BatchCore
 

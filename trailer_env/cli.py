@@ -18,10 +18,10 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from trailer_env import linear
-from trailer_env.manoeuvres import MANOEUVRES, MAX_DURATION, MAX_SPEED, MAX_STEER, Trajectory
-from trailer_env.params import VehicleParams
-from trailer_env.presets import PRESETS, get_preset
+from trailer_env.physics import linear
+from trailer_env.analysis.manoeuvres import MANOEUVRES, MAX_DURATION, MAX_SPEED, MAX_STEER, Trajectory
+from trailer_env.physics.params import VehicleParams
+from trailer_env.physics.presets import PRESETS, get_preset
 
 PROG = "trailer-env"
 Handler = Callable[[argparse.Namespace], int]
@@ -178,7 +178,7 @@ def _profile_kwargs(args: argparse.Namespace) -> dict[str, float]:
 
 
 def _simulate_linear(params: VehicleParams, args: argparse.Namespace) -> Trajectory:
-    from trailer_env.manoeuvres import run_linear_manoeuvre
+    from trailer_env.analysis.manoeuvres import run_linear_manoeuvre
 
     return run_linear_manoeuvre(params, args.manoeuvre, args.speed, math.radians(args.steer_deg),
                                 args.duration, dt=args.dt, **_profile_kwargs(args))
@@ -187,7 +187,7 @@ def _simulate_linear(params: VehicleParams, args: argparse.Namespace) -> Traject
 #: ``--model`` name -> ``(params, args) -> Trajectory``; add a model by adding an entry here
 #: (its options, e.g. ``--tyre`` or ``--mu``, to :func:`add_simulate_parser`).
 def _simulate_nonlinear(params: VehicleParams, args: argparse.Namespace) -> Trajectory:
-    from trailer_env.nonlinear_manoeuvres import BrakingScenario, run_nonlinear_manoeuvre
+    from trailer_env.analysis.nonlinear_manoeuvres import BrakingScenario, run_nonlinear_manoeuvre
 
     braking = None
     if args.brake_axle is not None:
@@ -247,8 +247,8 @@ def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run_simulate(args: argparse.Namespace) -> int:
     """Handler of ``simulate``."""
-    from trailer_env.manoeuvres import trajectory_to_csv
-    from trailer_env.plotting import plot_trajectory
+    from trailer_env.analysis.manoeuvres import trajectory_to_csv
+    from trailer_env.analysis.plotting import plot_trajectory
 
     traj = simulate(get_preset(args.preset), args)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -277,7 +277,7 @@ def add_figures_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run_figures(args: argparse.Namespace) -> int:
     """Handler of ``figures``."""
-    from trailer_env.plotting import make_figures
+    from trailer_env.analysis.plotting import make_figures
 
     for path in make_figures(args.out):
         print(f"wrote {path}")
@@ -291,7 +291,7 @@ def inertia_report() -> dict[str, dict[str, float]]:
     """Pendulum results of the scale tractor and trailer (thesis Eq. 5.1, Tables D-2..D-6)."""
     from dataclasses import asdict
 
-    from trailer_env.inertia import scale_tractor_inertia, scale_trailer_inertia
+    from trailer_env.physics.inertia import scale_tractor_inertia, scale_trailer_inertia
 
     out = {}
     for name, res in (("tractor", scale_tractor_inertia()), ("trailer", scale_trailer_inertia())):
@@ -351,7 +351,7 @@ def register_subcommand(name: str, add_parser: AddParser) -> None:
     SUBCOMMANDS.append((name, add_parser))
 
 
-from trailer_env import cli_bench as _cli_bench  # noqa: E402  (bench, evaluate)
+from agents import cli as _cli_bench  # noqa: E402  (bench, evaluate)
 _cli_bench.register(register_subcommand)
 
 

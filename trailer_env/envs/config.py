@@ -86,7 +86,7 @@ class TrailerEnvConfig:
             raise ValueError(f"tyre={self.tyre!r}; choose 'linear', 'fiala' or 'magic'")
         if self.backend not in ("auto", "numba", "numpy"):
             raise ValueError(f"backend={self.backend!r}; choose 'auto', 'numba' or 'numpy'")
-        from trailer_env.presets import PRESETS
+        from trailer_env.physics.presets import PRESETS
 
         if self.preset not in PRESETS:
             raise ValueError(f"preset={self.preset!r}; choose one of {sorted(PRESETS)}")

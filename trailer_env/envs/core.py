@@ -2,8 +2,8 @@
 
 One :class:`BatchCore` holds N independent episodes (each with its own random generator), so
 that the single env (N = 1) and the vector env (N envs) run the same code and agree step for
-step.  Physics comes from :mod:`trailer_env.sim` (nonlinear) or the exact zero-order-hold
-discretisation of :func:`trailer_env.linear.lane_model` (linear).
+step.  Physics comes from :mod:`trailer_env.physics.sim` (nonlinear) or the exact zero-order-hold
+discretisation of :func:`trailer_env.physics.linear.lane_model` (linear).
 """
 
 from __future__ import annotations
@@ -13,18 +13,18 @@ from typing import Any
 
 import numpy as np
 
-from trailer_env import jackknife as jk
-from trailer_env import sim
-from trailer_env._jitable import HAVE_NUMBA
-from trailer_env.envs import task
+from trailer_env.physics import jackknife as jk
+from trailer_env.physics import sim
+from trailer_env.physics._jitable import HAVE_NUMBA
+from trailer_env.envs import kernels as task
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
-from trailer_env.linear import LaneState, discretize, lane_model
-from trailer_env.nonlinear import PIdx, PlantConfig, plant_vector
-from trailer_env.params import G, VehicleParams
-from trailer_env.payload import Payload, max_payload, trailer_with_payload
-from trailer_env.presets import get_preset
-from trailer_env.road import constant_curvature, random_curvature
-from trailer_env.tyres import tyre_model
+from trailer_env.physics.linear import LaneState, discretize, lane_model
+from trailer_env.physics.nonlinear import PIdx, PlantConfig, plant_vector
+from trailer_env.physics.params import G, VehicleParams
+from trailer_env.physics.payload import Payload, max_payload, trailer_with_payload
+from trailer_env.physics.presets import get_preset
+from trailer_env.physics.road import constant_curvature, random_curvature
+from trailer_env.physics.tyres import tyre_model
 
 
 class Obs:
@@ -277,7 +277,7 @@ class BatchCore:
 
     # ------------------------------------------------------------------------------ step
     def _kernel_args(self, noise: np.ndarray) -> tuple:
-        """The arrays of :func:`trailer_env.envs.task.task_row` (persistent; updated in place)."""
+        """The arrays of :func:`trailer_env.envs.kernels.task_row` (persistent; updated in place)."""
         return (self.Zs, self._act, self.prev_action, self.prev_art_err, self.t, self.ay,
                 self.gust, self.brake, self.P, self.K, self.Ad, self.Bd, self.Arow, self.Brow,
                 self.speed0, self.hist, self.hist_len, noise, self.consts, self.prev_t,
@@ -290,7 +290,7 @@ class BatchCore:
             self._kern(*self._args)
 
     def step(self, actions: np.ndarray):
-        """Advance every env one control step (:func:`trailer_env.envs.task.task_row`).
+        """Advance every env one control step (:func:`trailer_env.envs.kernels.task_row`).
 
         Returns ``obs, reward, terminated, info`` (arrays over the batch).
         """

@@ -145,11 +145,11 @@ class TractorTrailerEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
             return None
-        from trailer_env.render import render_frame
+        from trailer_env.envs.render import render_frame
 
         frame, self._renderer = render_frame(self, self._renderer, self._trail)
         if self.render_mode == "human":
-            from trailer_env.render import show_frame
+            from trailer_env.envs.render import show_frame
 
             show_frame(frame)
             return None
@@ -157,7 +157,7 @@ class TractorTrailerEnv(gym.Env):
 
     def close(self):
         if self._renderer is not None:
-            from trailer_env.render import close_renderer
+            from trailer_env.envs.render import close_renderer
 
             close_renderer(self._renderer)
             self._renderer = None

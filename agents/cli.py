@@ -1,0 +1,280 @@
+"""``trailer-env bench`` and ``trailer-env evaluate``: the fixed benchmark and one-episode reports.
+
+Registered in :mod:`trailer_env.cli` with ``register_subcommand``.  The controllers and the
+suite live in :mod:`agents.benchmark` (imported lazily, so the rest of the CLI does not need
+the agents' dependencies).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import trailer_env
+
+
+def register(register_subcommand: Any) -> None:
+    """Add ``bench`` and ``evaluate`` through :func:`trailer_env.cli.register_subcommand`."""
+    register_subcommand("bench", add_bench_parser)
+    register_subcommand("evaluate", add_evaluate_parser)
+
+
+def _env_id(text: str) -> str:
+    if text in trailer_env.ENV_IDS:
+        return text
+    for full in trailer_env.ENV_IDS:  # also accept the id without the namespace
+        if full.split("/")[-1] == text:
+            return full
+    raise argparse.ArgumentTypeError(f"unknown env id {text!r}; choose one of {', '.join(trailer_env.ENV_IDS)}")
+
+
+def _name_list(text: str) -> list[str]:
+    items = [s.strip() for s in text.split(",")]
+    if not text.strip() or any(not s for s in items):
+        raise argparse.ArgumentTypeError(f"bad list {text!r}: expected comma-separated names, e.g. zero,pd,lqr")
+    return items
+
+
+def _episodes(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"episodes {text!r} is not an integer") from None
+    if not 0 <= n <= 1_000_000:
+        raise argparse.ArgumentTypeError(f"episodes {text!r} is out of range: allowed [0, 1000000]")
+    return n
+
+
+def _seed(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed {text!r} is not an integer") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"seed {text!r} must be >= 0")
+    return n
+
+
+# ---------------------------------------------------------------------------------------------
+# bench
+# ---------------------------------------------------------------------------------------------
+def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``bench --env ID --controllers zero,pd,lqr[,ppo] --episodes N [--scenarios ...] --out DIR [--json]``."""
+    p = subparsers.add_parser(
+        "bench", help="run the fixed benchmark (held-out test seeds + scripted scenarios)",
+        description="Run controllers on the documented test seeds (20_000_000 + k) and the named "
+                    "scenarios; write episodes.csv, aggregate.json, aggregate.md, suite.json and "
+                    "plots to DIR.")
+    p.add_argument("--env", required=True, type=_env_id, help=f"env id: {', '.join(trailer_env.ENV_IDS)}")
+    p.add_argument("--controllers", default=["zero", "pd", "lqr"], type=_name_list,
+                   help="comma-separated: zero, pd, lqr, ppo, or paths to PPO run dirs / model zips")
+    p.add_argument("--episodes", type=_episodes, default=100, help="random test episodes (default 100)")
+    p.add_argument("--scenarios", default=None, type=_name_list,
+                   help="comma-separated scenario names, 'all' (default: all that apply) or 'none'")
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--json", action="store_true", help="also print aggregate.json alone on stdout")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(handler=run_bench)
+    return p
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    """Handler of ``bench``."""
+    from agents.benchmark import dumps, load_controller, run_benchmark, scenario_names
+
+    scen = args.scenarios
+    if scen is not None and scen == ["all"]:
+        scen = scenario_names(args.env)
+    elif scen is not None and scen == ["none"]:
+        scen = []
+    names = list(dict.fromkeys(args.controllers))
+    controllers = {}
+    for name in names:
+        label, _, path = name.partition("=")  # LABEL=PATH names a run directory or model
+        if path:
+            name = path
+        elif name.lower() in ("zero", "pd", "lqr", "ppo", "ppo_linear", "ppo_nonlinear"):
+            label = name
+        else:
+            label = Path(name).stem
+            if label == "model":
+                label = Path(name).resolve().parent.name
+        controllers[label] = load_controller(name, args.env)
+    result = run_benchmark(args.env, controllers, args.episodes, scen, args.out,
+                           progress=not args.no_progress, plots=not args.no_plots)
+    if args.json:
+        sys.stdout.write(dumps(result))
+    else:
+        print((args.out / "aggregate.md").read_text(encoding="utf-8"))
+        print(f"wrote {args.out / 'aggregate.json'}, aggregate.md, episodes.csv, suite.json"
+              + ("" if args.no_plots else ", bars.png, returns_box.png"))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# evaluate
+# ---------------------------------------------------------------------------------------------
+def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``evaluate --env ID --controller NAME|PATH --seed S --out DIR [--scenario NAME]``."""
+    p = subparsers.add_parser(
+        "evaluate", help="one episode of a controller: time series, trajectory, episode.csv",
+        description="Run one episode (reset(seed=S), or a named scenario) and write episode.csv, "
+                    "metrics.json, timeseries.png and trajectory.png to DIR.")
+    p.add_argument("--env", required=True, type=_env_id)
+    p.add_argument("--controller", required=True, help="zero, pd, lqr, ppo, or a PPO run dir / model zip")
+    p.add_argument("--seed", type=_seed, default=20_000_000, help="reset seed (default 20000000)")
+    p.add_argument("--scenario", default=None, help="a benchmark scenario name (uses its options)")
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--json", action="store_true", help="print the episode metrics as JSON")
+    p.set_defaults(handler=run_evaluate)
+    return p
+
+
+def trajectory(env: Any, infos: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Global ``x, y`` of the tractor cg and the trailer axle, and the lane centre, from the true state.
+
+    Nonlinear model: the state's global ``x, y, theta1``.  Linear model: the road centreline
+    (:func:`trailer_env.physics.road.centreline` of the episode's curvature) at arc length ``s``, offset
+    by ``ey`` along its normal, tractor heading = lane heading + ``epsi``.  Trailer axle:
+    hitch ``d`` behind the tractor cg, then ``e + h`` along the trailer heading ``theta1 + psi``.
+    """
+    from trailer_env.physics.road import centreline
+
+    u = env.unwrapped
+    core, p = u.core, u.core.full
+    K = core.K[0]
+    ds = u.config.road_ds
+    xc, yc, hc = centreline(K, ds)
+    sgrid = np.arange(K.size) * ds
+    st = [f["state"] for f in infos]
+    if "x" in st[0]:
+        x = np.array([s["x"] for s in st])
+        y = np.array([s["y"] for s in st])
+        th = np.array([s["theta1"] for s in st])
+    else:
+        s = np.array([f["s"] for f in st])
+        ey = np.array([f["ey"] for f in st])
+        h = np.interp(s, sgrid, hc)
+        x = np.interp(s, sgrid, xc) - ey * np.sin(h)
+        y = np.interp(s, sgrid, yc) + ey * np.cos(h)
+        th = h + np.array([f["epsi"] for f in st])
+    psi = np.array([f["psi"] for f in st])
+    hx, hy = x - p.d * np.cos(th), y - p.d * np.sin(th)
+    l2 = p.e + p.h  # trailer wheelbase (the payload moves e and h, not their sum)
+    tx, ty = hx - l2 * np.cos(th + psi), hy - l2 * np.sin(th + psi)
+    smax = max(float(np.max([f["s"] for f in st])), 1.0)
+    m = sgrid <= smax + 20.0
+    return {"x": x, "y": y, "trailer_x": tx, "trailer_y": ty, "lane_x": xc[m], "lane_y": yc[m]}
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    """Handler of ``evaluate``."""
+    import gymnasium as gym
+
+    from agents.benchmark import SCENARIOS, atomic_write, dumps, load_controller, measure, run_episode
+
+    ctrl = load_controller(args.controller, args.env)
+    env = gym.make(args.env)
+    options, seed = None, args.seed
+    if args.scenario is not None:
+        if args.scenario not in SCENARIOS:
+            raise ValueError(f"unknown scenario {args.scenario!r}; choose from {', '.join(SCENARIOS)}")
+        sc = SCENARIOS[args.scenario]
+        options = sc.options(env.unwrapped.config)
+    rec = run_episode(env, ctrl, seed, options)
+    metrics = measure(env, rec)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    lay = env.unwrapped.obs_index
+    dt = env.unwrapped.config.dt
+    traj = trajectory(env, rec["infos"])
+    # episode.csv
+    obs_names = sorted(lay, key=lay.get)
+    cols = (["t"] + obs_names + ["action", "reward", "trailer_offset", "articulation_error"]
+            + [f"state_{k}" for k in rec["infos"][0]["state"]] + ["x", "y", "trailer_x", "trailer_y",
+                                                                   "termination"])
+    lines = [",".join(cols)]
+    T = len(rec["actions"])
+    for k in range(T + 1):
+        f = rec["infos"][k]
+        row = [f"{k * dt:.6g}"] + [f"{v:.6g}" for v in rec["obs"][k]]
+        row += ([f"{rec['actions'][k - 1]:.6g}", f"{rec['rewards'][k - 1]:.6g}",
+                 f"{f['trailer_offset']:.6g}", f"{f['articulation_error']:.6g}"] if k else ["", "", "", ""])
+        row += [f"{v:.6g}" for v in f["state"].values()]
+        row += [f"{traj[c][k]:.6g}" for c in ("x", "y", "trailer_x", "trailer_y")]
+        row += [f.get("termination", "") if k else ""]
+        lines.append(",".join(row))
+    atomic_write(out / "episode.csv", "\n".join(lines) + "\n")
+    atomic_write(out / "metrics.json", dumps({"env_id": args.env, "controller": args.controller,
+                                               "seed": seed, "scenario": args.scenario,
+                                               "metrics": metrics}))
+    _plots(rec, metrics, traj, lay, dt, out, f"{args.env} | {args.controller} | "
+           + (args.scenario or f"seed {seed}"))
+    if args.json:
+        sys.stdout.write(dumps(metrics))
+    else:
+        print(f"{metrics['termination']} after {metrics['length']} steps, return {metrics['return']:.2f}, "
+              f"RMS offset {metrics['rms_lateral_offset']:.3f} m, peak articulation "
+              f"{metrics['peak_articulation_deg']:.2f} deg")
+        print(f"wrote {out / 'episode.csv'}, metrics.json, timeseries.png, trajectory.png")
+    env.close()
+    return 0
+
+
+def _plots(rec: dict[str, Any], metrics: dict[str, Any], traj: dict[str, np.ndarray],
+           lay: dict[str, int], dt: float, out: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from agents.benchmark import atomic_write
+
+    obs = rec["obs"]
+    t = np.arange(obs.shape[0]) * dt
+    toff = [math.nan] + [f["trailer_offset"] for f in rec["infos"][1:]]
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    axes[0].plot(t, obs[:, lay["ey"]], label="tractor cg")
+    axes[0].plot(t, toff, label="trailer axle")
+    axes[0].set_ylabel("offset [m]")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(t, np.degrees(obs[:, lay["epsi"]]))
+    axes[1].set_ylabel("heading error [deg]")
+    axes[2].plot(t, np.degrees(obs[:, lay["psi"]]), label="articulation")
+    axes[2].plot(t, [math.nan] + [math.degrees(f["articulation_error"]) for f in rec["infos"][1:]],
+                 "--", label="articulation error")
+    axes[2].set_ylabel("[deg]")
+    axes[2].legend(fontsize=8)
+    axes[3].step(t[1:], np.degrees(np.array([f["steer_command"] for f in rec["infos"][1:]])),
+                 where="pre", label="command")
+    axes[3].plot(t, np.degrees(obs[:, lay["delta"]]), label="road-wheel angle")
+    axes[3].set_ylabel("steer [deg]")
+    axes[3].set_xlabel("time [s]")
+    axes[3].legend(fontsize=8)
+    fig.suptitle(f"{title}: {metrics['termination']}", fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    atomic_write(out / "timeseries.png", buf.getvalue())
+    fig, ax = plt.subplots(figsize=(9, 5))
+    ax.plot(traj["lane_x"], traj["lane_y"], "k--", lw=0.8, label="lane centre")
+    ax.plot(traj["x"], traj["y"], label="tractor cg")
+    ax.plot(traj["trailer_x"], traj["trailer_y"], label="trailer axle")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{title}: top view (true state)", fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    atomic_write(out / "trajectory.png", buf.getvalue())

@@ -1,0 +1,217 @@
+"""Benchmark: metrics on hand-computed cases, aggregation, the suite, the CLI, reproducibility."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+import trailer_env
+from agents import benchmark as B
+from agents.metrics import aggregate, bootstrap_ci, episode_metrics, iqm, paired_comparison
+from trailer_env.cli import main
+from trailer_env.envs.config import TrailerEnvConfig
+from trailer_env.envs.core import obs_layout
+
+LINEAR, NONLINEAR = trailer_env.ENV_IDS
+REQUIRED = ("episodes", "return_mean", "return_ci95", "success_rate", "jackknife_rate",
+            "lane_departure_rate", "rms_lateral_offset", "peak_articulation_deg")
+
+
+def _synthetic(termination: str = "none"):
+    lay = obs_layout(TrailerEnvConfig())
+    T = 4
+    obs = np.zeros((T + 1, len(lay)))
+    obs[:, lay["ey"]] = [0.0, 0.3, -0.4, 0.1, 0.0]
+    obs[:, lay["psi"]] = np.radians([0.0, 1.0, -3.0, 2.0, 0.0])
+    obs[:, lay["psi_rate"]] = np.radians([0.0, 10.0, -20.0, 5.0, 0.0])
+    r1 = [0.0, 0.01, 0.02, 0.01, 0.0]
+    r2 = [0.0, 0.01, 0.03, 0.02, 0.0]
+    states = [{"v": 0.0, "u": 20.0, "r1": a, "r2": b, "psi": 0.0} for a, b in zip(r1, r2)]
+    infos = [{"state": states[0], "episode": {"trailer_e": 0.0}}]
+    toff = [0.5, -0.2, 0.4, 0.0]
+    for k in range(T):
+        infos.append({"state": states[k + 1], "termination": termination if k == T - 1 else "none",
+                      "jackknife_class": "sway" if termination == "jackknife" and k == T - 1 else "none",
+                      "trailer_offset": toff[k], "articulation_error": 0.01 * k})
+    actions = np.array([0.5, -0.5, 0.0, 1.0])
+    rewards = np.array([1.0, 0.5, 0.25, -1.0])
+    return episode_metrics(obs, actions, rewards, infos, lay, dt=0.1, hitch_offset=0.0)
+
+
+def test_metrics_hand_computed():
+    m = _synthetic()
+    assert m["return"] == pytest.approx(0.75)
+    assert m["length"] == 4 and m["success"] and not m["jackknife"] and m["termination"] == "none"
+    assert m["rms_lateral_offset"] == pytest.approx(math.sqrt((0.09 + 0.16 + 0.01) / 5))
+    assert m["peak_lateral_offset"] == pytest.approx(0.4)
+    assert m["peak_articulation_deg"] == pytest.approx(3.0)
+    assert m["peak_articulation_rate_deg_s"] == pytest.approx(20.0)
+    assert m["peak_articulation_error_deg"] == pytest.approx(math.degrees(0.03))
+    # v = 0, d = e = 0: a_y1 = u r1, a_y2 = u r2 -> RA = max|r2| / max|r1|
+    assert m["rearward_amplification"] == pytest.approx(1.5)
+    # offtracking |trailer_offset - ey| at steps 1..4: |0.5-0.3|, |-0.2+0.4|, |0.4-0.1|, 0
+    assert m["offtracking"] == pytest.approx(0.3)
+    assert m["steer_effort"] == pytest.approx(0.25 + 0.25 + 0 + 1)
+    assert m["steer_rate"] == pytest.approx((0.5 + 1.0 + 0.5 + 1.0) / 4 / 0.1)
+
+
+def test_metrics_termination_classes():
+    m = _synthetic("jackknife")
+    assert m["jackknife"] and not m["success"] and m["jackknife_class"] == "sway"
+    s = _synthetic("stopped")
+    assert s["safe"] and not s["success"] and not s["jackknife"]
+    d = _synthetic("lane_departure")
+    assert d["lane_departure"] and not d["safe"]
+
+
+def test_metrics_reject_inconsistent_lengths():
+    lay = obs_layout(TrailerEnvConfig())
+    with pytest.raises(ValueError, match="disagree"):
+        episode_metrics(np.zeros((3, len(lay))), np.zeros(3), np.zeros(3), [{}] * 4, lay, 0.1, 0.0)
+
+
+def test_iqm_and_bootstrap():
+    assert iqm(np.arange(1, 9)) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
+    x = np.random.default_rng(3).normal(10.0, 2.0, 50)
+    lo, hi = bootstrap_ci(x)
+    assert lo < x.mean() < hi
+    assert bootstrap_ci(x) == [lo, hi]  # fixed seed
+    assert bootstrap_ci([2.0, 2.0, 2.0]) == [2.0, 2.0]
+    assert all(math.isnan(v) for v in bootstrap_ci([math.nan]))
+
+
+def test_paired_comparison_hand_cases():
+    a = [10.0, 12.0, 5.0, 7.0, 7.0]
+    b = [9.0, 10.0, 6.0, 7.0, 3.0]
+    c = paired_comparison(a, b)
+    assert (c["wins"], c["ties"], c["losses"]) == (3, 1, 1)
+    assert c["mean_diff"] == pytest.approx(1.2) and c["median_diff"] == pytest.approx(1.0)
+    assert c["win_rate"] == pytest.approx(0.6)
+    assert c["sign_test_p"] == pytest.approx(0.625)  # 2 * P(X >= 3 | n = 4, p = 1/2) = 2 * 5/16
+    lo, hi = c["mean_diff_ci95"]
+    assert lo <= 1.2 <= hi
+    # a constant offset: every episode better, the CI collapses on it, p = 2 / 2^n
+    d = paired_comparison(np.arange(12.0) + 0.5, np.arange(12.0))
+    assert d["wins"] == 12 and d["mean_diff_ci95"] == [0.5, 0.5]
+    assert d["sign_test_p"] == pytest.approx(2.0 / 2**12)
+    # paired, not pooled: a large common spread does not hide a small consistent gain
+    base = np.random.default_rng(0).normal(0.0, 100.0, 200)
+    e = paired_comparison(base + 1.0, base)
+    assert e["mean_diff_ci95"][0] > 0.9
+    assert bootstrap_ci(base + 1.0)[0] < np.mean(base)  # the unpaired CIs overlap
+    with pytest.raises(ValueError, match="equal 1-D shapes"):
+        paired_comparison([1.0, 2.0], [1.0])
+
+
+def test_aggregate_keys_and_rates():
+    rows = [_synthetic(), _synthetic("jackknife"), _synthetic("lane_departure"), _synthetic()]
+    agg = aggregate(rows)
+    for k in REQUIRED:
+        assert k in agg
+    assert agg["episodes"] == 4
+    assert agg["success_rate"] == 0.5 and agg["jackknife_rate"] == 0.25
+    assert agg["lane_departure_rate"] == 0.25
+    assert agg["jackknife_classes"] == {"sway": 1}
+    assert agg["return_ci95"][0] <= agg["return_mean"] <= agg["return_ci95"][1]
+
+
+def test_seeds_disjoint_and_scenarios_documented():
+    from agents.evaluation import eval_seeds
+
+    test = set(B.test_seeds(LINEAR, 1000))
+    assert not test & set(eval_seeds(1000)) and min(test) >= 20_000_000
+    assert not test & {s * 1000 + i for s in range(100) for i in range(64)}
+    assert set(B.SCENARIOS) == {"iso-lane-change", "constant-radius-turn", "braking-in-curve-low-mu",
+                                "rear-loaded-sway", "side-wind-gust"}
+    assert "braking-in-curve-low-mu" not in B.scenario_names(LINEAR)
+    cfg = TrailerEnvConfig()
+    for sc in B.SCENARIOS.values():
+        assert sc.description and sc.source
+        sc.options(cfg)
+    road = B.lane_change_road(cfg)
+    from trailer_env.physics.road import centreline
+
+    _, y, heading = centreline(road, cfg.road_ds)
+    end = int(round((B.LC_START + B.LC_LENGTH) / cfg.road_ds)) + 1
+    assert y[end] == pytest.approx(B.LC_SHIFT, rel=0.01) and abs(heading[end]) < 1e-3
+    _, u_c, speed = B.rear_loaded(cfg)
+    assert speed > u_c and "22.05" in B.SCENARIOS["rear-loaded-sway"].description
+    assert f"{u_c:.2f}" == "22.05"
+
+
+def _bench(tmp_path, name, *extra):
+    out = tmp_path / name
+    code = main(["bench", "--env", LINEAR, "--controllers", "zero,pd,lqr", "--episodes", "2",
+                 "--scenarios", "iso-lane-change,rear-loaded-sway", "--out", str(out), "--json", *extra])
+    return code, out
+
+
+def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
+    code, out = _bench(tmp_path, "a")
+    assert code == 0
+    printed = capsys.readouterr().out
+    data = json.loads(printed)  # stdout holds the JSON alone
+    assert list(data) == ["zero", "pd", "lqr"]
+    for name, entry in data.items():
+        for k in REQUIRED:
+            assert k in entry, (name, k)
+        assert entry["episodes"] == 2
+        assert set(entry["scenarios"]) == {"iso-lane-change", "rear-loaded-sway"}
+    for f in ("aggregate.json", "aggregate.md", "episodes.csv", "suite.json", "bars.png", "returns_box.png"):
+        assert (out / f).stat().st_size > 0, f
+    assert json.loads((out / "aggregate.json").read_text()) == data
+    rows = list(csv.DictReader((out / "episodes.csv").open()))
+    assert len(rows) == 3 * (2 + 2)
+    assert "| lqr |" in (out / "aggregate.md").read_text()
+    # paired comparison with the LQR, from the same episodes as the table
+    assert "vs_lqr" not in data["lqr"]
+    ret = {c: [float(r["return"]) for r in rows if r["controller"] == c and r["kind"] == "test"]
+           for c in data}
+    for c in ("zero", "pd"):
+        v = data[c]["vs_lqr"]
+        assert v["wins"] + v["ties"] + v["losses"] == 2
+        assert v["mean_diff"] == pytest.approx(data[c]["return_mean"] - data["lqr"]["return_mean"],
+                                               abs=1e-9)
+        assert v["wins"] == sum(x > y for x, y in zip(ret[c], ret["lqr"]))  # CSV: 6 digits
+    assert "Paired against `lqr`" in (out / "aggregate.md").read_text()
+    assert not list(out.glob(".*tmp*"))  # no temporary files left
+    code, out2 = _bench(tmp_path, "b", "--no-plots")
+    assert code == 0
+    capsys.readouterr()
+    assert (out2 / "aggregate.json").read_text() == (out / "aggregate.json").read_text()
+    assert (out2 / "episodes.csv").read_text() == (out / "episodes.csv").read_text()
+
+
+def test_bad_controller_gives_clear_error(tmp_path, capsys):
+    code = main(["bench", "--env", LINEAR, "--controllers", str(tmp_path / "missing"), "--episodes", "1",
+                 "--out", str(tmp_path / "o")])
+    assert code == 2
+    assert "unknown controller" in capsys.readouterr().err
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"not a zip file")
+    with pytest.raises(ValueError, match="bad.zip"):
+        B.load_controller(str(bad), LINEAR)
+    empty = tmp_path / "run"
+    empty.mkdir()
+    with pytest.raises(ValueError, match="no model.zip"):
+        B.load_controller(str(empty), LINEAR)
+    if not (B.SHIPPED_MODEL_DIR / "ppo_nonlinear.zip").exists():
+        with pytest.raises(ValueError, match="no shipped PPO model"):
+            B.load_controller("ppo", NONLINEAR)
+
+
+def test_evaluate_cli(tmp_path, capsys):
+    out = tmp_path / "ev"
+    code = main(["evaluate", "--env", LINEAR, "--controller", "lqr", "--seed", "20000003",
+                 "--out", str(out), "--json"])
+    assert code == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["length"] >= 1
+    for f in ("episode.csv", "metrics.json", "timeseries.png", "trajectory.png"):
+        assert (out / f).stat().st_size > 0
+    lines = (out / "episode.csv").read_text().splitlines()
+    assert len(lines) == m["length"] + 2

@@ -1,0 +1,186 @@
+"""The ``trailer-env`` console script (trailer_env.cli)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from trailer_env import cli
+
+from trailer_env.physics import linear
+from trailer_env.physics.inertia import scale_tractor_inertia, scale_trailer_inertia
+from trailer_env.physics.presets import get_preset
+
+
+def _strict_json(text: str):
+    def no_constant(name):  # NaN / Infinity are not JSON
+        raise AssertionError(f"invalid JSON constant {name}")
+
+    return json.loads(text, parse_constant=no_constant)
+
+
+def test_analyze_json_schema_and_values(capsys):
+    assert cli.main(["analyze", "--preset", "thesis-mack", "--speeds", "4,10,25", "--json"]) == 0
+    out = _strict_json(capsys.readouterr().out)
+    assert {"preset", "critical_speed", "critical_mode", "results"} <= set(out)
+    assert out["preset"] == "thesis-mack"
+    p = get_preset("thesis-mack")
+    cs = linear.critical_speed(p)
+    assert out["critical_speed"] == pytest.approx(cs.speed, rel=1e-12)
+    assert out["critical_speed"] == pytest.approx(19.25, abs=0.01)
+    assert out["critical_mode"] == "divergent"
+    assert [r["speed"] for r in out["results"]] == [4.0, 10.0, 25.0]
+    for r in out["results"]:
+        assert set(r) >= {"speed", "eigenvalues", "stable", "articulation_per_steer",
+                          "yaw_rate_per_steer", "lateral_acceleration_per_steer"}
+        lam = linear.eigenvalues(p, r["speed"])
+        got = np.array([complex(re, im) for re, im in r["eigenvalues"]])
+        assert all(len(pair) == 2 for pair in r["eigenvalues"])
+        np.testing.assert_allclose(got, lam, rtol=1e-12)
+        g = linear.steady_state_gains(p, r["speed"])
+        assert r["articulation_per_steer"] == pytest.approx(g.articulation_per_steer, rel=1e-12)
+        assert r["yaw_rate_per_steer"] == pytest.approx(g.yaw_rate_per_steer, rel=1e-12)
+        assert r["lateral_acceleration_per_steer"] == pytest.approx(r["speed"] * g.yaw_rate_per_steer)
+        assert r["stable"] is (r["speed"] < cs.speed)
+
+
+def test_analyze_json_nan_becomes_null(capsys):
+    # the car check has no trailer: the articulation gain is NaN and there is no critical speed
+    assert cli.main(["analyze", "--preset", "thesis-car-check", "--speeds", "20", "--json"]) == 0
+    text = capsys.readouterr().out
+    assert "NaN" not in text
+    out = _strict_json(text)
+    assert out["critical_speed"] is None and out["critical_mode"] is None
+    assert out["results"][0]["articulation_per_steer"] is None
+    assert out["results"][0]["yaw_rate_per_steer"] == pytest.approx(
+        linear.steady_state_gains(get_preset("thesis-car-check"), 20.0).yaw_rate_per_steer)
+
+
+def test_analyze_table(capsys):
+    assert cli.main(["analyze", "--preset", "thesis-mack", "--speeds", "10,25"]) == 0
+    out = capsys.readouterr().out
+    assert "critical speed 19.25 m/s (divergent)" in out
+    rows = [ln.split() for ln in out.splitlines() if ln.strip()[:2] in ("10", "25")]
+    assert [r[1] for r in rows] == ["yes", "NO"]
+
+
+def test_simulate_writes_csv_and_png(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = cli.main(["simulate", "--preset", "thesis-mack", "--manoeuvre", "lane-change", "--speed", "15",
+                   "--steer-deg", "0.5", "--duration", "4", "--out", str(out)])
+    assert rc == 0
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0] == "t,x_tractor,y_tractor,x_hitch,y_hitch,x_trailer,y_trailer,articulation"
+    assert len(lines) == 1 + 401
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert data[-1, 0] == pytest.approx(4.0) and data[-1, 1] == pytest.approx(60.0, abs=0.01)
+    assert data[:, 2].max() > 0.05  # it did change lane to the left
+    assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_inertia_json(capsys):
+    assert cli.main(["inertia", "--json"]) == 0
+    out = _strict_json(capsys.readouterr().out)
+    for name, res, thesis in (("tractor", scale_tractor_inertia(), 0.129),
+                              ("trailer", scale_trailer_inertia(), 0.98)):
+        row = out[name]
+        assert row["thesis_value"] == thesis
+        assert row["inertia"] == pytest.approx(res.inertia)
+        assert row["inertia"] == pytest.approx(thesis, rel=0.02)
+        assert row["period_mean"] == pytest.approx(res.period_mean)
+        assert row["inertia_se"] > 0 and row["inertia_trial_std"] > row["inertia_se"]
+    assert cli.main(["inertia"]) == 0
+    assert "0.129" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["analyze", "--preset", "nope"], ["nope", "thesis-mack", "thesis-scale-1-14"]),
+        (["analyze", "--speeds", "4,-3"], ["-3", "(0, 100]"]),
+        (["analyze", "--speeds", "4,x"], ["'x'", "not a number"]),
+        (["analyze", "--speeds", "4,,10"], ["4,,10", "comma-separated"]),
+        (["simulate", "--manoeuvre", "lane-change", "--speed", "0", "--steer-deg", "1", "--out", "x"],
+         ["speed '0'", "(0, 100]"]),
+        (["simulate", "--manoeuvre", "slalom", "--speed", "5", "--steer-deg", "1", "--out", "x"],
+         ["slalom", "constant-turn", "lane-change"]),
+        (["simulate", "--manoeuvre", "lane-change", "--speed", "5", "--steer-deg", "90", "--out", "x"],
+         ["90", "[-45, 45]"]),
+    ],
+)
+def test_bad_input_exit_code_2(argv, words, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    for w in words:
+        assert w in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_bad_profile_option_exit_code_2(capsys, tmp_path):
+    rc = cli.main(["simulate", "--manoeuvre", "constant-turn", "--speed", "5", "--steer-deg", "1",
+                   "--period", "3", "--out", str(tmp_path)])
+    assert rc == 2
+    assert "period" in capsys.readouterr().err
+
+
+def test_console_script_bad_preset_no_traceback():
+    proc = subprocess.run([sys.executable, "-m", "trailer_env.cli", "analyze", "--preset", "nope"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "nope" in proc.stderr and "thesis-mack" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_register_subcommand(monkeypatch, capsys):
+    monkeypatch.setattr(cli, "SUBCOMMANDS", list(cli.SUBCOMMANDS))
+
+    def add_hello_parser(subparsers):
+        p = subparsers.add_parser("hello")
+        p.add_argument("--n", type=int, default=1)
+        p.set_defaults(handler=lambda args: print("hi" * args.n) or 0)
+        return p
+
+    cli.register_subcommand("hello", add_hello_parser)
+    assert cli.main(["hello", "--n", "2"]) == 0
+    assert capsys.readouterr().out.strip() == "hihi"
+    with pytest.raises(ValueError, match="already registered"):
+        cli.register_subcommand("analyze", add_hello_parser)
+
+
+def test_simulate_model_dispatch(monkeypatch, tmp_path):
+    calls = []
+    real = cli.SIMULATORS["linear"]
+    monkeypatch.setitem(cli.SIMULATORS, "linear", lambda p, a: calls.append(a.model) or real(p, a))
+    assert cli.main(["simulate", "--manoeuvre", "constant-turn", "--speed", "5", "--steer-deg", "1",
+                     "--duration", "1", "--out", str(tmp_path)]) == 0
+    assert calls == ["linear"]
+
+
+def test_figures(tmp_path, capsys):
+    assert cli.main(["figures", "--out", str(tmp_path)]) == 0
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted([
+        "root_locus_thesis-mack.png", "root_locus_thesis-scale-1-14.png",
+        "fig_B-1_lane_change_4ms.png", "fig_B-2_lane_change_15ms.png", "fig_B-3_lane_change_25ms.png",
+        "fig_B-4_constant_turn_15ms.png", "similitude.md",
+        "nonlinear_B-4_comparison.png", "nonlinear_jackknife_braking.png",
+    ])
+    for name in names:
+        if name.endswith(".png"):
+            size = (tmp_path / name).stat().st_size
+            assert 10_000 < size < 400_000
+    assert "| C_t/F_zt |" in (tmp_path / "similitude.md").read_text()
+    assert capsys.readouterr().out.count("wrote ") == len(names)
+
+
+def test_train_subcommand_hands_over_to_train_py(capsys):
+    assert cli.main(["train", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--total-timesteps" in out and "--resume" in out

@@ -1,0 +1,83 @@
+"""Residual PPO on the LQR: composition, training wrapper and loading."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trailer_env
+from agents.benchmark import load_controller
+from agents.lqr import LQRController
+from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
+from agents.sb3_vec import make_sb3_vec_env
+
+ROOT = Path(__file__).resolve().parents[2]
+NONLINEAR = trailer_env.ENV_IDS[1]
+
+
+class _Const:
+    def __init__(self, value):
+        self.value = value
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(obs)
+        shape = (1,) if obs.ndim == 1 else (obs.shape[0], 1)
+        return np.full(shape, self.value, np.float32), state
+
+
+def test_residual_policy_composes_and_clips():
+    obs = np.zeros(12, np.float32)
+    assert ResidualPolicy(_Const(0.4), _Const(0.3), 0.5).predict(obs)[0] == pytest.approx([0.5])
+    assert ResidualPolicy(_Const(1.0), _Const(0.9), 0.5).predict(obs)[0] == pytest.approx([1.0])
+    batch = np.zeros((3, 12), np.float32)
+    out, _ = ResidualPolicy(_Const(-1.0), _Const(-0.2), 0.5).predict(batch)
+    assert out.shape == (3, 1) and np.allclose(out, -0.7)
+
+
+def test_residual_vec_env_passes_base_plus_correction():
+    venv = make_sb3_vec_env(NONLINEAR, num_envs=2)
+    cfg = gym.make(NONLINEAR).unwrapped.config
+    lqr = LQRController(cfg)
+    wrapped = ResidualVecEnv(venv, lqr, 0.5)
+    venv.seed(7)
+    obs = wrapped.reset()
+    sent = {}
+    inner = venv.step_async
+
+    def spy(actions):
+        sent["a"] = actions.copy()
+        inner(actions)
+
+    venv.step_async = spy
+    wrapped.step_async(np.full((2, 1), 0.2, np.float32))
+    wrapped.step_wait()
+    expect = np.clip(lqr.predict(obs)[0].reshape(2, 1) + 0.1, -1, 1)
+    assert np.allclose(sent["a"], expect, atol=1e-6)
+    with pytest.raises(ValueError, match="scale"):
+        ResidualVecEnv(venv, lqr, 0.0)
+    with pytest.raises(ValueError, match="residual base"):
+        make_base("mpc", cfg)
+
+
+def test_residual_training_run_loads_as_residual(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "--residual", "lqr",
+                           "--total-timesteps", "256", "--num-envs", "2", "--n-steps", "64",
+                           "--batch-size", "64", "--eval-episodes", "1", "--out-dir", str(tmp_path)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (run,) = list(tmp_path.iterdir())
+    assert json.loads((run / "args.json").read_text())["args"]["residual"] == "lqr"
+    pol = load_controller(str(run), NONLINEAR)
+    assert isinstance(pol, ResidualPolicy)
+    env = gym.make(NONLINEAR)
+    obs, _ = env.reset(seed=3)
+    a, _ = pol.predict(obs)
+    assert a.shape == (1,) and np.all(np.abs(a) <= 1)
+    evals = json.loads((run / "eval.json").read_text())
+    assert set(evals["controllers"]) == {"ppo", "zero", "pd", "lqr"}

@@ -1,0 +1,214 @@
+"""train.py end to end (tiny run, resume), the SB3 adapter and the classical controllers."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trailer_env
+from agents.controllers import PDController, ZeroController, make_controller
+
+ROOT = Path(__file__).resolve().parents[2]
+LINEAR, NONLINEAR = trailer_env.ENV_IDS
+TINY = ["--total-timesteps", "256", "--num-envs", "2", "--n-steps", "64", "--batch-size", "64",
+        "--eval-episodes", "2"]
+
+
+def _train(*argv: str) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *argv], cwd=ROOT,
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    return proc
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("runs")
+    _train(*TINY, "--out-dir", str(out))
+    (run,) = list(out.iterdir())
+    return run
+
+
+def test_run_directory_complete(run_dir):
+    assert run_dir.name.startswith("trailer_env_TractorTrailerNonlinear-v0__ppo__1__")
+    for name in ("model.zip", "vecnormalize.pkl", "args.json", "eval.json"):
+        assert (run_dir / name).is_file(), name
+    assert list((run_dir / "checkpoints").glob("rl_model_*_steps.zip"))
+    assert list((run_dir / "tb").rglob("events.out.tfevents.*"))
+    args = json.loads((run_dir / "args.json").read_text())
+    assert args["args"]["total_timesteps"] == 256 and args["train_seeds"] == [1000, 1001]
+    ev = json.loads((run_dir / "eval.json").read_text())
+    assert ev["seeds"] == [10_000_000, 10_000_001] and ev["num_timesteps"] == 256
+    for name in ("ppo", "zero", "pd"):
+        r = ev["controllers"][name]
+        for key in ("mean_return", "success_rate", "jackknife_rate", "lane_departure_rate"):
+            assert np.isfinite(r[key]), (name, key)
+        assert 0.0 <= r["success_rate"] <= 1.0 and r["episodes"] == 2
+    assert not list(run_dir.rglob("*.tmp"))
+
+
+def test_resume_continues_step_count(run_dir):
+    proc = _train("--resume", str(run_dir), "--total-timesteps", "512")
+    assert "resumed" in proc.stdout and "num_timesteps=256" in proc.stdout
+    steps = sorted(int(p.name.split("_")[2]) for p in (run_dir / "checkpoints").glob("rl_model_*_steps.zip"))
+    assert steps[-1] == 512 and 256 in steps
+    assert json.loads((run_dir / "eval.json").read_text())["num_timesteps"] == 512
+
+
+@pytest.mark.parametrize("env_id", [LINEAR, NONLINEAR])
+def test_saved_model_predicts_valid_actions(run_dir, env_id):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from agents.evaluation import NormalizedPolicy
+
+    model = PPO.load(run_dir / "model.zip", device="cpu")
+    vn = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(env_id)]))
+    vn.training = False
+    policy = NormalizedPolicy(model, vn)
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=1_000_123)
+    for _ in range(20):
+        a, _ = policy.predict(obs, deterministic=True)
+        assert a.shape == (1,) and np.all(np.abs(a) <= 1.0)
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            break
+
+
+def test_sb3_adapter_episode_info():
+    from agents.sb3_vec import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(LINEAR, num_envs=3)
+    venv.seed(1_000_000)
+    obs = venv.reset()
+    assert obs.shape == (3, venv.observation_space.shape[0]) and obs.dtype == np.float32
+    finished = []
+    for _ in range(301):
+        obs, rew, dones, infos = venv.step(np.ones((3, 1), dtype=np.float32))
+        assert rew.shape == (3,) and dones.shape == (3,) and len(infos) == 3
+        finished += [i for d, i in zip(dones, infos) if d]
+    assert finished
+    for info in finished:
+        assert {"terminal_observation", "TimeLimit.truncated", "episode"} <= set(info)
+        assert info["episode"]["l"] >= 1
+
+
+@pytest.mark.parametrize("name", ["zero", "pd"])
+def test_controller_shapes_and_range(name):
+    env = gym.make(NONLINEAR)
+    ctrl = make_controller(name, env.unwrapped.config)
+    obs, _ = env.reset(seed=1_000_000)
+    a, state = ctrl.predict(obs)
+    assert a.shape == (1,) and a.dtype == np.float32 and state is None
+    batch = np.stack([env.observation_space.sample() for _ in range(16)])
+    a, _ = ctrl.predict(batch, deterministic=True)
+    assert a.shape == (16, 1) and a.dtype == np.float32 and np.all(np.abs(a) <= 1.0)
+    if name == "zero":
+        assert np.all(a == 0.0)
+    with pytest.raises(KeyError):
+        make_controller("nope")
+
+
+def test_zero_controller_zeros():
+    a, _ = ZeroController().predict(np.ones((4, 12), dtype=np.float32))
+    assert np.array_equal(a, np.zeros((4, 1), dtype=np.float32))
+
+
+def test_pd_keeps_lane_linear_straight():
+    env = gym.make(LINEAR)
+    ctrl = PDController(env.unwrapped.config)
+    for seed in (1_000_000, 1_000_001):
+        obs, _ = env.reset(seed=seed, options={"speed": 10.0, "curvature": 0.0, "gust": None})
+        for t in range(300):
+            a, _ = ctrl.predict(obs)
+            obs, _, term, trunc, info = env.step(a)
+            assert not term, (seed, t, info["termination"])
+            if trunc:
+                break
+        assert t == 299 and trunc
+        assert abs(info["state"]["ey"]) < 0.5
+
+
+def test_env_kwargs_parsed_and_checked():
+    sys.path.insert(0, str(ROOT))
+    import train
+
+    assert train.training_env_kwargs("") == {}
+    assert train.training_env_kwargs('{"speed_range": [16, 30], "mu_range": [0.2, 0.9]}') == {
+        "speed_range": (16, 30), "mu_range": (0.2, 0.9)}
+    with pytest.raises(ValueError, match="speed_range"):
+        train.parse_args(["--env-kwargs", '{"speed_range": [40, 30]}'])
+    with pytest.raises(ValueError, match="unknown setting"):
+        train.parse_args(["--env-kwargs", '{"bogus": 1}'])
+    with pytest.raises(ValueError, match="JSON object"):
+        train.parse_args(["--env-kwargs", "[1, 2]"])
+    with pytest.raises(ValueError, match="not valid JSON"):
+        train.parse_args(["--env-kwargs", "{speed_range: 3}"])
+
+
+@pytest.mark.filterwarnings("ignore::tqdm.TqdmExperimentalWarning")  # SB3's rich progress bar
+def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
+    """train.py builds its training envs with the settings; eval.json uses the env's defaults."""
+    sys.path.insert(0, str(ROOT))
+    import train
+    from agents import sb3_vec
+
+    made = []
+    real = sb3_vec.make_sb3_vec_env
+
+    def spy(env_id, num_envs=8, **kw):
+        venv = real(env_id, num_envs=num_envs, **kw)
+        made.append((kw, venv))
+        return venv
+
+    monkeypatch.setattr(sb3_vec, "make_sb3_vec_env", spy)
+    ev = train.main([*TINY, "--out-dir", str(tmp_path), "--env-kwargs", '{"speed_range": [11, 12]}',
+                     "--residual", "none"])
+    (kw, venv), = made
+    assert kw == {"speed_range": (11, 12), "trailer_offset_weight": 0.0}
+    assert venv.venv.unwrapped.config.speed_range == (11, 12)
+    (run,) = list(tmp_path.iterdir())
+    assert json.loads(json.loads((run / "args.json").read_text())["args"]["env_kwargs"]) == {
+        "speed_range": [11, 12]}
+    # evaluation on the default distribution: speeds outside the training range occur
+    env = gym.make(NONLINEAR)
+    speeds = [env.reset(seed=s)[1]["episode"]["speed"] for s in ev["seeds"]]
+    assert ev["controllers"]["ppo"]["seeds"] == ev["seeds"] and max(speeds) > 12.0
+
+
+def test_trailer_offset_shaping_changes_only_the_learner_reward():
+    from agents.sb3_vec import make_sb3_vec_env
+    from trailer_env.envs import kernels as task
+
+    out = {}
+    for w in (0.0, 0.7):
+        venv = make_sb3_vec_env(NONLINEAR, num_envs=3, trailer_offset_weight=w)
+        native = venv.venv.unwrapped
+        venv.seed(5)
+        venv.reset()
+        rewards, env_rewards, offsets, eps = [], [], [], []
+        for k in range(120):
+            venv.step_async(np.full((3, 1), 0.3 * np.sin(0.1 * k), np.float32))
+            _, r, dones, infos = venv.step_wait()
+            rewards.append(r)
+            env_rewards.append(native.core.res[:, task.R.REWARD].copy())  # the env's own reward
+            offsets.append(native.core.res[:, task.R.TRAILER_OFFSET].copy())
+            eps += [i["episode"]["r"] for i in infos if "episode" in i]
+        out[w] = (np.array(rewards), np.array(env_rewards), np.array(offsets), eps)
+    r0, e0, t0, eps0 = out[0.0]
+    r1, e1, t1, eps1 = out[0.7]
+    np.testing.assert_array_equal(e0, e1)  # same episodes: shaping does not touch the env
+    np.testing.assert_allclose(r0, e0.astype(np.float32))
+    expected = e1 - 0.7 * np.minimum((t1 / 1.8) ** 2, 1.0)
+    np.testing.assert_allclose(r1, expected.astype(np.float32), rtol=1e-6, atol=1e-6)
+    assert np.any(np.abs(r1 - r0) > 1e-3)
+    assert eps0 == eps1 and len(eps0) > 0  # episode statistics are the env's return
+    with pytest.raises(ValueError, match="trailer_offset_weight"):
+        make_sb3_vec_env(NONLINEAR, num_envs=1, trailer_offset_weight=-1.0)
