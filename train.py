@@ -107,8 +107,12 @@ def _field_docs() -> dict[str, str]:
         if isinstance(node, ast.ClassDef) and node.name == "Args":
             body = node.body
             for a, b in zip(body, body[1:]):
-                if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
-                        and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)):
+                if (
+                    isinstance(a, ast.AnnAssign)
+                    and isinstance(a.target, ast.Name)
+                    and isinstance(b, ast.Expr)
+                    and isinstance(b.value, ast.Constant)
+                ):
                     docs[a.target.id] = str(b.value.value)
     return docs
 
@@ -123,13 +127,17 @@ def _str2bool(v: str) -> bool:
 
 def build_parser() -> argparse.ArgumentParser:
     docs = _field_docs()
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     for f in dataclasses.fields(Args):
         flag = "--" + f.name.replace("_", "-")
         typ = {"int": int, "float": float, "str": str, "bool": _str2bool}[str(f.type)]
-        kw: dict[str, Any] = {"type": typ, "default": argparse.SUPPRESS,
-                              "help": f"{docs.get(f.name, '')} (default: {f.default!r})"}
+        kw: dict[str, Any] = {
+            "type": typ,
+            "default": argparse.SUPPRESS,
+            "help": f"{docs.get(f.name, '')} (default: {f.default!r})",
+        }
         if typ is _str2bool:
             kw.update(nargs="?", const=True, metavar="BOOL")
         if f.name == "resume":
@@ -310,8 +318,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
 
     env_kwargs = training_env_kwargs(args.env_kwargs)
-    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs,
-                            trailer_offset_weight=args.trailer_offset_weight, **env_kwargs)
+    venv = make_sb3_vec_env(
+        args.env_id, num_envs=args.num_envs, trailer_offset_weight=args.trailer_offset_weight, **env_kwargs
+    )
     cfg = gym.make(args.env_id).unwrapped.config  # the env's defaults: evaluation
     base = make_base(args.residual, venv.venv.unwrapped.config)  # the training envs' settings
     if base is not None:
@@ -325,19 +334,39 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         model.tensorboard_log = str(tb_dir)
         print(f"[train] resumed {model_path} at num_timesteps={model.num_timesteps}")
     else:
-        env = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=args.gamma) if args.vec_normalize else venv
+        env = (
+            VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=args.gamma)
+            if args.vec_normalize
+            else venv
+        )
         arch = [int(x) for x in args.net_arch.split(",") if x.strip()]
-        model = PPO("MlpPolicy", env, learning_rate=args.learning_rate, n_steps=args.n_steps,
-                    batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
-                    gae_lambda=args.gae_lambda, clip_range=args.clip_range, ent_coef=args.ent_coef,
-                    policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": args.log_std_init}, tensorboard_log=str(tb_dir),
-                    device=args.device, seed=args.seed, verbose=0)
+        model = PPO(
+            "MlpPolicy",
+            env,
+            learning_rate=args.learning_rate,
+            n_steps=args.n_steps,
+            batch_size=args.batch_size,
+            n_epochs=args.n_epochs,
+            gamma=args.gamma,
+            gae_lambda=args.gae_lambda,
+            clip_range=args.clip_range,
+            ent_coef=args.ent_coef,
+            policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": args.log_std_init},
+            tensorboard_log=str(tb_dir),
+            device=args.device,
+            seed=args.seed,
+            verbose=0,
+        )
     env.seed(train_seed)  # after PPO's own set_random_seed (which would seed seed + i)
     vecnorm = env if isinstance(env, VecNormalize) else None
 
-    record = {"args": dataclasses.asdict(args), "train_seeds": [train_seed + i for i in range(args.num_envs)],
-              "eval_seeds": eval_seeds(args.eval_episodes), "python": sys.version.split()[0],
-              "command": sys.argv}
+    record = {
+        "args": dataclasses.asdict(args),
+        "train_seeds": [train_seed + i for i in range(args.num_envs)],
+        "eval_seeds": eval_seeds(args.eval_episodes),
+        "python": sys.version.split()[0],
+        "command": sys.argv,
+    }
     if not args.resume or not (run_dir / "args.json").exists():
         atomic_write_text(run_dir / "args.json", json.dumps(record, indent=2))
 
@@ -355,8 +384,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         """CheckpointCallback that saves at rollout boundaries (atomic files, model + VecNormalize)."""
 
         def __init__(self, every: int):
-            super().__init__(save_freq=max(every // args.num_envs, 1), save_path=str(ckpt_dir),
-                             save_vecnormalize=True)
+            super().__init__(
+                save_freq=max(every // args.num_envs, 1), save_path=str(ckpt_dir), save_vecnormalize=True
+            )
             self.every = max(int(every), 1)
             self.trained_steps = model.num_timesteps
             self.last_saved = model.num_timesteps
@@ -375,20 +405,29 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     t0, start_steps = time.time(), model.num_timesteps
     try:
         if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=cb, progress_bar=True,
-                        reset_num_timesteps=not args.resume, tb_log_name="PPO")
+            model.learn(
+                total_timesteps=remaining,
+                callback=cb,
+                progress_bar=True,
+                reset_num_timesteps=not args.resume,
+                tb_log_name="PPO",
+            )
     except KeyboardInterrupt:
         path = save_checkpoint(cb.trained_steps)
-        print(f"\n[train] interrupted: checkpoint {path} (num_timesteps={cb.trained_steps}); "
-              f"continue with: python train.py --resume {run_dir}")
+        print(
+            f"\n[train] interrupted: checkpoint {path} (num_timesteps={cb.trained_steps}); "
+            f"continue with: python train.py --resume {run_dir}"
+        )
         env.close()
         raise SystemExit(130)
     elapsed = time.time() - t0
     fps = (model.num_timesteps - start_steps) / max(elapsed, 1e-9)
     save_checkpoint(model.num_timesteps)
     save_model_atomic(model, vecnorm, run_dir / "model.zip", run_dir / "vecnormalize.pkl")
-    print(f"[train] num_timesteps={model.num_timesteps} ({model.num_timesteps - start_steps} this run, "
-          f"{fps:.0f} env-steps/s); saved {run_dir / 'model.zip'}")
+    print(
+        f"[train] num_timesteps={model.num_timesteps} ({model.num_timesteps - start_steps} this run, "
+        f"{fps:.0f} env-steps/s); saved {run_dir / 'model.zip'}"
+    )
 
     # ---------------------------------------------------------------- evaluation
     if vecnorm is not None:
@@ -397,11 +436,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     policy = NormalizedPolicy(model, vecnorm)
     if base is not None:
         policy = ResidualPolicy(policy, base, args.residual_scale)
-    controllers = {"ppo": policy, "zero": make_controller("zero", cfg),
-                   "pd": make_controller("pd", cfg), "lqr": make_base("lqr", cfg)}
-    evals = {"env_id": args.env_id, "episodes": len(seeds), "seeds": seeds,
-             "num_timesteps": int(model.num_timesteps), "train_fps": fps,
-             "controllers": {k: evaluate(c, args.env_id, seeds) for k, c in controllers.items()}}
+    controllers = {
+        "ppo": policy,
+        "zero": make_controller("zero", cfg),
+        "pd": make_controller("pd", cfg),
+        "lqr": make_base("lqr", cfg),
+    }
+    evals = {
+        "env_id": args.env_id,
+        "episodes": len(seeds),
+        "seeds": seeds,
+        "num_timesteps": int(model.num_timesteps),
+        "train_fps": fps,
+        "controllers": {k: evaluate(c, args.env_id, seeds) for k, c in controllers.items()},
+    }
     atomic_write_text(run_dir / "eval.json", json.dumps(evals, indent=2))
     env.close()
     print_summary(evals)

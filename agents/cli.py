@@ -31,13 +31,17 @@ def _env_id(text: str) -> str:
     for full in trailer_env.ENV_IDS:  # also accept the id without the namespace
         if full.split("/")[-1] == text:
             return full
-    raise argparse.ArgumentTypeError(f"unknown env id {text!r}; choose one of {', '.join(trailer_env.ENV_IDS)}")
+    raise argparse.ArgumentTypeError(
+        f"unknown env id {text!r}; choose one of {', '.join(trailer_env.ENV_IDS)}"
+    )
 
 
 def _name_list(text: str) -> list[str]:
     items = [s.strip() for s in text.split(",")]
     if not text.strip() or any(not s for s in items):
-        raise argparse.ArgumentTypeError(f"bad list {text!r}: expected comma-separated names, e.g. zero,pd,lqr")
+        raise argparse.ArgumentTypeError(
+            f"bad list {text!r}: expected comma-separated names, e.g. zero,pd,lqr"
+        )
     return items
 
 
@@ -67,16 +71,26 @@ def _seed(text: str) -> int:
 def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
     """``bench --env ID --controllers zero,pd,lqr[,ppo] --episodes N [--scenarios ...] --out DIR [--json]``."""
     p = subparsers.add_parser(
-        "bench", help="run the fixed benchmark (held-out test seeds + scripted scenarios)",
+        "bench",
+        help="run the fixed benchmark (held-out test seeds + scripted scenarios)",
         description="Run controllers on the documented test seeds (20_000_000 + k) and the named "
-                    "scenarios; write episodes.csv, aggregate.json, aggregate.md, suite.json and "
-                    "plots to DIR.")
+        "scenarios; write episodes.csv, aggregate.json, aggregate.md, suite.json and "
+        "plots to DIR.",
+    )
     p.add_argument("--env", required=True, type=_env_id, help=f"env id: {', '.join(trailer_env.ENV_IDS)}")
-    p.add_argument("--controllers", default=["zero", "pd", "lqr"], type=_name_list,
-                   help="comma-separated: zero, pd, lqr, ppo, or paths to PPO run dirs / model zips")
+    p.add_argument(
+        "--controllers",
+        default=["zero", "pd", "lqr"],
+        type=_name_list,
+        help="comma-separated: zero, pd, lqr, ppo, or paths to PPO run dirs / model zips",
+    )
     p.add_argument("--episodes", type=_episodes, default=100, help="random test episodes (default 100)")
-    p.add_argument("--scenarios", default=None, type=_name_list,
-                   help="comma-separated scenario names, 'all' (default: all that apply) or 'none'")
+    p.add_argument(
+        "--scenarios",
+        default=None,
+        type=_name_list,
+        help="comma-separated scenario names, 'all' (default: all that apply) or 'none'",
+    )
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--json", action="store_true", help="also print aggregate.json alone on stdout")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -107,14 +121,23 @@ def run_bench(args: argparse.Namespace) -> int:
             if label == "model":
                 label = Path(name).resolve().parent.name
         controllers[label] = load_controller(name, args.env)
-    result = run_benchmark(args.env, controllers, args.episodes, scen, args.out,
-                           progress=not args.no_progress, plots=not args.no_plots)
+    result = run_benchmark(
+        args.env,
+        controllers,
+        args.episodes,
+        scen,
+        args.out,
+        progress=not args.no_progress,
+        plots=not args.no_plots,
+    )
     if args.json:
         sys.stdout.write(dumps(result))
     else:
         print((args.out / "aggregate.md").read_text(encoding="utf-8"))
-        print(f"wrote {args.out / 'aggregate.json'}, aggregate.md, episodes.csv, suite.json"
-              + ("" if args.no_plots else ", bars.png, returns_box.png"))
+        print(
+            f"wrote {args.out / 'aggregate.json'}, aggregate.md, episodes.csv, suite.json"
+            + ("" if args.no_plots else ", bars.png, returns_box.png")
+        )
     return 0
 
 
@@ -124,9 +147,11 @@ def run_bench(args: argparse.Namespace) -> int:
 def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
     """``evaluate --env ID --controller NAME|PATH --seed S --out DIR [--scenario NAME]``."""
     p = subparsers.add_parser(
-        "evaluate", help="one episode of a controller: time series, trajectory, episode.csv",
+        "evaluate",
+        help="one episode of a controller: time series, trajectory, episode.csv",
         description="Run one episode (reset(seed=S), or a named scenario) and write episode.csv, "
-                    "metrics.json, timeseries.png and trajectory.png to DIR.")
+        "metrics.json, timeseries.png and trajectory.png to DIR.",
+    )
     p.add_argument("--env", required=True, type=_env_id)
     p.add_argument("--controller", required=True, help="zero, pd, lqr, ppo, or a PPO run dir / model zip")
     p.add_argument("--seed", type=_seed, default=20_000_000, help="reset seed (default 20000000)")
@@ -197,39 +222,76 @@ def run_evaluate(args: argparse.Namespace) -> int:
     traj = trajectory(env, rec["infos"])
     # episode.csv
     obs_names = sorted(lay, key=lay.get)
-    cols = (["t"] + obs_names + ["action", "reward", "trailer_offset", "articulation_error"]
-            + [f"state_{k}" for k in rec["infos"][0]["state"]] + ["x", "y", "trailer_x", "trailer_y",
-                                                                   "termination"])
+    cols = (
+        ["t"]
+        + obs_names
+        + ["action", "reward", "trailer_offset", "articulation_error"]
+        + [f"state_{k}" for k in rec["infos"][0]["state"]]
+        + ["x", "y", "trailer_x", "trailer_y", "termination"]
+    )
     lines = [",".join(cols)]
     T = len(rec["actions"])
     for k in range(T + 1):
         f = rec["infos"][k]
         row = [f"{k * dt:.6g}"] + [f"{v:.6g}" for v in rec["obs"][k]]
-        row += ([f"{rec['actions'][k - 1]:.6g}", f"{rec['rewards'][k - 1]:.6g}",
-                 f"{f['trailer_offset']:.6g}", f"{f['articulation_error']:.6g}"] if k else ["", "", "", ""])
+        row += (
+            [
+                f"{rec['actions'][k - 1]:.6g}",
+                f"{rec['rewards'][k - 1]:.6g}",
+                f"{f['trailer_offset']:.6g}",
+                f"{f['articulation_error']:.6g}",
+            ]
+            if k
+            else ["", "", "", ""]
+        )
         row += [f"{v:.6g}" for v in f["state"].values()]
         row += [f"{traj[c][k]:.6g}" for c in ("x", "y", "trailer_x", "trailer_y")]
         row += [f.get("termination", "") if k else ""]
         lines.append(",".join(row))
     atomic_write(out / "episode.csv", "\n".join(lines) + "\n")
-    atomic_write(out / "metrics.json", dumps({"env_id": args.env, "controller": args.controller,
-                                               "seed": seed, "scenario": args.scenario,
-                                               "metrics": metrics}))
-    _plots(rec, metrics, traj, lay, dt, out, f"{args.env} | {args.controller} | "
-           + (args.scenario or f"seed {seed}"))
+    atomic_write(
+        out / "metrics.json",
+        dumps(
+            {
+                "env_id": args.env,
+                "controller": args.controller,
+                "seed": seed,
+                "scenario": args.scenario,
+                "metrics": metrics,
+            }
+        ),
+    )
+    _plots(
+        rec,
+        metrics,
+        traj,
+        lay,
+        dt,
+        out,
+        f"{args.env} | {args.controller} | " + (args.scenario or f"seed {seed}"),
+    )
     if args.json:
         sys.stdout.write(dumps(metrics))
     else:
-        print(f"{metrics['termination']} after {metrics['length']} steps, return {metrics['return']:.2f}, "
-              f"RMS offset {metrics['rms_lateral_offset']:.3f} m, peak articulation "
-              f"{metrics['peak_articulation_deg']:.2f} deg")
+        print(
+            f"{metrics['termination']} after {metrics['length']} steps, return {metrics['return']:.2f}, "
+            f"RMS offset {metrics['rms_lateral_offset']:.3f} m, peak articulation "
+            f"{metrics['peak_articulation_deg']:.2f} deg"
+        )
         print(f"wrote {out / 'episode.csv'}, metrics.json, timeseries.png, trajectory.png")
     env.close()
     return 0
 
 
-def _plots(rec: dict[str, Any], metrics: dict[str, Any], traj: dict[str, np.ndarray],
-           lay: dict[str, int], dt: float, out: Path, title: str) -> None:
+def _plots(
+    rec: dict[str, Any],
+    metrics: dict[str, Any],
+    traj: dict[str, np.ndarray],
+    lay: dict[str, int],
+    dt: float,
+    out: Path,
+    title: str,
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -248,12 +310,20 @@ def _plots(rec: dict[str, Any], metrics: dict[str, Any], traj: dict[str, np.ndar
     axes[1].plot(t, np.degrees(obs[:, lay["epsi"]]))
     axes[1].set_ylabel("heading error [deg]")
     axes[2].plot(t, np.degrees(obs[:, lay["psi"]]), label="articulation")
-    axes[2].plot(t, [math.nan] + [math.degrees(f["articulation_error"]) for f in rec["infos"][1:]],
-                 "--", label="articulation error")
+    axes[2].plot(
+        t,
+        [math.nan] + [math.degrees(f["articulation_error"]) for f in rec["infos"][1:]],
+        "--",
+        label="articulation error",
+    )
     axes[2].set_ylabel("[deg]")
     axes[2].legend(fontsize=8)
-    axes[3].step(t[1:], np.degrees(np.array([f["steer_command"] for f in rec["infos"][1:]])),
-                 where="pre", label="command")
+    axes[3].step(
+        t[1:],
+        np.degrees(np.array([f["steer_command"] for f in rec["infos"][1:]])),
+        where="pre",
+        label="command",
+    )
     axes[3].plot(t, np.degrees(obs[:, lay["delta"]]), label="road-wheel angle")
     axes[3].set_ylabel("steer [deg]")
     axes[3].set_xlabel("time [s]")

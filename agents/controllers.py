@@ -43,8 +43,9 @@ class Controller:
     def act(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
         """SB3 protocol: actions of shape ``(1,)`` or ``(n, 1)``, float32 in [-1, 1]; ``state`` passes through."""
         obs, single = _as_batch(observation)
         # nan -> 0, +-inf -> +-1, the rest clipped to [-1, 1] (np.clip(np.nan_to_num(.)), cheaper)
@@ -88,8 +89,14 @@ class PDController(Controller):
     (10_000_000 + k) were not used.
     """
 
-    def __init__(self, env_config: TrailerEnvConfig | None = None, tau_y: float = 2.0,
-                 tau_psi: float = 0.5, t_preview: float = 0.3, min_speed: float = 3.0):
+    def __init__(
+        self,
+        env_config: TrailerEnvConfig | None = None,
+        tau_y: float = 2.0,
+        tau_psi: float = 0.5,
+        t_preview: float = 0.3,
+        min_speed: float = 3.0,
+    ):
         super().__init__(env_config)
         if tau_y <= 0 or tau_psi <= 0 or t_preview < 0:
             raise ValueError("tau_y and tau_psi must be > 0 and t_preview >= 0")

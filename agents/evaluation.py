@@ -39,23 +39,30 @@ class NormalizedPolicy:
         self.model = model
         self.vecnormalize = vecnormalize
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True):
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ):
         obs = np.asarray(observation, dtype=np.float32)
         if self.vecnormalize is not None:
             obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
-def run_episode(env: gym.Env, controller: Any, seed: int, options: dict[str, Any] | None = None,
-                deterministic: bool = True) -> dict[str, Any]:
+def run_episode(
+    env: gym.Env,
+    controller: Any,
+    seed: int,
+    options: dict[str, Any] | None = None,
+    deterministic: bool = True,
+) -> dict[str, Any]:
     """One recorded episode: ``obs (T+1, n)``, ``actions (T,)``, ``rewards (T,)``, ``infos`` (T+1)."""
     obs, info = env.reset(seed=int(seed), options=options)
     observations, actions, rewards, infos = [obs], [], [], [info]
     state, start = None, True
     while True:
-        action, state = controller.predict(obs, state=state, episode_start=np.array([start]),
-                                           deterministic=deterministic)
+        action, state = controller.predict(
+            obs, state=state, episode_start=np.array([start]), deterministic=deterministic
+        )
         start = False
         action = np.clip(np.asarray(action, dtype=np.float32).reshape(env.action_space.shape), -1, 1)
         obs, reward, terminated, truncated, info = env.step(action)
@@ -65,12 +72,21 @@ def run_episode(env: gym.Env, controller: Any, seed: int, options: dict[str, Any
         infos.append(info)
         if terminated or truncated:
             break
-    return {"obs": np.array(observations), "actions": np.array(actions),
-            "rewards": np.array(rewards), "infos": infos}
+    return {
+        "obs": np.array(observations),
+        "actions": np.array(actions),
+        "rewards": np.array(rewards),
+        "infos": infos,
+    }
 
 
-def evaluate(controller: Any, env_id: str, seeds: list[int], deterministic: bool = True,
-             env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+def evaluate(
+    controller: Any,
+    env_id: str,
+    seeds: list[int],
+    deterministic: bool = True,
+    env_kwargs: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """Run one episode per seed with ``controller.predict``; summary statistics as a dict.
 
     Returns ``episodes``, ``mean_return``, ``std_return``, ``mean_length``, ``success_rate``

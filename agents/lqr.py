@@ -97,8 +97,9 @@ def controllability_rank(A: np.ndarray, B: np.ndarray) -> int:
     return int(np.sum(s > 1e-10 * s[0]))
 
 
-def dlqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
-         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def dlqr(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Infinite-horizon discrete LQR: ``(K, P, eig(A - B K))`` for ``u = -K x``.
 
     ``P`` solves ``P = A'PA - A'PB (R + B'PB)^-1 B'PA + Q`` (``solve_discrete_are``) and
@@ -153,10 +154,18 @@ class LQRController(Controller):
     :param speeds: design grid [m/s] (default every 1 m/s from 2 to 45)
     """
 
-    def __init__(self, env_config: TrailerEnvConfig | None = None, ey_scale: float = 0.15,
-                 epsi_scale: float = 0.05, psi_scale: float = 0.05, psi_rate_scale: float = 0.05,
-                 trailer_offset_scale: float = 1.0, delta_scale: float = 0.02,
-                 balance: float = 0.5, speeds: np.ndarray | None = None):
+    def __init__(
+        self,
+        env_config: TrailerEnvConfig | None = None,
+        ey_scale: float = 0.15,
+        epsi_scale: float = 0.05,
+        psi_scale: float = 0.05,
+        psi_rate_scale: float = 0.05,
+        trailer_offset_scale: float = 1.0,
+        delta_scale: float = 0.02,
+        balance: float = 0.5,
+        speeds: np.ndarray | None = None,
+    ):
         super().__init__(env_config)
         scales = (ey_scale, epsi_scale, psi_scale, psi_rate_scale, trailer_offset_scale, delta_scale)
         if not all(np.isfinite(s) and s > 0 for s in scales):
@@ -172,8 +181,9 @@ class LQRController(Controller):
         C[2, LaneState.PSI] = 1.0
         C[3, LaneState.R2], C[3, LaneState.R1] = 1.0, -1.0
         C[4] = self.trailer_offset_row()
-        W = np.diag(1.0 / np.array([ey_scale, epsi_scale, psi_scale, psi_rate_scale,
-                                    trailer_offset_scale]) ** 2)
+        W = np.diag(
+            1.0 / np.array([ey_scale, epsi_scale, psi_scale, psi_rate_scale, trailer_offset_scale]) ** 2
+        )
         self.Q = C.T @ W @ C
         self.R = np.array([[1.0 / delta_scale**2]])
         self.speeds = np.arange(2.0, 45.0 + 0.5, 1.0) if speeds is None else np.asarray(speeds, float)
@@ -187,8 +197,7 @@ class LQRController(Controller):
         self._table = np.concatenate([self._K, self._Nx, self._Nu[:, None], self._Arow], axis=1)
         self._slope = (self._table[1:] - self._table[:-1]) / np.diff(self.speeds)[:, None]
         i = self.idx  # observed states: lane-model index <- observation index
-        self._x_cols = np.array([LaneState.EY, LaneState.EPSI, LaneState.R1, LaneState.PSI,
-                                 LaneState.DELTA])
+        self._x_cols = np.array([LaneState.EY, LaneState.EPSI, LaneState.R1, LaneState.PSI, LaneState.DELTA])
         self._obs_cols = np.array([i["ey"], i["epsi"], i["yaw_rate"], i["psi"], i["delta"]])
 
     # ---------------------------------------------------------------------------- design
@@ -219,8 +228,9 @@ class LQRController(Controller):
             raise ValueError(f"lane model not controllable at {speed:g} m/s (rank {rank} < {N_X})")
         K, P, eigs = dlqr(Ad, Bu, self.Q, self.R)
         if not np.all(np.abs(eigs) < 1.0):
-            raise ValueError(f"LQR closed loop not stable at {speed:g} m/s: max |eig| = "
-                             f"{np.abs(eigs).max():.6f}")
+            raise ValueError(
+                f"LQR closed loop not stable at {speed:g} m/s: max |eig| = {np.abs(eigs).max():.6f}"
+            )
         Nx, Nu = steady_state(A, B)
         # the steady offset of the trailer axle per unit curvature with the tractor on the centre
         g = float(self.trailer_offset_row() @ Nx) - 0.5 * self.l_rear**2
@@ -248,7 +258,7 @@ class LQRController(Controller):
             out[lo] = t[0]
         if hi.any():
             out[hi] = t[-1]
-        return out[:, :N_X], out[:, N_X:2 * N_X], out[:, 2 * N_X], out[:, 2 * N_X + 1:]
+        return out[:, :N_X], out[:, N_X : 2 * N_X], out[:, 2 * N_X], out[:, 2 * N_X + 1 :]
 
     # ---------------------------------------------------------------------------- control
     def estimate_state(self, obs: np.ndarray, sched: tuple | None = None) -> np.ndarray:
@@ -264,8 +274,13 @@ class LQRController(Controller):
         x[:, LaneState.V1] = (obs[:, i["ay"]] - u * x[:, LaneState.R1] - rest) / arow[:, LaneState.V1]
         return x
 
-    def command(self, x: np.ndarray, speed: np.ndarray | float, kappa: np.ndarray | float = 0.0,
-                sched: tuple | None = None) -> np.ndarray:
+    def command(
+        self,
+        x: np.ndarray,
+        speed: np.ndarray | float,
+        kappa: np.ndarray | float = 0.0,
+        sched: tuple | None = None,
+    ) -> np.ndarray:
         """Road-wheel command [rad] ``u_ss - K (x - x_ss)`` for states ``x`` (n, 7) (full-state use)."""
         x = np.atleast_2d(np.asarray(x, dtype=np.float64))
         n = x.shape[0]
@@ -303,5 +318,7 @@ class LQRController(Controller):
 
     def state_vector(self, state: dict[str, Any]) -> np.ndarray:
         """Lane-model state (7,) from the env's ``info["state"]`` dict (full-state feedback)."""
-        return np.array([state["ey"], state["epsi"], state["v"], state["r1"], state["r2"],
-                         state["psi"], state["delta"]], dtype=np.float64)
+        return np.array(
+            [state["ey"], state["epsi"], state["v"], state["r1"], state["r2"], state["psi"], state["delta"]],
+            dtype=np.float64,
+        )

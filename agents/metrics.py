@@ -56,30 +56,53 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from scipy import stats
 
-__all__ = ["episode_metrics", "aggregate", "bootstrap_ci", "iqm", "paired_comparison", "NUMERIC_METRICS",
-           "BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED"]
+__all__ = [
+    "episode_metrics",
+    "aggregate",
+    "bootstrap_ci",
+    "iqm",
+    "paired_comparison",
+    "NUMERIC_METRICS",
+    "BOOTSTRAP_RESAMPLES",
+    "BOOTSTRAP_SEED",
+]
 
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0
 MIN_TRACTOR_AY = 0.1  #: [m/s^2] below this peak the rearward amplification is NaN
 
 #: Numeric per-episode metrics aggregated as mean + 95% CI.
-NUMERIC_METRICS = ("rms_lateral_offset", "peak_lateral_offset", "peak_articulation_deg",
-                   "peak_articulation_rate_deg_s", "peak_articulation_error_deg",
-                   "peak_lateral_accel", "rearward_amplification", "offtracking", "steer_effort",
-                   "steer_rate", "length")
+NUMERIC_METRICS = (
+    "rms_lateral_offset",
+    "peak_lateral_offset",
+    "peak_articulation_deg",
+    "peak_articulation_rate_deg_s",
+    "peak_articulation_error_deg",
+    "peak_lateral_accel",
+    "rearward_amplification",
+    "offtracking",
+    "steer_effort",
+    "steer_rate",
+    "length",
+)
 #: Boolean per-episode metrics aggregated as rates.
-RATE_METRICS = {"success": "success_rate", "safe": "safe_rate", "jackknife": "jackknife_rate",
-                "lane_departure": "lane_departure_rate"}
+RATE_METRICS = {
+    "success": "success_rate",
+    "safe": "safe_rate",
+    "jackknife": "jackknife_rate",
+    "lane_departure": "lane_departure_rate",
+}
 
 
-def _trailer_and_tractor_ay(states: Sequence[dict[str, float]], dt: float, d: float,
-                            e: float) -> tuple[np.ndarray, np.ndarray]:
+def _trailer_and_tractor_ay(
+    states: Sequence[dict[str, float]], dt: float, d: float, e: float
+) -> tuple[np.ndarray, np.ndarray]:
     def col(k: str) -> np.ndarray:
         return np.array([float(s[k]) for s in states], dtype=np.float64)
 
@@ -94,9 +117,15 @@ def _trailer_and_tractor_ay(states: Sequence[dict[str, float]], dt: float, d: fl
     return ay1, ay2
 
 
-def episode_metrics(observations: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
-                    infos: Sequence[dict[str, Any]], obs_index: dict[str, int], dt: float,
-                    hitch_offset: float) -> dict[str, Any]:
+def episode_metrics(
+    observations: np.ndarray,
+    actions: np.ndarray,
+    rewards: np.ndarray,
+    infos: Sequence[dict[str, Any]],
+    obs_index: dict[str, int],
+    dt: float,
+    hitch_offset: float,
+) -> dict[str, Any]:
     """Metrics of one episode (see the module docstring for every definition).
 
     :param observations: ``(T + 1, n_obs)``, the reset observation first
@@ -114,8 +143,10 @@ def episode_metrics(observations: np.ndarray, actions: np.ndarray, rewards: np.n
     r = np.asarray(rewards, dtype=np.float64).reshape(-1)
     T = a.size
     if obs.ndim != 2 or obs.shape[0] != T + 1 or r.size != T or len(infos) != T + 1:
-        raise ValueError(f"episode arrays disagree: obs {obs.shape}, actions {a.shape}, rewards "
-                         f"{r.shape}, infos {len(infos)} (need T + 1 obs and infos for T steps)")
+        raise ValueError(
+            f"episode arrays disagree: obs {obs.shape}, actions {a.shape}, rewards "
+            f"{r.shape}, infos {len(infos)} (need T + 1 obs and infos for T steps)"
+        )
     i = obs_index
     last = infos[-1] if T > 0 else {}
     term = str(last.get("termination", "none"))
@@ -157,8 +188,13 @@ def iqm(x: Sequence[float]) -> float:
     return float(stats.trim_mean(x, 0.25)) if x.size else math.nan
 
 
-def bootstrap_ci(x: Sequence[float], statistic=np.mean, resamples: int = BOOTSTRAP_RESAMPLES,
-                 seed: int = BOOTSTRAP_SEED, level: float = 0.95) -> list[float]:
+def bootstrap_ci(
+    x: Sequence[float],
+    statistic=np.mean,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+    level: float = 0.95,
+) -> list[float]:
     """Percentile bootstrap interval ``[lo, hi]`` of ``statistic`` (NaNs dropped; fixed seed)."""
     x = np.asarray(x, dtype=np.float64)
     x = x[np.isfinite(x)]
@@ -194,10 +230,17 @@ def paired_comparison(a: Sequence[float], b: Sequence[float], tol: float = 1e-9)
     wins, losses = int(np.sum(d > tol)), int(np.sum(d < -tol))
     ties = int(d.size - wins - losses)
     p = float(stats.binomtest(wins, wins + losses, 0.5).pvalue) if wins + losses else math.nan
-    return {"episodes": int(d.size), "mean_diff": _mean(d), "mean_diff_ci95": bootstrap_ci(d),
-            "median_diff": float(np.median(d)) if d.size else math.nan,
-            "wins": wins, "ties": ties, "losses": losses,
-            "win_rate": wins / d.size if d.size else math.nan, "sign_test_p": p}
+    return {
+        "episodes": int(d.size),
+        "mean_diff": _mean(d),
+        "mean_diff_ci95": bootstrap_ci(d),
+        "median_diff": float(np.median(d)) if d.size else math.nan,
+        "wins": wins,
+        "ties": ties,
+        "losses": losses,
+        "win_rate": wins / d.size if d.size else math.nan,
+        "sign_test_p": p,
+    }
 
 
 def _mean(x: np.ndarray) -> float:
@@ -234,6 +277,7 @@ def aggregate(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         out[key] = _mean(x)
         out[key + "_ci95"] = bootstrap_ci(x)
     out["terminations"] = dict(sorted(terms.items()))
-    out["jackknife_classes"] = dict(sorted(Counter(str(r["jackknife_class"]) for r in rows
-                                                   if r["jackknife"]).items()))
+    out["jackknife_classes"] = dict(
+        sorted(Counter(str(r["jackknife_class"]) for r in rows if r["jackknife"]).items())
+    )
     return out

@@ -44,8 +44,12 @@ class ResidualVecEnv(VecEnvWrapper):
 
     def step_async(self, actions: np.ndarray) -> None:
         base, _ = self.base.predict(self._obs)
-        total = np.clip(np.asarray(base, np.float32).reshape(actions.shape)
-                        + self.scale * np.asarray(actions, np.float32), -1.0, 1.0)
+        total = np.clip(
+            np.asarray(base, np.float32).reshape(actions.shape)
+            + self.scale * np.asarray(actions, np.float32),
+            -1.0,
+            1.0,
+        )
         self.venv.step_async(total.astype(np.float32))
 
     def step_wait(self):
@@ -60,12 +64,17 @@ class ResidualPolicy:
     def __init__(self, learned: Any, base: Any, scale: float):
         self.learned, self.base, self.scale = learned, base, float(scale)
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True):
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ):
         obs = np.asarray(observation, dtype=np.float32)
-        corr, state = self.learned.predict(obs, state=state, episode_start=episode_start,
-                                           deterministic=deterministic)
+        corr, state = self.learned.predict(
+            obs, state=state, episode_start=episode_start, deterministic=deterministic
+        )
         base, _ = self.base.predict(obs)
-        out = np.clip(np.asarray(base, np.float32).reshape(np.shape(corr))
-                      + self.scale * np.asarray(corr, np.float32), -1.0, 1.0)
+        out = np.clip(
+            np.asarray(base, np.float32).reshape(np.shape(corr)) + self.scale * np.asarray(corr, np.float32),
+            -1.0,
+            1.0,
+        )
         return out.astype(np.float32), state

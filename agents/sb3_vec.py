@@ -84,8 +84,11 @@ class SB3VecEnvAdapter(VecEnv):
             d = infos[i]
             d["terminal_observation"] = np.asarray(info["final_obs"][i], dtype=np.float32)
             d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-            d["episode"] = {"r": float(self._ep_ret[i]), "l": int(self._ep_len[i]),
-                            "t": round(time.time() - self._t0, 6)}
+            d["episode"] = {
+                "r": float(self._ep_ret[i]),
+                "l": int(self._ep_len[i]),
+                "t": round(time.time() - self._t0, 6),
+            }
             if term_codes is not None:
                 d["termination"] = int(term_codes[i])
             self._ep_ret[i] = 0.0
@@ -114,8 +117,9 @@ class SB3VecEnvAdapter(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         setattr(self._target(), attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
-                   **method_kwargs: Any) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
         n = len(list(self._get_indices(indices)))
         result = getattr(self._target(), method_name)(*method_args, **method_kwargs)
         return [result] * n
@@ -127,12 +131,15 @@ class SB3VecEnvAdapter(VecEnv):
         raise NotImplementedError("rendering is not supported by the batched env adapter")
 
     def render(self, mode: str | None = None) -> np.ndarray | None:
-        raise NotImplementedError("rendering is not supported by the batched env adapter; "
-                                  "use a single env with render_mode='rgb_array'")
+        raise NotImplementedError(
+            "rendering is not supported by the batched env adapter; "
+            "use a single env with render_mode='rgb_array'"
+        )
 
 
-def make_sb3_vec_env(env_id: str, num_envs: int = 8, trailer_offset_weight: float = 0.0,
-                     **env_kwargs: Any) -> SB3VecEnvAdapter:
+def make_sb3_vec_env(
+    env_id: str, num_envs: int = 8, trailer_offset_weight: float = 0.0, **env_kwargs: Any
+) -> SB3VecEnvAdapter:
     """SB3 ``VecEnv`` over the native batched env of ``env_id`` (see :class:`SB3VecEnvAdapter`)."""
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
     return SB3VecEnvAdapter(venv, trailer_offset_weight=trailer_offset_weight)

@@ -94,8 +94,9 @@ def input_schedule(scenario: str, speed: float, duration: float) -> np.ndarray:
         rows = []
         for k in range(n):
             locked = k * DT >= JK_LOCK_T - 1e-9
-            rows.append(nl.make_input(JK_STEER, (0.0, 1.0 if locked else 0.0, 0.0),
-                                      hold=0.0 if locked else 1.0))
+            rows.append(
+                nl.make_input(JK_STEER, (0.0, 1.0 if locked else 0.0, 0.0), hold=0.0 if locked else 1.0)
+            )
         return np.array(rows)
     A = steer_amplitude(speed)
     return np.array([nl.make_input(command(scenario, A, k * DT)) for k in range(n)])
@@ -106,8 +107,14 @@ def reference(x0: np.ndarray, inputs: np.ndarray, P: np.ndarray, tyre) -> np.nda
     out = [x0]
     x = x0
     for u in inputs:
-        sol = solve_ivp(lambda _t, y, _u=u: nl.derivatives(y, _u, P, tyre), (0.0, DT), x,
-                        method="DOP853", rtol=RTOL, atol=ATOL)
+        sol = solve_ivp(
+            lambda _t, y, _u=u: nl.derivatives(y, _u, P, tyre),
+            (0.0, DT),
+            x,
+            method="DOP853",
+            rtol=RTOL,
+            atol=ATOL,
+        )
         if not sol.success:
             raise RuntimeError(sol.message)
         x = sol.y[:, -1]
@@ -147,9 +154,15 @@ def run() -> dict:
             x0 = nl.straight_state(speed)
             ref = reference(x0, inputs, P, tyre)
             for n_sub in N_SUBS:
-                rows.append({"scenario": manoeuvre, "speed": speed, "n_sub": n_sub,
-                             "amplitude": steer_amplitude(speed),
-                             **errors(rk4(x0, inputs, P, tyre, n_sub), ref)})
+                rows.append(
+                    {
+                        "scenario": manoeuvre,
+                        "speed": speed,
+                        "n_sub": n_sub,
+                        "amplitude": steer_amplitude(speed),
+                        **errors(rk4(x0, inputs, P, tyre, n_sub), ref),
+                    }
+                )
     # jackknife (braking) scenario
     cfg_jk = cfg.replace(mu=JK_MU)
     P_jk = nl.plant_vector(p, cfg_jk)
@@ -160,14 +173,27 @@ def run() -> dict:
     t_ref = time_to_jackknife(ref, P_jk, k_lock)
     for n_sub in N_SUBS:
         h = rk4(x0, inputs, P_jk, tyre, n_sub)
-        rows.append({"scenario": "jackknife", "speed": JK_SPEED, "n_sub": n_sub,
-                     "amplitude": JK_STEER, **errors(h, ref),
-                     "time_to_jackknife": time_to_jackknife(h, P_jk, k_lock)})
+        rows.append(
+            {
+                "scenario": "jackknife",
+                "speed": JK_SPEED,
+                "n_sub": n_sub,
+                "amplitude": JK_STEER,
+                **errors(h, ref),
+                "time_to_jackknife": time_to_jackknife(h, P_jk, k_lock),
+            }
+        )
     rec = recommend(rows)
-    return {"dt": DT, "rtol": RTOL, "atol": ATOL, "rows": rows, "recommended_n_sub": rec,
-            "stiffness": stiffness_table(),
-            "reference_time_to_jackknife": t_ref,
-            "criterion": {"psi_rad": PSI_TOL, "Y_m": Y_TOL, "speed": min(SPEEDS)}}
+    return {
+        "dt": DT,
+        "rtol": RTOL,
+        "atol": ATOL,
+        "rows": rows,
+        "recommended_n_sub": rec,
+        "stiffness": stiffness_table(),
+        "reference_time_to_jackknife": t_ref,
+        "criterion": {"psi_rad": PSI_TOL, "Y_m": Y_TOL, "speed": min(SPEEDS)},
+    }
 
 
 STIFF_SPEEDS = (0.1, 0.25, 0.5, 1.0, 2.0, 5.0, 15.0, 30.0)
@@ -192,13 +218,20 @@ def stiffness_table() -> list[dict]:
             xp, xm = x.copy(), x.copy()
             xp[k] += step
             xm[k] -= step
-            J[:, k] = (nl.derivatives(xp, u, P, cfg.tyre_id) - nl.derivatives(xm, u, P, cfg.tyre_id)) / (2 * step)
+            J[:, k] = (nl.derivatives(xp, u, P, cfg.tyre_id) - nl.derivatives(xm, u, P, cfg.tyre_id)) / (
+                2 * step
+            )
         lam = np.linalg.eigvals(J)
         damped = lam[lam.real < -1e-9]  # growing (unstable) physical modes may grow numerically
-        n_min = next(n for n in range(1, 10_000)
-                     if np.all(rk4_amplification(damped * DT / n) <= 1.0))
-        rows.append({"speed": speed, "spectral_radius": float(np.abs(lam).max()),
-                     "min_real": float(lam.real.min()), "n_sub_stable": n_min})
+        n_min = next(n for n in range(1, 10_000) if np.all(rk4_amplification(damped * DT / n) <= 1.0))
+        rows.append(
+            {
+                "speed": speed,
+                "spectral_radius": float(np.abs(lam).max()),
+                "min_real": float(lam.real.min()),
+                "n_sub_stable": n_min,
+            }
+        )
     return rows
 
 
@@ -213,8 +246,11 @@ def time_to_jackknife(h: np.ndarray, P: np.ndarray, k_lock: int) -> float | None
 def recommend(rows: list[dict]) -> int | None:
     low = min(SPEEDS)
     for n_sub in N_SUBS:
-        sel = [r for r in rows if r["n_sub"] == n_sub and r["speed"] == low
-               and r["scenario"] in ("lane-change", "constant-turn")]
+        sel = [
+            r
+            for r in rows
+            if r["n_sub"] == n_sub and r["speed"] == low and r["scenario"] in ("lane-change", "constant-turn")
+        ]
         if all(r["psi"] < PSI_TOL and r["Y"] < Y_TOL for r in sel):
             return n_sub
     return None
@@ -222,13 +258,17 @@ def recommend(rows: list[dict]) -> int | None:
 
 def print_table(res: dict) -> None:
     print(f"RK4 vs solve_ivp(DOP853, rtol=atol={RTOL:g}), dt = {DT} s, thesis-mack, Fiala")
-    print(f"{'scenario':<14}{'U m/s':>6}{'n_sub':>6}{'psi rad':>11}{'Y m':>11}{'r1 rad/s':>11}"
-          f"{'all':>11}{'t_jk s':>8}")
+    print(
+        f"{'scenario':<14}{'U m/s':>6}{'n_sub':>6}{'psi rad':>11}{'Y m':>11}{'r1 rad/s':>11}"
+        f"{'all':>11}{'t_jk s':>8}"
+    )
     for r in res["rows"]:
         tj = r.get("time_to_jackknife")
         tjs = "" if "time_to_jackknife" not in r else ("none" if tj is None else f"{tj:.2f}")
-        print(f"{r['scenario']:<14}{r['speed']:>6.0f}{r['n_sub']:>6d}{r['psi']:>11.2e}"
-              f"{r['Y']:>11.2e}{r['r1']:>11.2e}{r['all']:>11.2e}{tjs:>8}")
+        print(
+            f"{r['scenario']:<14}{r['speed']:>6.0f}{r['n_sub']:>6d}{r['psi']:>11.2e}"
+            f"{r['Y']:>11.2e}{r['r1']:>11.2e}{r['all']:>11.2e}{tjs:>8}"
+        )
     print(f"reference time to jackknife: {res['reference_time_to_jackknife']} s after the lock")
     print()
     print(f"straight-running Jacobian (Fiala, speed free); RK4 stable n_sub for dt = {DT} s")
@@ -236,8 +276,10 @@ def print_table(res: dict) -> None:
     for r in res["stiffness"]:
         print(f"{r['speed']:>7.2f}{r['spectral_radius']:>14.1f}{r['n_sub_stable']:>14d}")
     print()
-    print(f"recommended n_sub (psi < {PSI_TOL:g} rad and Y < {Y_TOL * 1e3:g} mm at "
-          f"{min(SPEEDS):g} m/s): {res['recommended_n_sub']}")
+    print(
+        f"recommended n_sub (psi < {PSI_TOL:g} rad and Y < {Y_TOL * 1e3:g} mm at "
+        f"{min(SPEEDS):g} m/s): {res['recommended_n_sub']}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -40,7 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ref", action="append", default=[], help="NAME=VALUE horizontal line")
     ap.add_argument("--out", required=True)
     ap.add_argument("--smooth", type=int, default=1, help="moving average over this many logged points")
-    ap.add_argument("--ymin", type=float, default=None, help="lower y limit (the first rollouts are far below)")
+    ap.add_argument(
+        "--ymin", type=float, default=None, help="lower y limit (the first rollouts are far below)"
+    )
     args = ap.parse_args(argv)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -54,13 +56,20 @@ def main(argv: list[str] | None = None) -> int:
         if args.smooth > 1 and len(vals) >= args.smooth:
             kern = np.ones(args.smooth) / args.smooth
             vals = np.convolve(vals, kern, mode="valid")
-            steps = steps[args.smooth - 1:]
+            steps = steps[args.smooth - 1 :]
         ax.plot(steps, vals, label=label, lw=1.2)
     for j, ref in enumerate(args.ref):
         name, value = ref.rsplit("=", 1)
         ax.axhline(float(value), ls="--", lw=1, color=f"C{7 + j}")
-        ax.text(0.01, float(value), f" {name}", va="bottom" if j % 2 == 0 else "top", fontsize=8,
-                transform=ax.get_yaxis_transform(), color=f"C{7 + j}")
+        ax.text(
+            0.01,
+            float(value),
+            f" {name}",
+            va="bottom" if j % 2 == 0 else "top",
+            fontsize=8,
+            transform=ax.get_yaxis_transform(),
+            color=f"C{7 + j}",
+        )
     if args.ymin is not None:
         ax.set_ylim(bottom=args.ymin)
     ylabel = "mean training episode return (with exploration)"

@@ -68,8 +68,14 @@ def vector_rate(env_id: str, n: int, env_steps: int) -> float:
     return n * reps / (time.perf_counter() - t0)
 
 
-STEADY = {"lane_limit": 5.0, "speed_range": (10.0, 12.0), "gust_probability": 0.0,
-          "brake_probability": 0.0, "kappa_max": 0.0, "psi0_range": (0.0, 0.0)}
+STEADY = {
+    "lane_limit": 5.0,
+    "speed_range": (10.0, 12.0),
+    "gust_probability": 0.0,
+    "brake_probability": 0.0,
+    "kappa_max": 0.0,
+    "psi0_range": (0.0, 0.0),
+}
 
 
 def vector_step_rate(env_id: str, n: int, env_steps: int, **settings) -> float:
@@ -78,8 +84,7 @@ def vector_step_rate(env_id: str, n: int, env_steps: int, **settings) -> float:
     Settings in :data:`STEADY` keep every episode alive for the 300 steps measured, so this is
     the cost of a step alone (the random-action figure also pays for the resets).
     """
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
-                        **{**STEADY, **settings})
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **{**STEADY, **settings})
     venv.reset(seed=0)
     a = np.zeros((n, 1), np.float32)
     venv.step(a)
@@ -95,9 +100,9 @@ def rhs_cost_ns(evals: int = 2_000_000) -> float:
     one core; a control step at the default ``n_substeps = 5`` costs 21 of them."""
     import numba
 
-    from trailer_env.physics import sim
     from trailer_env.envs.config import TrailerEnvConfig
     from trailer_env.envs.core import BatchCore
+    from trailer_env.physics import sim
 
     core = BatchCore(TrailerEnvConfig(), 1, 300)
     core.rngs[0] = np.random.default_rng(0)
@@ -148,9 +153,12 @@ def ppo_env_share(steps: int) -> dict[str, float]:
 
     args = train.Args()
     torch.set_num_threads(1)
-    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs,
-                            trailer_offset_weight=args.trailer_offset_weight,
-                            **train.training_env_kwargs(args.env_kwargs))
+    venv = make_sb3_vec_env(
+        args.env_id,
+        num_envs=args.num_envs,
+        trailer_offset_weight=args.trailer_offset_weight,
+        **train.training_env_kwargs(args.env_kwargs),
+    )
     spent = [0.0]
     inner = venv.step_wait
 
@@ -179,25 +187,43 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         inner_env = ResidualVecEnv(venv, base, args.residual_scale)
     env = VecNormalize(inner_env, gamma=args.gamma)
     arch = [int(x) for x in args.net_arch.split(",")]
-    model = PPO("MlpPolicy", env, learning_rate=args.learning_rate, n_steps=args.n_steps,
-                batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
-                gae_lambda=args.gae_lambda, clip_range=args.clip_range, ent_coef=args.ent_coef,
-                policy_kwargs={"net_arch": arch, "log_std_init": args.log_std_init}, seed=0,
-                device="cpu", verbose=0)
+    model = PPO(
+        "MlpPolicy",
+        env,
+        learning_rate=args.learning_rate,
+        n_steps=args.n_steps,
+        batch_size=args.batch_size,
+        n_epochs=args.n_epochs,
+        gamma=args.gamma,
+        gae_lambda=args.gae_lambda,
+        clip_range=args.clip_range,
+        ent_coef=args.ent_coef,
+        policy_kwargs={"net_arch": arch, "log_std_init": args.log_std_init},
+        seed=0,
+        device="cpu",
+        verbose=0,
+    )
     t0 = time.perf_counter()
     model.learn(steps)
     wall = time.perf_counter() - t0
-    return {"steps": model.num_timesteps, "wall_s": wall, "env_s": spent[0],
-            "env_share": spent[0] / wall, "base_controller_s": base_time[0],
-            "base_controller_share": base_time[0] / wall,
-            "env_steps_per_s": model.num_timesteps / wall}
+    return {
+        "steps": model.num_timesteps,
+        "wall_s": wall,
+        "env_s": spent[0],
+        "env_share": spent[0] / wall,
+        "base_controller_s": base_time[0],
+        "base_controller_share": base_time[0] / wall,
+        "env_steps_per_s": model.num_timesteps / wall,
+    }
 
 
 def import_time() -> float:
     """Seconds to ``import trailer_env`` in a fresh interpreter (median of 3)."""
     code = "import time; t=time.perf_counter(); import trailer_env; print(time.perf_counter()-t)"
-    vals = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                 check=True).stdout) for _ in range(3)]
+    vals = [
+        float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+        for _ in range(3)
+    ]
     return statistics.median(vals)
 
 
@@ -217,13 +243,18 @@ def main(argv: list[str] | None = None) -> int:
         res["vector"][eid] = {}
         for n in (1, 64, 1024, 4096):
             res["vector"][eid][n] = statistics.median(
-                vector_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep))
+                vector_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep)
+            )
         res["vector_step_only"][eid] = {
-            n: statistics.median(vector_step_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep))
-            for n in (1, 64, 1024, 4096)}
+            n: statistics.median(
+                vector_step_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep)
+            )
+            for n in (1, 64, 1024, 4096)
+        }
     nl = trailer_env.ENV_IDS[1]
-    res["vector_step_only_nsub2"] = {4096: statistics.median(
-        vector_step_rate(nl, 4096, steps * 20, n_substeps=2) for _ in range(rep))}
+    res["vector_step_only_nsub2"] = {
+        4096: statistics.median(vector_step_rate(nl, 4096, steps * 20, n_substeps=2) for _ in range(rep))
+    }
     res["rhs_ns"] = statistics.median(rhs_cost_ns(200_000 if args.quick else 2_000_000) for _ in range(rep))
     res["peak_memory_mib_4096"] = {eid: vector_peak_memory(eid, 4096) for eid in trailer_env.ENV_IDS}
     res["ppo"] = ppo_env_share(4096 if args.quick else 32768)
@@ -231,7 +262,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'single env (gym.make)':42s} {'steps/s':>12s} {'x CartPole':>10s}")
     for eid, v in res["single"].items():
         print(f"{eid:42s} {v:12.0f} {v / cart:10.2f}")
-    print(f"\n{'vector env (env-steps/s)':42s} " + " ".join(f"{'N=' + str(n):>11s}" for n in (1, 64, 1024, 4096)))
+    print(
+        f"\n{'vector env (env-steps/s)':42s} "
+        + " ".join(f"{'N=' + str(n):>11s}" for n in (1, 64, 1024, 4096))
+    )
     for eid, d in res["vector"].items():
         print(f"{eid:42s} " + " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096)))
     print("step only (no resets in the window):")
@@ -239,18 +273,29 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{eid:42s} " + " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096)))
     lin = trailer_env.ENV_IDS[0]
     so = res["vector_step_only"]
-    print(f"step only, linear / nonlinear at N=4096: {so[lin][4096] / so[nl][4096]:.1f}x; "
-          f"nonlinear N=4096 / 1e6 target: {so[nl][4096] / 1e6:.2f} (random actions: "
-          f"{res['vector'][nl][4096] / 1e6:.2f})")
+    print(
+        f"step only, linear / nonlinear at N=4096: {so[lin][4096] / so[nl][4096]:.1f}x; "
+        f"nonlinear N=4096 / 1e6 target: {so[nl][4096] / 1e6:.2f} (random actions: "
+        f"{res['vector'][nl][4096] / 1e6:.2f})"
+    )
     ceiling = (os.cpu_count() or 1) / (21 * res["rhs_ns"] * 1e-9)
-    print(f"nonlinear N=4096 step only with n_substeps=2 (h = 0.05 s): "
-          f"{res['vector_step_only_nsub2'][4096]:.0f} env-steps/s")
-    print(f"one right-hand side: {res['rhs_ns']:.0f} ns; 21 per control step at n_substeps=5 -> "
-          f"ceiling {ceiling:.0f} env-steps/s on {os.cpu_count()} cores (physics alone)")
-    print("peak memory at N=4096 [MiB]: " + ", ".join(f"{k}: {v:.1f}" for k, v in res["peak_memory_mib_4096"].items()))
+    print(
+        f"nonlinear N=4096 step only with n_substeps=2 (h = 0.05 s): "
+        f"{res['vector_step_only_nsub2'][4096]:.0f} env-steps/s"
+    )
+    print(
+        f"one right-hand side: {res['rhs_ns']:.0f} ns; 21 per control step at n_substeps=5 -> "
+        f"ceiling {ceiling:.0f} env-steps/s on {os.cpu_count()} cores (physics alone)"
+    )
+    print(
+        "peak memory at N=4096 [MiB]: "
+        + ", ".join(f"{k}: {v:.1f}" for k, v in res["peak_memory_mib_4096"].items())
+    )
     p = res["ppo"]
-    print(f"PPO default config: {p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
-          f"(+ LQR base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s")
+    print(
+        f"PPO default config: {p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
+        f"(+ LQR base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s"
+    )
     print(f"import trailer_env: {res['import_s']:.2f} s")
     if args.out:
         tmp = args.out + ".tmp"

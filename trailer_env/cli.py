@@ -15,11 +15,12 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
-from trailer_env.physics import linear
 from trailer_env.analysis.manoeuvres import MANOEUVRES, MAX_DURATION, MAX_SPEED, MAX_STEER, Trajectory
+from trailer_env.physics import linear
 from trailer_env.physics.params import VehicleParams
 from trailer_env.physics.presets import PRESETS, get_preset
 
@@ -41,7 +42,8 @@ def _number(text: str, what: str, lo: float, hi: float, *, lo_open: bool, unit: 
     if not (math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi):
         bracket = "(" if lo_open else "["
         raise argparse.ArgumentTypeError(
-            f"{what} {text!r} is out of range: allowed {bracket}{lo:g}, {hi:g}] {unit}")
+            f"{what} {text!r} is out of range: allowed {bracket}{lo:g}, {hi:g}] {unit}"
+        )
     return value
 
 
@@ -56,7 +58,8 @@ def speed_list_arg(text: str) -> list[float]:
     if not text.strip() or any(not s for s in items):
         raise argparse.ArgumentTypeError(
             f"bad speeds list {text!r}: expected comma-separated numbers in (0, {MAX_SPEED:g}] m/s, "
-            "e.g. 4,10,25")
+            "e.g. 4,10,25"
+        )
     return [speed_arg(s) for s in items]
 
 
@@ -77,8 +80,9 @@ def time_step_arg(text: str) -> float:
 
 
 def _add_preset(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", default="thesis-mack", choices=list(PRESETS),
-                        help="parameter set (default: %(default)s)")
+    parser.add_argument(
+        "--preset", default="thesis-mack", choices=list(PRESETS), help="parameter set (default: %(default)s)"
+    )
 
 
 def _json_safe(obj: Any) -> Any:
@@ -117,14 +121,16 @@ def analyze(params: VehicleParams, speeds: Sequence[float]) -> dict[str, Any]:
     results = []
     for U in speeds:
         gains = linear.steady_state_gains(params, U)
-        results.append({
-            "speed": float(U),
-            "eigenvalues": [[float(z.real), float(z.imag)] for z in linear.eigenvalues(params, U)],
-            "stable": linear.is_stable(params, U),
-            "articulation_per_steer": gains.articulation_per_steer,
-            "yaw_rate_per_steer": gains.yaw_rate_per_steer,
-            "lateral_acceleration_per_steer": gains.lateral_acceleration_per_steer,
-        })
+        results.append(
+            {
+                "speed": float(U),
+                "eigenvalues": [[float(z.real), float(z.imag)] for z in linear.eigenvalues(params, U)],
+                "stable": linear.is_stable(params, U),
+                "articulation_per_steer": gains.articulation_per_steer,
+                "yaw_rate_per_steer": gains.yaw_rate_per_steer,
+                "lateral_acceleration_per_steer": gains.lateral_acceleration_per_steer,
+            }
+        )
     return {
         "preset": params.name,
         "critical_speed": cs.speed,
@@ -136,11 +142,18 @@ def analyze(params: VehicleParams, speeds: Sequence[float]) -> dict[str, Any]:
 
 def add_analyze_parser(subparsers: Any) -> argparse.ArgumentParser:
     """``analyze --preset NAME --speeds 4,10,25 [--json]``."""
-    p = subparsers.add_parser("analyze", help="eigenvalues, stability, steady-state gains, critical speed",
-                              description="Linear-model analysis (thesis Eq. 3.2) at the given speeds.")
+    p = subparsers.add_parser(
+        "analyze",
+        help="eigenvalues, stability, steady-state gains, critical speed",
+        description="Linear-model analysis (thesis Eq. 3.2) at the given speeds.",
+    )
     _add_preset(p)
-    p.add_argument("--speeds", type=speed_list_arg, default=[4.0, 10.0, 25.0],
-                   help="comma-separated speeds in m/s (default: 4,10,25)")
+    p.add_argument(
+        "--speeds",
+        type=speed_list_arg,
+        default=[4.0, 10.0, 25.0],
+        help="comma-separated speeds in m/s (default: 4,10,25)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON (NaN as null)")
     p.set_defaults(handler=run_analyze)
     return p
@@ -157,15 +170,21 @@ def run_analyze(args: argparse.Namespace) -> int:
         _dump_json(report)
         return 0
     cs = report["critical_speed"]
-    print(f"preset {report['preset']}: critical speed "
-          + (f"{cs:.4g} m/s ({report['critical_mode']})" if cs is not None else "none in 0.5-80 m/s"))
-    print(f"{'U [m/s]':>8} {'stable':>6} {'psi/delta':>10} {'r1/delta':>10} {'ay/delta':>11}  eigenvalues [1/s]")
+    print(
+        f"preset {report['preset']}: critical speed "
+        + (f"{cs:.4g} m/s ({report['critical_mode']})" if cs is not None else "none in 0.5-80 m/s")
+    )
+    print(
+        f"{'U [m/s]':>8} {'stable':>6} {'psi/delta':>10} {'r1/delta':>10} {'ay/delta':>11}  eigenvalues [1/s]"
+    )
     print(f"{'':>8} {'':>6} {'[-]':>10} {'[1/s]':>10} {'[m/s^2/rad]':>11}")
     for r in report["results"]:
         eig = ", ".join(f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}" for re, im in r["eigenvalues"])
-        print(f"{r['speed']:>8.4g} {'yes' if r['stable'] else 'NO':>6} "
-              f"{_fmt_num(r['articulation_per_steer']):>10} {_fmt_num(r['yaw_rate_per_steer']):>10} "
-              f"{_fmt_num(r['lateral_acceleration_per_steer']):>11}  {eig}")
+        print(
+            f"{r['speed']:>8.4g} {'yes' if r['stable'] else 'NO':>6} "
+            f"{_fmt_num(r['articulation_per_steer']):>10} {_fmt_num(r['yaw_rate_per_steer']):>10} "
+            f"{_fmt_num(r['lateral_acceleration_per_steer']):>11}  {eig}"
+        )
     return 0
 
 
@@ -180,8 +199,15 @@ def _profile_kwargs(args: argparse.Namespace) -> dict[str, float]:
 def _simulate_linear(params: VehicleParams, args: argparse.Namespace) -> Trajectory:
     from trailer_env.analysis.manoeuvres import run_linear_manoeuvre
 
-    return run_linear_manoeuvre(params, args.manoeuvre, args.speed, math.radians(args.steer_deg),
-                                args.duration, dt=args.dt, **_profile_kwargs(args))
+    return run_linear_manoeuvre(
+        params,
+        args.manoeuvre,
+        args.speed,
+        math.radians(args.steer_deg),
+        args.duration,
+        dt=args.dt,
+        **_profile_kwargs(args),
+    )
 
 
 #: ``--model`` name -> ``(params, args) -> Trajectory``; add a model by adding an entry here
@@ -192,9 +218,18 @@ def _simulate_nonlinear(params: VehicleParams, args: argparse.Namespace) -> Traj
     braking = None
     if args.brake_axle is not None:
         braking = BrakingScenario(args.brake_axle, args.brake_time, args.brake_demand)
-    return run_nonlinear_manoeuvre(params, args.manoeuvre, args.speed, math.radians(args.steer_deg),
-                                   args.duration, dt=args.dt, tyre=args.tyre, mu=args.mu,
-                                   braking=braking, **_profile_kwargs(args))
+    return run_nonlinear_manoeuvre(
+        params,
+        args.manoeuvre,
+        args.speed,
+        math.radians(args.steer_deg),
+        args.duration,
+        dt=args.dt,
+        tyre=args.tyre,
+        mu=args.mu,
+        braking=braking,
+        **_profile_kwargs(args),
+    )
 
 
 SIMULATORS: dict[str, Callable[[VehicleParams, argparse.Namespace], Trajectory]] = {
@@ -218,9 +253,12 @@ def simulate(params: VehicleParams, args: argparse.Namespace) -> Trajectory:
 
 def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
     """``simulate --preset NAME --manoeuvre M --speed U --steer-deg D --duration T --out DIR``."""
-    p = subparsers.add_parser("simulate", help="simulate a manoeuvre; write trajectory.csv and .png",
-                              description="Simulate a thesis manoeuvre (Appendix B) and write "
-                                          "DIR/trajectory.csv and DIR/trajectory.png.")
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate a manoeuvre; write trajectory.csv and .png",
+        description="Simulate a thesis manoeuvre (Appendix B) and write "
+        "DIR/trajectory.csv and DIR/trajectory.png.",
+    )
     _add_preset(p)
     p.add_argument("--model", default="linear", choices=list(SIMULATORS), help="vehicle model")
     p.add_argument("--manoeuvre", required=True, choices=list(MANOEUVRES))
@@ -231,15 +269,31 @@ def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--t0", type=duration_arg, default=None, help="start of the steer [s]")
     p.add_argument("--period", type=duration_arg, default=None, help="lane change: sine period [s] (2.5)")
     p.add_argument("--ramp", type=duration_arg, default=None, help="constant turn: steer ramp time [s] (0)")
-    p.add_argument("--tyre", default="fiala", choices=["linear", "fiala", "magic"],
-                   help="nonlinear model: axle tyre model")
-    p.add_argument("--mu", type=lambda x: _number(x, "--mu", 0.05, 1.5, lo_open=False, unit=""),
-                   default=0.8, help="nonlinear model: tyre-road friction [0.05, 1.5]")
-    p.add_argument("--brake-axle", default=None, choices=["front", "drive", "trailer"],
-                   help="nonlinear model: braking scenario, the axle braked from --brake-time on")
+    p.add_argument(
+        "--tyre",
+        default="fiala",
+        choices=["linear", "fiala", "magic"],
+        help="nonlinear model: axle tyre model",
+    )
+    p.add_argument(
+        "--mu",
+        type=lambda x: _number(x, "--mu", 0.05, 1.5, lo_open=False, unit=""),
+        default=0.8,
+        help="nonlinear model: tyre-road friction [0.05, 1.5]",
+    )
+    p.add_argument(
+        "--brake-axle",
+        default=None,
+        choices=["front", "drive", "trailer"],
+        help="nonlinear model: braking scenario, the axle braked from --brake-time on",
+    )
     p.add_argument("--brake-time", type=duration_arg, default=2.0, help="braking start [s]")
-    p.add_argument("--brake-demand", type=lambda x: _number(x, "--brake-demand", 0.0, 1.0, lo_open=False, unit=""),
-                   default=1.0, help="braking demand, fraction of mu Fz (1 locks the axle)")
+    p.add_argument(
+        "--brake-demand",
+        type=lambda x: _number(x, "--brake-demand", 0.0, 1.0, lo_open=False, unit=""),
+        default=1.0,
+        help="braking demand, fraction of mu Fz (1 locks the axle)",
+    )
     p.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     p.set_defaults(handler=run_simulate)
     return p
@@ -255,10 +309,14 @@ def run_simulate(args: argparse.Namespace) -> int:
     csv_path = trajectory_to_csv(traj, args.out / "trajectory.csv")
     png_path = plot_trajectory(traj, args.out / "trajectory.png")
     s = traj.summary()
-    print(f"{traj.preset} {traj.model}: {traj.manoeuvre} at {args.speed:g} m/s, steer {args.steer_deg:g} deg, "
-          f"{s['duration_s']:g} s")
-    print(f"  final position ({s['final_x_m']:.4g}, {s['final_y_m']:.4g}) m, heading {s['final_heading_deg']:.4g} deg, "
-          f"peak |articulation| {s['peak_articulation_deg']:.4g} deg")
+    print(
+        f"{traj.preset} {traj.model}: {traj.manoeuvre} at {args.speed:g} m/s, steer {args.steer_deg:g} deg, "
+        f"{s['duration_s']:g} s"
+    )
+    print(
+        f"  final position ({s['final_x_m']:.4g}, {s['final_y_m']:.4g}) m, heading {s['final_heading_deg']:.4g} deg, "
+        f"peak |articulation| {s['peak_articulation_deg']:.4g} deg"
+    )
     print(f"  wrote {csv_path}\n  wrote {png_path}")
     return 0
 
@@ -268,8 +326,11 @@ def run_simulate(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------------
 def add_figures_parser(subparsers: Any) -> argparse.ArgumentParser:
     """``figures --out DIR``."""
-    p = subparsers.add_parser("figures", help="root loci, Figs B-1..B-4, similitude table",
-                              description="Write the figure set (plotting.make_figures) into DIR.")
+    p = subparsers.add_parser(
+        "figures",
+        help="root loci, Figs B-1..B-4, similitude table",
+        description="Write the figure set (plotting.make_figures) into DIR.",
+    )
     p.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     p.set_defaults(handler=run_figures)
     return p
@@ -304,8 +365,11 @@ def inertia_report() -> dict[str, dict[str, float]]:
 
 def add_inertia_parser(subparsers: Any) -> argparse.ArgumentParser:
     """``inertia [--json]``."""
-    p = subparsers.add_parser("inertia", help="scale-model yaw inertias from the pendulum trials",
-                              description="Thesis Eq. 5.1 on the ten timed trials of Appendix D.")
+    p = subparsers.add_parser(
+        "inertia",
+        help="scale-model yaw inertias from the pendulum trials",
+        description="Thesis Eq. 5.1 on the ten timed trials of Appendix D.",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(handler=run_inertia)
     return p
@@ -317,15 +381,21 @@ def run_inertia(args: argparse.Namespace) -> int:
     if args.json:
         _dump_json(report)
         return 0
-    print(f"{'body':<8} {'m [kg]':>7} {'r_g [m]':>7} {'period [s]':>16} {'I [kg m^2]':>20} "
-          f"{'trial spread':>12} {'thesis':>7}")
+    print(
+        f"{'body':<8} {'m [kg]':>7} {'r_g [m]':>7} {'period [s]':>16} {'I [kg m^2]':>20} "
+        f"{'trial spread':>12} {'thesis':>7}"
+    )
     for name, r in report.items():
-        print(f"{name:<8} {r['mass']:>7.3g} {r['r_g']:>7.3g} "
-              f"{r['period_mean']:>8.4f} ± {r['period_std']:.4f} "
-              f"{r['inertia']:>10.4f} ± {r['inertia_se']:.4f} {r['inertia_trial_std']:>12.4f} "
-              f"{r['thesis_value']:>7.3g}")
-    print("period: mean ± sample std of the ten trials; I: Eq. 5.1 at the mean period ± standard error; "
-          "trial spread: std of the per-trial inertias")
+        print(
+            f"{name:<8} {r['mass']:>7.3g} {r['r_g']:>7.3g} "
+            f"{r['period_mean']:>8.4f} ± {r['period_std']:.4f} "
+            f"{r['inertia']:>10.4f} ± {r['inertia_se']:.4f} {r['inertia_trial_std']:>12.4f} "
+            f"{r['thesis_value']:>7.3g}"
+        )
+    print(
+        "period: mean ± sample std of the ten trials; I: Eq. 5.1 at the mean period ± standard error; "
+        "trial spread: std of the per-trial inertias"
+    )
     return 0
 
 
@@ -352,13 +422,16 @@ def register_subcommand(name: str, add_parser: AddParser) -> None:
 
 
 from agents import cli as _cli_bench  # noqa: E402  (bench, evaluate)
+
 _cli_bench.register(register_subcommand)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every registered subcommand."""
-    parser = argparse.ArgumentParser(prog=PROG, description="Tractor-semitrailer dynamics (thesis "
-                                     "model, corrected): analysis, manoeuvres, figures.")
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Tractor-semitrailer dynamics (thesis model, corrected): analysis, manoeuvres, figures.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for _name, add_parser in SUBCOMMANDS:
         add_parser(sub)
@@ -372,8 +445,9 @@ def _train_script() -> Path:
 
 def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
     """``train ...``: listed in the help; :func:`main` hands its arguments to ``train.py``."""
-    p = subparsers.add_parser("train", help="train PPO (train.py; see trailer-env train --help)",
-                              add_help=False)
+    p = subparsers.add_parser(
+        "train", help="train PPO (train.py; see trailer-env train --help)", add_help=False
+    )
     p.set_defaults(handler=lambda args: _run_train([]))
     return p
 

@@ -17,8 +17,16 @@ from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import obs_layout
 
 LINEAR, NONLINEAR = trailer_env.ENV_IDS
-REQUIRED = ("episodes", "return_mean", "return_ci95", "success_rate", "jackknife_rate",
-            "lane_departure_rate", "rms_lateral_offset", "peak_articulation_deg")
+REQUIRED = (
+    "episodes",
+    "return_mean",
+    "return_ci95",
+    "success_rate",
+    "jackknife_rate",
+    "lane_departure_rate",
+    "rms_lateral_offset",
+    "peak_articulation_deg",
+)
 
 
 def _synthetic(termination: str = "none"):
@@ -34,9 +42,15 @@ def _synthetic(termination: str = "none"):
     infos = [{"state": states[0], "episode": {"trailer_e": 0.0}}]
     toff = [0.5, -0.2, 0.4, 0.0]
     for k in range(T):
-        infos.append({"state": states[k + 1], "termination": termination if k == T - 1 else "none",
-                      "jackknife_class": "sway" if termination == "jackknife" and k == T - 1 else "none",
-                      "trailer_offset": toff[k], "articulation_error": 0.01 * k})
+        infos.append(
+            {
+                "state": states[k + 1],
+                "termination": termination if k == T - 1 else "none",
+                "jackknife_class": "sway" if termination == "jackknife" and k == T - 1 else "none",
+                "trailer_offset": toff[k],
+                "articulation_error": 0.01 * k,
+            }
+        )
     actions = np.array([0.5, -0.5, 0.0, 1.0])
     rewards = np.array([1.0, 0.5, 0.25, -1.0])
     return episode_metrics(obs, actions, rewards, infos, lay, dt=0.1, hitch_offset=0.0)
@@ -125,8 +139,13 @@ def test_seeds_disjoint_and_scenarios_documented():
     test = set(B.test_seeds(LINEAR, 1000))
     assert not test & set(eval_seeds(1000)) and min(test) >= 20_000_000
     assert not test & {s * 1000 + i for s in range(100) for i in range(64)}
-    assert set(B.SCENARIOS) == {"iso-lane-change", "constant-radius-turn", "braking-in-curve-low-mu",
-                                "rear-loaded-sway", "side-wind-gust"}
+    assert set(B.SCENARIOS) == {
+        "iso-lane-change",
+        "constant-radius-turn",
+        "braking-in-curve-low-mu",
+        "rear-loaded-sway",
+        "side-wind-gust",
+    }
     assert "braking-in-curve-low-mu" not in B.scenario_names(LINEAR)
     cfg = TrailerEnvConfig()
     for sc in B.SCENARIOS.values():
@@ -145,8 +164,23 @@ def test_seeds_disjoint_and_scenarios_documented():
 
 def _bench(tmp_path, name, *extra):
     out = tmp_path / name
-    code = main(["bench", "--env", LINEAR, "--controllers", "zero,pd,lqr", "--episodes", "2",
-                 "--scenarios", "iso-lane-change,rear-loaded-sway", "--out", str(out), "--json", *extra])
+    code = main(
+        [
+            "bench",
+            "--env",
+            LINEAR,
+            "--controllers",
+            "zero,pd,lqr",
+            "--episodes",
+            "2",
+            "--scenarios",
+            "iso-lane-change,rear-loaded-sway",
+            "--out",
+            str(out),
+            "--json",
+            *extra,
+        ]
+    )
     return code, out
 
 
@@ -169,13 +203,13 @@ def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
     assert "| lqr |" in (out / "aggregate.md").read_text()
     # paired comparison with the LQR, from the same episodes as the table
     assert "vs_lqr" not in data["lqr"]
-    ret = {c: [float(r["return"]) for r in rows if r["controller"] == c and r["kind"] == "test"]
-           for c in data}
+    ret = {
+        c: [float(r["return"]) for r in rows if r["controller"] == c and r["kind"] == "test"] for c in data
+    }
     for c in ("zero", "pd"):
         v = data[c]["vs_lqr"]
         assert v["wins"] + v["ties"] + v["losses"] == 2
-        assert v["mean_diff"] == pytest.approx(data[c]["return_mean"] - data["lqr"]["return_mean"],
-                                               abs=1e-9)
+        assert v["mean_diff"] == pytest.approx(data[c]["return_mean"] - data["lqr"]["return_mean"], abs=1e-9)
         assert v["wins"] == sum(x > y for x, y in zip(ret[c], ret["lqr"]))  # CSV: 6 digits
     assert "Paired against `lqr`" in (out / "aggregate.md").read_text()
     assert not list(out.glob(".*tmp*"))  # no temporary files left
@@ -187,8 +221,19 @@ def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
 
 
 def test_bad_controller_gives_clear_error(tmp_path, capsys):
-    code = main(["bench", "--env", LINEAR, "--controllers", str(tmp_path / "missing"), "--episodes", "1",
-                 "--out", str(tmp_path / "o")])
+    code = main(
+        [
+            "bench",
+            "--env",
+            LINEAR,
+            "--controllers",
+            str(tmp_path / "missing"),
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     assert code == 2
     assert "unknown controller" in capsys.readouterr().err
     bad = tmp_path / "bad.zip"
@@ -206,8 +251,20 @@ def test_bad_controller_gives_clear_error(tmp_path, capsys):
 
 def test_evaluate_cli(tmp_path, capsys):
     out = tmp_path / "ev"
-    code = main(["evaluate", "--env", LINEAR, "--controller", "lqr", "--seed", "20000003",
-                 "--out", str(out), "--json"])
+    code = main(
+        [
+            "evaluate",
+            "--env",
+            LINEAR,
+            "--controller",
+            "lqr",
+            "--seed",
+            "20000003",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     assert code == 0
     m = json.loads(capsys.readouterr().out)
     assert m["length"] >= 1

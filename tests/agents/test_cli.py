@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from trailer_env import cli
-
 from trailer_env.physics import linear
 from trailer_env.physics.inertia import scale_tractor_inertia, scale_trailer_inertia
 from trailer_env.physics.presets import get_preset
@@ -35,8 +34,14 @@ def test_analyze_json_schema_and_values(capsys):
     assert out["critical_mode"] == "divergent"
     assert [r["speed"] for r in out["results"]] == [4.0, 10.0, 25.0]
     for r in out["results"]:
-        assert set(r) >= {"speed", "eigenvalues", "stable", "articulation_per_steer",
-                          "yaw_rate_per_steer", "lateral_acceleration_per_steer"}
+        assert set(r) >= {
+            "speed",
+            "eigenvalues",
+            "stable",
+            "articulation_per_steer",
+            "yaw_rate_per_steer",
+            "lateral_acceleration_per_steer",
+        }
         lam = linear.eigenvalues(p, r["speed"])
         got = np.array([complex(re, im) for re, im in r["eigenvalues"]])
         assert all(len(pair) == 2 for pair in r["eigenvalues"])
@@ -57,7 +62,8 @@ def test_analyze_json_nan_becomes_null(capsys):
     assert out["critical_speed"] is None and out["critical_mode"] is None
     assert out["results"][0]["articulation_per_steer"] is None
     assert out["results"][0]["yaw_rate_per_steer"] == pytest.approx(
-        linear.steady_state_gains(get_preset("thesis-car-check"), 20.0).yaw_rate_per_steer)
+        linear.steady_state_gains(get_preset("thesis-car-check"), 20.0).yaw_rate_per_steer
+    )
 
 
 def test_analyze_table(capsys):
@@ -70,8 +76,23 @@ def test_analyze_table(capsys):
 
 def test_simulate_writes_csv_and_png(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = cli.main(["simulate", "--preset", "thesis-mack", "--manoeuvre", "lane-change", "--speed", "15",
-                   "--steer-deg", "0.5", "--duration", "4", "--out", str(out)])
+    rc = cli.main(
+        [
+            "simulate",
+            "--preset",
+            "thesis-mack",
+            "--manoeuvre",
+            "lane-change",
+            "--speed",
+            "15",
+            "--steer-deg",
+            "0.5",
+            "--duration",
+            "4",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     lines = (out / "trajectory.csv").read_text().splitlines()
     assert lines[0] == "t,x_tractor,y_tractor,x_hitch,y_hitch,x_trailer,y_trailer,articulation"
@@ -86,8 +107,10 @@ def test_simulate_writes_csv_and_png(tmp_path, capsys):
 def test_inertia_json(capsys):
     assert cli.main(["inertia", "--json"]) == 0
     out = _strict_json(capsys.readouterr().out)
-    for name, res, thesis in (("tractor", scale_tractor_inertia(), 0.129),
-                              ("trailer", scale_trailer_inertia(), 0.98)):
+    for name, res, thesis in (
+        ("tractor", scale_tractor_inertia(), 0.129),
+        ("trailer", scale_trailer_inertia(), 0.98),
+    ):
         row = out[name]
         assert row["thesis_value"] == thesis
         assert row["inertia"] == pytest.approx(res.inertia)
@@ -105,12 +128,18 @@ def test_inertia_json(capsys):
         (["analyze", "--speeds", "4,-3"], ["-3", "(0, 100]"]),
         (["analyze", "--speeds", "4,x"], ["'x'", "not a number"]),
         (["analyze", "--speeds", "4,,10"], ["4,,10", "comma-separated"]),
-        (["simulate", "--manoeuvre", "lane-change", "--speed", "0", "--steer-deg", "1", "--out", "x"],
-         ["speed '0'", "(0, 100]"]),
-        (["simulate", "--manoeuvre", "slalom", "--speed", "5", "--steer-deg", "1", "--out", "x"],
-         ["slalom", "constant-turn", "lane-change"]),
-        (["simulate", "--manoeuvre", "lane-change", "--speed", "5", "--steer-deg", "90", "--out", "x"],
-         ["90", "[-45, 45]"]),
+        (
+            ["simulate", "--manoeuvre", "lane-change", "--speed", "0", "--steer-deg", "1", "--out", "x"],
+            ["speed '0'", "(0, 100]"],
+        ),
+        (
+            ["simulate", "--manoeuvre", "slalom", "--speed", "5", "--steer-deg", "1", "--out", "x"],
+            ["slalom", "constant-turn", "lane-change"],
+        ),
+        (
+            ["simulate", "--manoeuvre", "lane-change", "--speed", "5", "--steer-deg", "90", "--out", "x"],
+            ["90", "[-45, 45]"],
+        ),
     ],
 )
 def test_bad_input_exit_code_2(argv, words, capsys, tmp_path, monkeypatch):
@@ -124,15 +153,32 @@ def test_bad_input_exit_code_2(argv, words, capsys, tmp_path, monkeypatch):
 
 
 def test_bad_profile_option_exit_code_2(capsys, tmp_path):
-    rc = cli.main(["simulate", "--manoeuvre", "constant-turn", "--speed", "5", "--steer-deg", "1",
-                   "--period", "3", "--out", str(tmp_path)])
+    rc = cli.main(
+        [
+            "simulate",
+            "--manoeuvre",
+            "constant-turn",
+            "--speed",
+            "5",
+            "--steer-deg",
+            "1",
+            "--period",
+            "3",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert rc == 2
     assert "period" in capsys.readouterr().err
 
 
 def test_console_script_bad_preset_no_traceback():
-    proc = subprocess.run([sys.executable, "-m", "trailer_env.cli", "analyze", "--preset", "nope"],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "trailer_env.cli", "analyze", "--preset", "nope"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2
     assert "nope" in proc.stderr and "thesis-mack" in proc.stderr
     assert "Traceback" not in proc.stderr
@@ -158,20 +204,43 @@ def test_simulate_model_dispatch(monkeypatch, tmp_path):
     calls = []
     real = cli.SIMULATORS["linear"]
     monkeypatch.setitem(cli.SIMULATORS, "linear", lambda p, a: calls.append(a.model) or real(p, a))
-    assert cli.main(["simulate", "--manoeuvre", "constant-turn", "--speed", "5", "--steer-deg", "1",
-                     "--duration", "1", "--out", str(tmp_path)]) == 0
+    assert (
+        cli.main(
+            [
+                "simulate",
+                "--manoeuvre",
+                "constant-turn",
+                "--speed",
+                "5",
+                "--steer-deg",
+                "1",
+                "--duration",
+                "1",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     assert calls == ["linear"]
 
 
 def test_figures(tmp_path, capsys):
     assert cli.main(["figures", "--out", str(tmp_path)]) == 0
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == sorted([
-        "root_locus_thesis-mack.png", "root_locus_thesis-scale-1-14.png",
-        "fig_B-1_lane_change_4ms.png", "fig_B-2_lane_change_15ms.png", "fig_B-3_lane_change_25ms.png",
-        "fig_B-4_constant_turn_15ms.png", "similitude.md",
-        "nonlinear_B-4_comparison.png", "nonlinear_jackknife_braking.png",
-    ])
+    assert names == sorted(
+        [
+            "root_locus_thesis-mack.png",
+            "root_locus_thesis-scale-1-14.png",
+            "fig_B-1_lane_change_4ms.png",
+            "fig_B-2_lane_change_15ms.png",
+            "fig_B-3_lane_change_25ms.png",
+            "fig_B-4_constant_turn_15ms.png",
+            "similitude.md",
+            "nonlinear_B-4_comparison.png",
+            "nonlinear_jackknife_braking.png",
+        ]
+    )
     for name in names:
         if name.endswith(".png"):
             size = (tmp_path / name).stat().st_size

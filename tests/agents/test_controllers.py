@@ -86,9 +86,19 @@ def test_v1_reconstruction_exact_on_linear_nominal(lqr):
     env = gym.make(LINEAR)
     full = get_preset("thesis-mack")
     pl = full_uniform_payload(full)
-    obs, _ = env.reset(seed=1, options={"speed": 17.0, "payload_mass": pl.mass, "payload_front": 0.0,
-                                        "payload_length": pl.length, "gust": None, "curvature": 0.002,
-                                        "ey0": 0.2, "psi0": 0.01})
+    obs, _ = env.reset(
+        seed=1,
+        options={
+            "speed": 17.0,
+            "payload_mass": pl.mass,
+            "payload_front": 0.0,
+            "payload_length": pl.length,
+            "gust": None,
+            "curvature": 0.002,
+            "ey0": 0.2,
+            "psi0": 0.01,
+        },
+    )
     for _ in range(60):
         a, _ = lqr.predict(obs)
         obs, _, te, _, info = env.step(a)
@@ -103,9 +113,18 @@ def test_riccati_cost_equals_measured_cost(lqr, speed):
     pl = full_uniform_payload(full)
     env = gym.make(LINEAR, max_episode_steps=2000)
     x0 = {"ey0": 0.05, "epsi0": 0.004, "psi0": -0.003}
-    _, info = env.reset(seed=0, options={"speed": speed, "payload_mass": pl.mass, "payload_front": 0.0,
-                                         "payload_length": pl.length, "curvature": 0.0, "gust": None,
-                                         **x0})
+    _, info = env.reset(
+        seed=0,
+        options={
+            "speed": speed,
+            "payload_mass": pl.mass,
+            "payload_front": 0.0,
+            "payload_length": pl.length,
+            "curvature": 0.0,
+            "gust": None,
+            **x0,
+        },
+    )
     K, P, _ = lqr.design(speed)
     x = lqr.state_vector(info["state"])
     J_riccati = float(x @ P @ x)
@@ -126,9 +145,19 @@ def test_riccati_cost_equals_measured_cost(lqr, speed):
 def test_keeps_straight_lane_at_low_speed(env_id, name):
     ctrl = load_controller(name, env_id)
     env = gym.make(env_id)
-    obs, _ = env.reset(seed=1_000_002, options={"speed": 10.0, "curvature": 0.0, "gust": None,
-                                                "brake": None, "mu": 0.9, "ey0": 0.2, "epsi0": 0.0,
-                                                "psi0": 0.01})
+    obs, _ = env.reset(
+        seed=1_000_002,
+        options={
+            "speed": 10.0,
+            "curvature": 0.0,
+            "gust": None,
+            "brake": None,
+            "mu": 0.9,
+            "ey0": 0.2,
+            "epsi0": 0.0,
+            "psi0": 0.01,
+        },
+    )
     for k in range(300):
         a, _ = ctrl.predict(obs)
         obs, _, te, tr, info = env.step(a)

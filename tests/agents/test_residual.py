@@ -66,10 +66,30 @@ def test_residual_vec_env_passes_base_plus_correction():
 
 
 def test_residual_training_run_loads_as_residual(tmp_path):
-    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "--residual", "lqr",
-                           "--total-timesteps", "256", "--num-envs", "2", "--n-steps", "64",
-                           "--batch-size", "64", "--eval-episodes", "1", "--out-dir", str(tmp_path)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=180)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "train.py"),
+            "--residual",
+            "lqr",
+            "--total-timesteps",
+            "256",
+            "--num-envs",
+            "2",
+            "--n-steps",
+            "64",
+            "--batch-size",
+            "64",
+            "--eval-episodes",
+            "1",
+            "--out-dir",
+            str(tmp_path),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     (run,) = list(tmp_path.iterdir())
     assert json.loads((run / "args.json").read_text())["args"]["residual"] == "lqr"

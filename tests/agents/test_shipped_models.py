@@ -19,7 +19,9 @@ def test_shipped_files_complete(name):
     for suffix in (".zip", ".vecnormalize.pkl", ".json"):
         assert (SHIPPED_MODEL_DIR / f"{stem}{suffix}").is_file()
     meta = json.loads((SHIPPED_MODEL_DIR / f"{stem}.json").read_text())
-    want = "trailer_env/TractorTrailer-v0" if name == "ppo_linear" else "trailer_env/TractorTrailerNonlinear-v0"
+    want = (
+        "trailer_env/TractorTrailer-v0" if name == "ppo_linear" else "trailer_env/TractorTrailerNonlinear-v0"
+    )
     assert meta["args"]["env_id"] == want
 
 

@@ -16,13 +16,24 @@ from agents.controllers import PDController, ZeroController, make_controller
 
 ROOT = Path(__file__).resolve().parents[2]
 LINEAR, NONLINEAR = trailer_env.ENV_IDS
-TINY = ["--total-timesteps", "256", "--num-envs", "2", "--n-steps", "64", "--batch-size", "64",
-        "--eval-episodes", "2"]
+TINY = [
+    "--total-timesteps",
+    "256",
+    "--num-envs",
+    "2",
+    "--n-steps",
+    "64",
+    "--batch-size",
+    "64",
+    "--eval-episodes",
+    "2",
+]
 
 
 def _train(*argv: str) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *argv], cwd=ROOT,
-                          capture_output=True, text=True, timeout=180)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *argv], cwd=ROOT, capture_output=True, text=True, timeout=180
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     return proc
 
@@ -142,7 +153,9 @@ def test_env_kwargs_parsed_and_checked():
 
     assert train.training_env_kwargs("") == {}
     assert train.training_env_kwargs('{"speed_range": [16, 30], "mu_range": [0.2, 0.9]}') == {
-        "speed_range": (16, 30), "mu_range": (0.2, 0.9)}
+        "speed_range": (16, 30),
+        "mu_range": (0.2, 0.9),
+    }
     with pytest.raises(ValueError, match="speed_range"):
         train.parse_args(["--env-kwargs", '{"speed_range": [40, 30]}'])
     with pytest.raises(ValueError, match="unknown setting"):
@@ -169,14 +182,16 @@ def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
         return venv
 
     monkeypatch.setattr(sb3_vec, "make_sb3_vec_env", spy)
-    ev = train.main([*TINY, "--out-dir", str(tmp_path), "--env-kwargs", '{"speed_range": [11, 12]}',
-                     "--residual", "none"])
-    (kw, venv), = made
+    ev = train.main(
+        [*TINY, "--out-dir", str(tmp_path), "--env-kwargs", '{"speed_range": [11, 12]}', "--residual", "none"]
+    )
+    ((kw, venv),) = made
     assert kw == {"speed_range": (11, 12), "trailer_offset_weight": 0.0}
     assert venv.venv.unwrapped.config.speed_range == (11, 12)
     (run,) = list(tmp_path.iterdir())
     assert json.loads(json.loads((run / "args.json").read_text())["args"]["env_kwargs"]) == {
-        "speed_range": [11, 12]}
+        "speed_range": [11, 12]
+    }
     # evaluation on the default distribution: speeds outside the training range occur
     env = gym.make(NONLINEAR)
     speeds = [env.reset(seed=s)[1]["episode"]["speed"] for s in ev["seeds"]]

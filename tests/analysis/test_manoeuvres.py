@@ -7,10 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from trailer_env.physics import kinematics
-
-from trailer_env.physics import linear
-from trailer_env.physics.linear import LinState
 from trailer_env.analysis.manoeuvres import (
     CSV_COLUMNS,
     Trajectory,
@@ -19,8 +15,10 @@ from trailer_env.analysis.manoeuvres import (
     step_steer,
     trajectory_to_csv,
 )
-from trailer_env.physics.presets import get_preset
 from trailer_env.analysis.similitude import dimensionless_groups, froude_speed, similitude_table
+from trailer_env.physics import kinematics, linear
+from trailer_env.physics.linear import LinState
+from trailer_env.physics.presets import get_preset
 
 MACK = get_preset("thesis-mack")
 SCALE = get_preset("thesis-scale-1-14")
@@ -38,7 +36,12 @@ def test_planar_velocity_rotates_body_velocity():
 
 
 def test_hitch_and_trailer_positions_closed_form():
-    X, Y, th1, psi = np.array([1.0, 2.0]), np.array([3.0, -1.0]), np.array([0.3, math.pi / 2]), np.array([-0.2, 0.1])
+    X, Y, th1, psi = (
+        np.array([1.0, 2.0]),
+        np.array([3.0, -1.0]),
+        np.array([0.3, math.pi / 2]),
+        np.array([-0.2, 0.1]),
+    )
     inputs = [a.copy() for a in (X, Y, th1, psi)]
     xh, yh = kinematics.hitch_position(X, Y, th1, MACK)
     np.testing.assert_allclose(xh, X - MACK.d * np.cos(th1))  # Eq. 3.5
@@ -157,8 +160,23 @@ def test_trajectory_is_read_only_and_checks_shapes():
         tr.X[0] = 1.0
     assert np.all(tr.speed == 10.0) and tr.preset == "thesis-mack" and tr.model == "linear"
     with pytest.raises(ValueError, match="states"):
-        Trajectory(tr.t, tr.states[:, :3], tr.steer, tr.X, tr.Y, tr.theta1, tr.x_hitch, tr.y_hitch,
-                   tr.x_trailer, tr.y_trailer, tr.articulation, tr.speed, "p", "m", "lane-change")
+        Trajectory(
+            tr.t,
+            tr.states[:, :3],
+            tr.steer,
+            tr.X,
+            tr.Y,
+            tr.theta1,
+            tr.x_hitch,
+            tr.y_hitch,
+            tr.x_trailer,
+            tr.y_trailer,
+            tr.articulation,
+            tr.speed,
+            "p",
+            "m",
+            "lane-change",
+        )
 
 
 @pytest.mark.parametrize(
@@ -201,7 +219,9 @@ def test_scale_preset_matches_full_scale_cornering_coefficients():
         assert rows[key][1] == pytest.approx(rows[key][0], rel=1e-12)
     assert rows["a/L"][1] != pytest.approx(rows["a/L"][0], rel=0.05)  # geometry is not scaled
     # divergence depends on the axles' C/F_z only (as for a car): the same critical Froude number
-    assert rows["U_c^2/(g L) (critical speed)"][1] == pytest.approx(rows["U_c^2/(g L) (critical speed)"][0], rel=1e-4)
+    assert rows["U_c^2/(g L) (critical speed)"][1] == pytest.approx(
+        rows["U_c^2/(g L) (critical speed)"][0], rel=1e-4
+    )
     assert table.speed_scale == pytest.approx(froude_speed(U, MACK, SCALE))
     assert table.speed_scale == pytest.approx(U * math.sqrt(0.474 / 7.5935), rel=1e-6)
     assert "| C_f/F_zf | 3.573 | 3.573 | 1 |" in table.markdown

@@ -14,20 +14,28 @@ import numpy as np
 import pytest
 
 import trailer_env
-from trailer_env.physics import jackknife as jk
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
 from trailer_env.envs.core import TERMINATION_NAMES, Obs
 from trailer_env.envs.env import TractorTrailerEnv, TractorTrailerVectorEnv
+from trailer_env.physics import jackknife as jk
 from trailer_env.physics.params import G
-from trailer_env.physics.payload import (TARE_MASS, Payload, full_uniform_payload, max_payload,
-                                 trailer_with_payload)
+from trailer_env.physics.payload import (
+    TARE_MASS,
+    Payload,
+    full_uniform_payload,
+    max_payload,
+    trailer_with_payload,
+)
 from trailer_env.physics.presets import THESIS_MACK
 
 IDS = trailer_env.ENV_IDS
 LINEAR_ID, NONLINEAR_ID = IDS
 MODEL = {LINEAR_ID: "linear", NONLINEAR_ID: "nonlinear"}
-FULL_LOAD = {"payload_mass": max_payload(THESIS_MACK), "payload_front": 0.0,
-             "payload_length": THESIS_MACK.trailer_length}
+FULL_LOAD = {
+    "payload_mass": max_payload(THESIS_MACK),
+    "payload_front": 0.0,
+    "payload_length": THESIS_MACK.trailer_length,
+}
 QUIET = {"gust": None, "brake": None}
 
 
@@ -128,8 +136,13 @@ def test_same_seed_same_trajectory_in_other_process(env_id):
             o, _ = env.reset()
             h.update(o.tobytes())
     here = h.hexdigest()
-    res = subprocess.run([sys.executable, "-c", _SUBPROCESS_CODE.format(env_id=env_id)],
-                         capture_output=True, text=True, timeout=120, check=True)
+    res = subprocess.run(
+        [sys.executable, "-c", _SUBPROCESS_CODE.format(env_id=env_id)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
     assert res.stdout.strip() == here
 
 
@@ -175,9 +188,15 @@ def test_observation_is_after_the_physics_step(env_id):
 
 
 # ------------------------------------------------------------------------------ vector env
-CALM = {"speed_range": (8.0, 9.0), "ey0_range": (0.0, 0.0), "epsi0_range": (0.0, 0.0),
-        "psi0_range": (0.0, 0.0), "kappa_max": 0.0, "gust_probability": 0.0,
-        "brake_probability": 0.0}
+CALM = {
+    "speed_range": (8.0, 9.0),
+    "ey0_range": (0.0, 0.0),
+    "epsi0_range": (0.0, 0.0),
+    "psi0_range": (0.0, 0.0),
+    "kappa_max": 0.0,
+    "gust_probability": 0.0,
+    "brake_probability": 0.0,
+}
 
 
 @pytest.mark.parametrize("settings", [{}, CALM], ids=["random", "calm"])
@@ -259,20 +278,30 @@ def test_payload_rearward_moves_cg_rearward():
     assert np.all(np.diff(h) < 0)
 
 
-@pytest.mark.parametrize("mass,front,length", [(0.0, 0.0, 16.15), (15000.0, 3.0, 5.0),
-                                               (max_payload(THESIS_MACK), 8.0, 8.15)])
+@pytest.mark.parametrize(
+    "mass,front,length", [(0.0, 0.0, 16.15), (15000.0, 3.0, 5.0), (max_payload(THESIS_MACK), 8.0, 8.15)]
+)
 def test_axle_loads_sum_to_weight(mass, front, length):
     p = trailer_with_payload(THESIS_MACK, Payload(mass, front, length))
     assert sum(p.axle_loads) == pytest.approx((p.m1 + p.m2) * G, rel=1e-12)
     assert all(f > 0 for f in p.axle_loads)
 
 
-@pytest.mark.parametrize("load", [
-    Payload(-1.0, 0.0, 5.0), Payload(max_payload(THESIS_MACK) * 1.01, 0.0, 5.0),
-    Payload(float("nan"), 0.0, 5.0), Payload(1000.0, 0.0, 0.0), Payload(1000.0, 0.0, -2.0),
-    Payload(1000.0, -0.5, 5.0), Payload(1000.0, 12.0, 5.0), Payload(1000.0, 0.0, 17.0),
-    Payload(1000.0, float("inf"), 5.0), Payload(1000.0, 0.0, float("nan")),
-])
+@pytest.mark.parametrize(
+    "load",
+    [
+        Payload(-1.0, 0.0, 5.0),
+        Payload(max_payload(THESIS_MACK) * 1.01, 0.0, 5.0),
+        Payload(float("nan"), 0.0, 5.0),
+        Payload(1000.0, 0.0, 0.0),
+        Payload(1000.0, 0.0, -2.0),
+        Payload(1000.0, -0.5, 5.0),
+        Payload(1000.0, 12.0, 5.0),
+        Payload(1000.0, 0.0, 17.0),
+        Payload(1000.0, float("inf"), 5.0),
+        Payload(1000.0, 0.0, float("nan")),
+    ],
+)
 def test_bad_payload_raises(load):
     with pytest.raises(ValueError, match="payload"):
         trailer_with_payload(THESIS_MACK, load)
@@ -287,8 +316,7 @@ def test_bad_payload_option_raises():
 # ------------------------------------------------------------------------------ open loop
 @pytest.mark.parametrize("env_id", IDS)
 def test_uncontrolled_above_critical_speed_terminates(env_id):
-    opts = {"speed": 28.0, "curvature": 0.0, "ey0": 0.0, "epsi0": 0.01, "psi0": 0.0,
-            **FULL_LOAD, **QUIET}
+    opts = {"speed": 28.0, "curvature": 0.0, "ey0": 0.0, "epsi0": 0.01, "psi0": 0.0, **FULL_LOAD, **QUIET}
     k, te, tr, info = _run_open_loop(env_id, opts)
     assert te and not tr and k < 300
     assert info["termination"] in ("jackknife", "spin_out", "lane_departure")
@@ -297,8 +325,7 @@ def test_uncontrolled_above_critical_speed_terminates(env_id):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_uncontrolled_at_low_speed_runs_to_truncation(env_id):
-    opts = {"speed": 8.0, "curvature": 0.0, "ey0": 0.0, "epsi0": 0.0, "psi0": 0.0,
-            **FULL_LOAD, **QUIET}
+    opts = {"speed": 8.0, "curvature": 0.0, "ey0": 0.0, "epsi0": 0.0, "psi0": 0.0, **FULL_LOAD, **QUIET}
     k, te, tr, info = _run_open_loop(env_id, opts)
     assert k == 300 and not te and tr
     assert info["termination"] == "none"
@@ -315,15 +342,26 @@ def test_drive_axle_lock_in_bend_is_tractor_jackknife():
     """
     p = THESIS_MACK
     env = gym.make(NONLINEAR_ID, lane_limit=5.0)
-    opts = {"brake": (2.0, 3.0, "drive", 1.0), "mu": 0.2, "speed": 25.0,
-            "curvature": 1.0 / 400.0, "gust": None, "ey0": 0.0, "epsi0": 0.0, "psi0": 0.0}
+    opts = {
+        "brake": (2.0, 3.0, "drive", 1.0),
+        "mu": 0.2,
+        "speed": 25.0,
+        "curvature": 1.0 / 400.0,
+        "gust": None,
+        "ey0": 0.0,
+        "epsi0": 0.0,
+        "psi0": 0.0,
+    }
     obs, info = env.reset(seed=0, options=opts)
     assert info["episode"]["brake"] == (2.0, 3.0, "drive", 1.0)
     ix = env.unwrapped.obs_index
     braked = False
     for _ in range(300):
-        a = (obs[ix["kappa_0"]] * (p.a + p.b) / env.unwrapped.config.steer_cmd_max
-             - 0.5 * obs[ix["ey"]] - 2.0 * obs[ix["epsi"]])
+        a = (
+            obs[ix["kappa_0"]] * (p.a + p.b) / env.unwrapped.config.steer_cmd_max
+            - 0.5 * obs[ix["ey"]]
+            - 2.0 * obs[ix["epsi"]]
+        )
         obs, _, te, tr, info = env.step(np.array([np.clip(a, -1, 1)], np.float32))
         braked |= info["braking"]
         if te or tr:
@@ -337,11 +375,19 @@ def test_drive_axle_lock_in_bend_is_tractor_jackknife():
 
 # ------------------------------------------------------------------------------ bad input
 @pytest.mark.parametrize("env_id", IDS)
-@pytest.mark.parametrize("action,match", [
-    ([np.nan], "NaN or inf"), ([np.inf], "NaN or inf"), ([-np.inf], "NaN or inf"),
-    ([0.1, 0.2], "shape"), ([[0.1]], "shape"), (0.1, "shape"),
-    ([1.5], "outside the allowed range"), ([-2.0], "outside the allowed range"),
-])
+@pytest.mark.parametrize(
+    "action,match",
+    [
+        ([np.nan], "NaN or inf"),
+        ([np.inf], "NaN or inf"),
+        ([-np.inf], "NaN or inf"),
+        ([0.1, 0.2], "shape"),
+        ([[0.1]], "shape"),
+        (0.1, "shape"),
+        ([1.5], "outside the allowed range"),
+        ([-2.0], "outside the allowed range"),
+    ],
+)
 def test_bad_actions_raise(env_id, action, match):
     env = gym.make(env_id).unwrapped
     env.reset(seed=0)
@@ -438,15 +484,25 @@ def test_info_contents(env_id):
     env = gym.make(env_id)
     obs, info = env.reset(seed=2, options={"speed": 22.0})
     assert info["episode"]["speed"] == 22.0
-    for key in ("payload_mass", "payload_front", "payload_length", "trailer_mass", "trailer_e",
-                "trailer_I2", "mu", "gust", "brake"):
+    for key in (
+        "payload_mass",
+        "payload_front",
+        "payload_length",
+        "trailer_mass",
+        "trailer_e",
+        "trailer_I2",
+        "mu",
+        "gust",
+        "brake",
+    ):
         assert key in info["episode"]
     assert {"ey", "epsi", "psi", "r1", "r2", "u", "delta"} <= set(info["state"])
     arng = np.random.default_rng(0)
     for _ in range(300):
         obs, r, te, tr, info = env.step(arng.uniform(-1, 1, 1).astype(np.float32))
-        terms = (info["reward_lane"] + info["reward_articulation"] + info["reward_steer"]
-                 + info["reward_terminal"])
+        terms = (
+            info["reward_lane"] + info["reward_articulation"] + info["reward_steer"] + info["reward_terminal"]
+        )
         assert r == pytest.approx(terms, rel=1e-12, abs=1e-12)
         assert info["reward_articulation"] <= 0.0 and info["reward_steer"] <= 0.0
         assert info["termination"] in TERMINATION_NAMES
@@ -508,8 +564,9 @@ def test_many_random_episodes_are_finite(env_id):
     assert n >= 10_000 and reasons[1:].sum() > 0
 
 
-def _random_curvature_reference(rng, length, ds, kappa_max, straight=(40.0, 250.0),
-                                arc=(60.0, 300.0), transition=(20.0, 60.0)):
+def _random_curvature_reference(
+    rng, length, ds, kappa_max, straight=(40.0, 250.0), arc=(60.0, 300.0), transition=(20.0, 60.0)
+):
     """The road generator written with ``rng.uniform`` and ``rng.choice`` (the oracle of the
     cheaper draws in :func:`trailer_env.physics.road.random_curvature`)."""
     n = int(np.ceil(length / ds)) + 2
@@ -546,7 +603,16 @@ def test_random_road_equals_uniform_and_choice_draws(seed):
 def test_cheap_uniform_draw_is_generator_uniform():
     """The env draws ``lo + (hi - lo) * rng.random()`` for ``rng.uniform(lo, hi)``: same bits."""
     a, b = np.random.default_rng(3), np.random.default_rng(3)
-    for lo, hi in [(8.0, 30.0), (0.0, 1.0), (0.25, 1.0), (-0.3, 0.3), (-0.035, 0.035), (0.15, 1.0),
-                   (2.0, 20.0), (-1.0, 1.0), (1e-3, 7e4)]:
+    for lo, hi in [
+        (8.0, 30.0),
+        (0.0, 1.0),
+        (0.25, 1.0),
+        (-0.3, 0.3),
+        (-0.035, 0.035),
+        (0.15, 1.0),
+        (2.0, 20.0),
+        (-1.0, 1.0),
+        (1e-3, 7e4),
+    ]:
         for _ in range(2000):
             assert a.uniform(lo, hi) == lo + (hi - lo) * b.random()

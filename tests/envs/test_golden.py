@@ -92,8 +92,15 @@ def single_episode(env_id: str, policy: str, seed: int) -> dict[str, Any]:
         if term or trunc:
             break
     env.close()
-    return {"length": len(Rw), "return": repr(math.fsum(Rw)), "end": I[-1].get("termination"),
-            "obs": digest(np.array(O)), "rewards": digest(Rw), "flags": digest(F), "infos": digest(I)}
+    return {
+        "length": len(Rw),
+        "return": repr(math.fsum(Rw)),
+        "end": I[-1].get("termination"),
+        "obs": digest(np.array(O)),
+        "rewards": digest(Rw),
+        "flags": digest(F),
+        "infos": digest(I),
+    }
 
 
 def vector_run(env_id: str, policy: str) -> dict[str, Any]:
@@ -112,16 +119,25 @@ def vector_run(env_id: str, policy: str) -> dict[str, Any]:
         F.append((term, trunc))
         I.append(info)
     venv.close()
-    return {"return": repr(float(np.sum(Rw))), "obs": digest(np.array(O)), "rewards": digest(Rw),
-            "flags": digest(F), "infos": digest(I)}
+    return {
+        "return": repr(float(np.sum(Rw))),
+        "obs": digest(np.array(O)),
+        "rewards": digest(Rw),
+        "flags": digest(F),
+        "infos": digest(I),
+    }
 
 
 def bench_aggregate(env_id: str) -> str:
     """Digest of ``aggregate.json`` of ``trailer-env bench`` (3 test seeds, every scenario)."""
     exe = Path(sys.executable).with_name("trailer-env")
     with tempfile.TemporaryDirectory() as tmp:
-        subprocess.run([str(exe), "bench", "--env", env_id, *BENCH_ARGS, "--out", tmp],
-                       check=True, capture_output=True, text=True)
+        subprocess.run(
+            [str(exe), "bench", "--env", env_id, *BENCH_ARGS, "--out", tmp],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
         return digest(json.loads(Path(tmp, "aggregate.json").read_text()))
 
 

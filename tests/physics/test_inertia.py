@@ -74,11 +74,15 @@ def test_uncertainty_matches_finite_difference(which):
     tau_std = statistics.stdev(periods)
     assert res.period_std == pytest.approx(tau_std, rel=1e-12)
     h = 1e-6
-    dI_dtau = (pendulum_inertia(res.mass, res.r_g, res.period_mean + h)
-               - pendulum_inertia(res.mass, res.r_g, res.period_mean - h)) / (2 * h)
+    dI_dtau = (
+        pendulum_inertia(res.mass, res.r_g, res.period_mean + h)
+        - pendulum_inertia(res.mass, res.r_g, res.period_mean - h)
+    ) / (2 * h)
     assert res.inertia_se == pytest.approx(dI_dtau * tau_std / math.sqrt(10), rel=1e-7)
-    dI_dr = (pendulum_inertia(res.mass, res.r_g + h, res.period_mean)
-             - pendulum_inertia(res.mass, res.r_g - h, res.period_mean)) / (2 * h)
+    dI_dr = (
+        pendulum_inertia(res.mass, res.r_g + h, res.period_mean)
+        - pendulum_inertia(res.mass, res.r_g - h, res.period_mean)
+    ) / (2 * h)
     assert res.dI_dr_g == pytest.approx(dI_dr, rel=1e-7)
     per_trial = [pendulum_inertia(res.mass, res.r_g, t) for t in periods]
     assert res.inertia_trial_std == pytest.approx(statistics.stdev(per_trial), rel=1e-10)
@@ -104,9 +108,14 @@ def test_sensitivity_numbers():
 @pytest.mark.parametrize(
     "kw,name",
     [
-        ({"mass": 0.0}, "mass"), ({"mass": -1.0}, "mass"), ({"mass": math.nan}, "mass"),
-        ({"r_g": 0.0}, "r_g"), ({"r_g": math.inf}, "r_g"), ({"period": -1.57}, "period"),
-        ({"period": math.nan}, "period"), ({"g": 0.0}, "g"),
+        ({"mass": 0.0}, "mass"),
+        ({"mass": -1.0}, "mass"),
+        ({"mass": math.nan}, "mass"),
+        ({"r_g": 0.0}, "r_g"),
+        ({"r_g": math.inf}, "r_g"),
+        ({"period": -1.57}, "period"),
+        ({"period": math.nan}, "period"),
+        ({"g": 0.0}, "g"),
     ],
 )
 def test_bad_inputs(kw, name):

@@ -211,8 +211,17 @@ def test_newton_euler_straight_running_is_equilibrium():
 
 @pytest.mark.parametrize(
     "p,U",
-    [(MACK, 1.0), (MACK, 10.0), (MACK, 19.0), (MACK, 30.0), (MACK_D_NE_B, 15.0),
-     (SCALE, 0.5), (SCALE, 2.0), (SCALE, 6.0), (SCALE_D_NE_B, 3.0)],
+    [
+        (MACK, 1.0),
+        (MACK, 10.0),
+        (MACK, 19.0),
+        (MACK, 30.0),
+        (MACK_D_NE_B, 15.0),
+        (SCALE, 0.5),
+        (SCALE, 2.0),
+        (SCALE, 6.0),
+        (SCALE_D_NE_B, 3.0),
+    ],
     ids=lambda v: getattr(v, "name", str(v)),
 )
 def test_state_space_equals_newton_euler_jacobian(p, U):
@@ -226,7 +235,9 @@ def test_state_space_equals_newton_euler_jacobian(p, U):
 def test_side_force_column_equals_newton_euler(p, U, x_p):
     step = 1e-3  # [N]; the model is exactly linear in F_w at fixed state
     x0 = np.zeros(4)
-    fd = (newton_euler_rhs(p, U, x0, 0.0, step, x_p) - newton_euler_rhs(p, U, x0, 0.0, -step, x_p)) / (2 * step)
+    fd = (newton_euler_rhs(p, U, x0, 0.0, step, x_p) - newton_euler_rhs(p, U, x0, 0.0, -step, x_p)) / (
+        2 * step
+    )
     E = np.linalg.solve(linear.mass_matrix(p), linear.disturbance_matrix(p, x_p))[:, 0]
     np.testing.assert_allclose(fd, E, rtol=1e-8, atol=1e-12 * np.abs(E).max())
 
@@ -246,14 +257,23 @@ def mfile_matrices(p, U):
     m1, m2, I1, I2, a, b, d, e, h = p.m1, p.m2, p.I1, p.I2, p.a, p.b, p.d, p.e, p.h
     cf, cr, ct = -p.C_f, -p.C_r, -p.C_t
     M = np.array(
-        [[m1 + m2, -m2 * d, -m2 * e, 0], [-m2 * d, I1 + m2 * d * d, m2 * e * d, 0],
-         [-m2 * e, m2 * e * d, I2 + m2 * e * e, 0], [0, 0, 0, 1]], dtype=float
+        [
+            [m1 + m2, -m2 * d, -m2 * e, 0],
+            [-m2 * d, I1 + m2 * d * d, m2 * e * d, 0],
+            [-m2 * e, m2 * e * d, I2 + m2 * e * e, 0],
+            [0, 0, 0, 1],
+        ],
+        dtype=float,
     )
     Ap = np.array(
         [
             [-(cf + cr + ct) / U, (m1 + m2) * U + (-a * cf + b * cr + d * ct) / U, (h + e) * ct / U, -ct],
-            [(-a * cf + b * cr + d * ct) / U, -m2 * d * U - (a * a * cf + b * b * cr + d * d * ct) / U,
-             -d * (h + e) * ct / U, d * ct],
+            [
+                (-a * cf + b * cr + d * ct) / U,
+                -m2 * d * U - (a * a * cf + b * b * cr + d * d * ct) / U,
+                -d * (h + e) * ct / U,
+                d * ct,
+            ],
             [(h + e) * ct / U, -(m2 * e * U) - d * (h + e) * ct / U, -((h + e) ** 2) * ct / U, (h + e) * ct],
             [0, -1, 1, 0],
         ],
@@ -421,16 +441,18 @@ def test_steady_state_closed_form_for_d_equal_b(p):
 # =============================================================================================
 # (g) discretisation
 # =============================================================================================
-@pytest.mark.parametrize("p,U", [(MACK, 15.0), (MACK, 25.0), (SCALE, 2.0), (CAR, 30.0)],
-                         ids=lambda v: getattr(v, "name", str(v)))
+@pytest.mark.parametrize(
+    "p,U", [(MACK, 15.0), (MACK, 25.0), (SCALE, 2.0), (CAR, 30.0)], ids=lambda v: getattr(v, "name", str(v))
+)
 def test_discretize_matches_integration(p, U):
     A, B = linear.state_space(p, U)
     dt = 0.05
     Ad, Bd = linear.discretize(A, B, dt)
     x0 = np.array([0.2, -0.05, 0.03, 0.01]) * (U / 20.0 if p is SCALE else 1.0)
     delta = 0.02
-    sol = solve_ivp(lambda t, x: A @ x + B[:, 0] * delta, (0.0, dt), x0, method="DOP853",
-                    rtol=1e-12, atol=1e-14)
+    sol = solve_ivp(
+        lambda t, x: A @ x + B[:, 0] * delta, (0.0, dt), x0, method="DOP853", rtol=1e-12, atol=1e-14
+    )
     np.testing.assert_allclose(Ad @ x0 + Bd[:, 0] * delta, sol.y[:, -1], rtol=1e-9, atol=1e-12)
     # exact ZOH independently: Ad = expm(A dt), Bd = int_0^dt expm(A s) ds B (Simpson, 2001 pts)
     np.testing.assert_allclose(Ad, expm(A * dt), rtol=1e-12, atol=1e-14)

@@ -77,9 +77,11 @@ def kinetic_energy(x, P):
 # ---------------------------------------------------------------------------------------------
 # (a) linearisation at straight running equals the linear model
 # ---------------------------------------------------------------------------------------------
-JAC_CASES = [(THESIS_MACK, U) for U in (5.0, 15.0, 19.0, 25.0, 35.0)] + [
-    (THESIS_SCALE_1_14, U) for U in (0.5, 1.34, 3.0, 6.0)] + [
-    (THESIS_CAR_CHECK, U) for U in (5.0, 15.0, 30.0)]
+JAC_CASES = (
+    [(THESIS_MACK, U) for U in (5.0, 15.0, 19.0, 25.0, 35.0)]
+    + [(THESIS_SCALE_1_14, U) for U in (0.5, 1.34, 3.0, 6.0)]
+    + [(THESIS_CAR_CHECK, U) for U in (5.0, 15.0, 30.0)]
+)
 
 
 @pytest.mark.parametrize("p,U", JAC_CASES, ids=[f"{p.name}-{U}" for p, U in JAC_CASES])
@@ -88,8 +90,9 @@ def test_jacobian_equals_linear_state_space(p, U, hold):
     P = nl.plant_vector(p, PlantConfig(tyre="linear"))
     x = nl.straight_state(U)
     u = nl.make_input(hold=hold)
-    np.testing.assert_array_equal(nl.derivatives(x, u, P, TyreModel.LINEAR),
-                                  [U, 0, 0, 0, 0, 0, 0, 0, 0])  # an equilibrium
+    np.testing.assert_array_equal(
+        nl.derivatives(x, u, P, TyreModel.LINEAR), [U, 0, 0, 0, 0, 0, 0, 0, 0]
+    )  # an equilibrium
     J = jacobian(x, u, P, TyreModel.LINEAR, LAT + [NLState.DELTA])
     A, B = linear.state_space(p, U)
     A_nl, B_nl = J[LAT][:, :4], J[LAT][:, 4]
@@ -148,8 +151,14 @@ def _linear_response(p, U, cmd, tau):
     y = np.zeros(5)
     out = [y]
     for c in cmd:
-        sol = solve_ivp(lambda _t, z, _c=c: Aa @ z + np.r_[0, 0, 0, 0, _c / tau], (0.0, DT), y,
-                        method="DOP853", rtol=1e-11, atol=1e-14)
+        sol = solve_ivp(
+            lambda _t, z, _c=c: Aa @ z + np.r_[0, 0, 0, 0, _c / tau],
+            (0.0, DT),
+            y,
+            method="DOP853",
+            rtol=1e-11,
+            atol=1e-14,
+        )
         y = sol.y[:, -1]
         out.append(y)
     return np.array(out)
@@ -170,8 +179,12 @@ def test_small_lane_change_matches_linear_model(tyre):
     assert math.radians(0.1) / cfg.steer_tau < cfg.steer_rate_max
     H = simulate(nl.straight_state(U), [nl.make_input(c) for c in cmd], P, cfg.tyre_id)
     L = _linear_response(p, U, cmd, cfg.steer_tau)
-    for k_nl, k_lin in ((NLState.PSI, LinState.PSI), (NLState.R1, LinState.R1),
-                        (NLState.R2, LinState.R2), (NLState.V, LinState.V1)):
+    for k_nl, k_lin in (
+        (NLState.PSI, LinState.PSI),
+        (NLState.R1, LinState.R1),
+        (NLState.R2, LinState.R2),
+        (NLState.V, LinState.V1),
+    ):
         err = np.abs(H[:, k_nl] - L[:, k_lin]).max() / np.abs(L[:, k_lin]).max()
         assert err < SMALL_STEER_RTOL[tyre], (NLState(k_nl).name, err)
     # the actuator lag (-1/tau = -20 1/s, h = 0.025 s) is integrated to ~1e-4 relative
@@ -220,8 +233,15 @@ def test_axle_loads_balance_presets(name):
 
 
 @settings(max_examples=100, deadline=None)
-@given(m1=st.floats(500, 2e4), m2=st.floats(0, 5e4), a=st.floats(0.5, 6), b=st.floats(0.5, 6),
-       fd=st.floats(-0.5, 1.5), e=st.floats(0.5, 15), h=st.floats(-3, 10))
+@given(
+    m1=st.floats(500, 2e4),
+    m2=st.floats(0, 5e4),
+    a=st.floats(0.5, 6),
+    b=st.floats(0.5, 6),
+    fd=st.floats(-0.5, 1.5),
+    e=st.floats(0.5, 15),
+    h=st.floats(-3, 10),
+)
 def test_axle_loads_balance_property(m1, m2, a, b, fd, e, h):
     d = max(fd * b, 0.0)  # fifth wheel ahead of, over or behind the drive axle
     if e + h <= 0.1:
@@ -272,8 +292,9 @@ def _event(H, P, k_lock):
     hit = np.nonzero(jk.articulation_exceeded(h[:, NLState.PSI], psi_ss))[0]
     end = int(hit[0]) if hit.size else len(h) - 1
     w = slice(0, end + 1)
-    event = jk.classify(err[w], (h[:, NLState.THETA1] - path)[w],
-                        (h[:, NLState.THETA1] + h[:, NLState.PSI] - path)[w])
+    event = jk.classify(
+        err[w], (h[:, NLState.THETA1] - path)[w], (h[:, NLState.THETA1] + h[:, NLState.PSI] - path)[w]
+    )
     return (hit[0] * DT if hit.size else None), event, np.abs(err)
 
 
@@ -351,8 +372,14 @@ def _reference(x0, inputs, P, tyre):
     out = [x0]
     x = x0
     for u in inputs:
-        sol = solve_ivp(lambda _t, y, _u=u: nl.derivatives(y, _u, P, tyre), (0.0, DT), x,
-                        method="DOP853", rtol=1e-10, atol=1e-10)
+        sol = solve_ivp(
+            lambda _t, y, _u=u: nl.derivatives(y, _u, P, tyre),
+            (0.0, DT),
+            x,
+            method="DOP853",
+            rtol=1e-10,
+            atol=1e-10,
+        )
         assert sol.success
         x = sol.y[:, -1]
         out.append(x)
@@ -472,10 +499,15 @@ def _random_batch(n, seed=3):
     rng = np.random.default_rng(seed)
     cfg = PlantConfig(tyre="fiala", mu=0.5)
     loads = rng.uniform(0.0, 1.0, n)
-    P = np.stack([nl.plant_vector(THESIS_MACK.replace(m2=THESIS_MACK.m2 * k,
-                                                      I2=THESIS_MACK.I2 * max(k, 1e-6)),
-                                  cfg.replace(mu=float(m)))
-                  for k, m in zip(loads, rng.uniform(0.1, 1.0, n))])
+    P = np.stack(
+        [
+            nl.plant_vector(
+                THESIS_MACK.replace(m2=THESIS_MACK.m2 * k, I2=THESIS_MACK.I2 * max(k, 1e-6)),
+                cfg.replace(mu=float(m)),
+            )
+            for k, m in zip(loads, rng.uniform(0.1, 1.0, n))
+        ]
+    )
     x = np.zeros((n, N_STATE))
     x[:, NLState.X] = rng.uniform(-100, 100, n)
     x[:, NLState.THETA1] = rng.uniform(-3, 3, n)
@@ -487,7 +519,7 @@ def _random_batch(n, seed=3):
     x[:, NLState.DELTA] = rng.uniform(-0.7, 0.7, n)
     u = np.zeros((n, len(NLInput)))
     u[:, NLInput.DELTA_CMD] = rng.uniform(-1, 1, n)
-    u[:, NLInput.BRAKE_FRONT:NLInput.BRAKE_TRAILER + 1] = rng.choice([0.0, 0.4, 1.0], (n, 3))
+    u[:, NLInput.BRAKE_FRONT : NLInput.BRAKE_TRAILER + 1] = rng.choice([0.0, 0.4, 1.0], (n, 3))
     u[:, NLInput.WIND] = rng.normal(0.0, 2e4, n)
     u[:, NLInput.HOLD] = rng.choice([0.0, 1.0], n)
     return x, u, P
@@ -508,8 +540,9 @@ def test_derivatives_pure_and_batched_equals_rows(tyre):
         np.testing.assert_array_equal(x[i], x0[i])
     # one vehicle broadcast over a batch of states and inputs
     out1 = nl.derivatives(x, u, P[0], tyre)
-    np.testing.assert_array_equal(out1, np.array([nl.derivatives(x[i], u[i], P[0], tyre)
-                                                  for i in range(len(x))]))
+    np.testing.assert_array_equal(
+        out1, np.array([nl.derivatives(x[i], u[i], P[0], tyre) for i in range(len(x))])
+    )
     np.testing.assert_array_equal(P, P0)
 
 
@@ -550,9 +583,18 @@ def test_diagnostics_at_straight_running():
 # ---------------------------------------------------------------------------------------------
 # (h) validation
 # ---------------------------------------------------------------------------------------------
-CFG_BAD = [("mu", 0.0), ("mu", 2.0), ("mu", float("nan")), ("steer_max", 0.0),
-           ("steer_max", 1.5), ("steer_rate_max", 0.0), ("steer_rate_max", float("inf")),
-           ("steer_tau", 0.0), ("steer_tau", 2.0), ("mu", "0.8")]
+CFG_BAD = [
+    ("mu", 0.0),
+    ("mu", 2.0),
+    ("mu", float("nan")),
+    ("steer_max", 0.0),
+    ("steer_max", 1.5),
+    ("steer_rate_max", 0.0),
+    ("steer_rate_max", float("inf")),
+    ("steer_tau", 0.0),
+    ("steer_tau", 2.0),
+    ("mu", "0.8"),
+]
 
 
 @pytest.mark.parametrize("field,value", CFG_BAD)
@@ -579,10 +621,13 @@ def test_plant_config_defaults_valid():
     assert P[PIdx.XW] == pytest.approx(0.5 * THESIS_MACK.trailer_length)
 
 
-@pytest.mark.parametrize("changes,axle", [
-    ({"d": 15.0}, "front"),  # fifth wheel far behind the drive axle lifts the front axle
-    ({"h": -2.0}, "drive"),  # trailer cg behind its axle pulls the kingpin up
-])
+@pytest.mark.parametrize(
+    "changes,axle",
+    [
+        ({"d": 15.0}, "front"),  # fifth wheel far behind the drive axle lifts the front axle
+        ({"h": -2.0}, "drive"),  # trailer cg behind its axle pulls the kingpin up
+    ],
+)
 def test_plant_vector_rejects_tipping_vehicle(changes, axle):
     p = THESIS_MACK.replace(**changes)
     assert min(p.axle_loads) < 0
@@ -620,10 +665,13 @@ def _linear_real_unstable(p, U):
     return bool(real.size and real.max() > 0), (float(real.max()) if real.size else -math.inf)
 
 
-@pytest.mark.parametrize("p,speeds", [
-    (THESIS_MACK, [3.0, 8.0, 14.0, 18.5, 20.0, 24.0, 30.0, 35.0]),
-    (THESIS_SCALE_1_14, [0.5, 2.0, 4.3, 5.3, 8.0]),
-])
+@pytest.mark.parametrize(
+    "p,speeds",
+    [
+        (THESIS_MACK, [3.0, 8.0, 14.0, 18.5, 20.0, 24.0, 30.0, 35.0]),
+        (THESIS_SCALE_1_14, [0.5, 2.0, 4.3, 5.3, 8.0]),
+    ],
+)
 def test_early_warning_equals_linear_stability(p, speeds):
     P = nl.plant_vector(p, PlantConfig(tyre="linear"))
     u_c = linear.critical_speed(p).speed

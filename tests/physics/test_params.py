@@ -54,7 +54,9 @@ def test_bad_parameter_raises_naming_field_and_range(change, pattern):
 
 @pytest.mark.parametrize("h", [-8.075, -9.0, -29.0])
 def test_trailer_wheelbase_must_be_positive(h):
-    with pytest.raises(ValueError, match=re.escape("trailer wheelbase e + h = ") + r"-?[0-9.]+ m must be > 0"):
+    with pytest.raises(
+        ValueError, match=re.escape("trailer wheelbase e + h = ") + r"-?[0-9.]+ m must be > 0"
+    ):
         MACK.replace(h=h)
 
 

@@ -17,7 +17,9 @@ needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed: no
 
 
 def test_atan_matches_libm_to_one_ulp():
-    x = np.concatenate([np.random.default_rng(0).standard_normal(20000) * 10, [0.0, 0.66, 2.4142135623730951, 1e300]])
+    x = np.concatenate(
+        [np.random.default_rng(0).standard_normal(20000) * 10, [0.0, 0.66, 2.4142135623730951, 1e300]]
+    )
     ref = np.array([math.atan(v) for v in x])
     assert np.max(np.abs(atan(x) - ref) / np.maximum(np.abs(ref), 1e-300)) < 3e-16
     for y, xx in ((1.0, -1.0), (-1.0, 0.0), (0.0, -1.0), (-2.0, -3.0), (0.5, 2.0)):

@@ -82,8 +82,9 @@ def test_odd_symmetry_property(model, vx, vy, fz, C, mu, brake):
 
 
 @pytest.mark.parametrize("model", ALL_MODELS)
-@pytest.mark.parametrize("fz,C,mu", [(FZ_AX, C_AX, MU), (28_000.0, 100_000.0, 0.3),
-                                     (20.0, 150.0, 1.0), (3.0e5, 3.0e5, 0.1)])
+@pytest.mark.parametrize(
+    "fz,C,mu", [(FZ_AX, C_AX, MU), (28_000.0, 100_000.0, 0.3), (20.0, 150.0, 1.0), (3.0e5, 3.0e5, 0.1)]
+)
 def test_initial_slope_is_cornering_stiffness(model, fz, C, mu):
     # Fiala has an s|s| term (fy = -C s + C^2 s|s| / (3 mu fz) - ...): keep h well below the
     # sliding angle so that the O(h) term of the difference quotient stays < 1e-7 relative
@@ -113,8 +114,7 @@ def test_linear_model_is_unbounded_and_ignores_mu():
 # ---------------------------------------------------------------------------------------------
 # saturation
 # ---------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("fz,C,mu", [(FZ_AX, C_AX, MU), (28_000.0, 100_000.0, 0.3),
-                                     (3.0e5, 3.0e5, 0.1)])
+@pytest.mark.parametrize("fz,C,mu", [(FZ_AX, C_AX, MU), (28_000.0, 100_000.0, 0.3), (3.0e5, 3.0e5, 0.1)])
 def test_fiala_saturates_exactly_at_mu_fz(fz, C, mu):
     s_sl = 3.0 * mu * fz / C  # tan(alpha) at which the whole contact patch slides
     s = np.concatenate([np.linspace(0.0, s_sl, 500), s_sl * np.linspace(1.0, 50.0, 500)])
@@ -148,8 +148,7 @@ def test_fiala_smooth_at_sliding_angle(fz, C, mu):
     assert slope == pytest.approx(-C * (1 - z) ** 2, rel=1e-6)
 
 
-@pytest.mark.parametrize("fz,C,mu", [(FZ_AX, C_AX, MU), (28_000.0, 100_000.0, 0.3),
-                                     (3.0e5, 3.0e5, 0.1)])
+@pytest.mark.parametrize("fz,C,mu", [(FZ_AX, C_AX, MU), (28_000.0, 100_000.0, 0.3), (3.0e5, 3.0e5, 0.1)])
 def test_magic_peak_is_mu_fz(fz, C, mu):
     alpha = np.linspace(0.0, math.radians(89.0), 200_001)
     fy = np.abs(magic_lateral(alpha, fz, C, mu))
@@ -176,8 +175,9 @@ def test_saturating_models_bounded_through_axle_force(model):
 # combined slip: friction ellipse, locked axle
 # ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("model", SATURATING)
-@pytest.mark.parametrize("fz,C,mu", [(FZ_AX, C_AX, MU), (28_000.0, 100_000.0, 0.3),
-                                     (3.0e5, 3.0e5, 0.1), (20.0, 150.0, 1.0)])
+@pytest.mark.parametrize(
+    "fz,C,mu", [(FZ_AX, C_AX, MU), (28_000.0, 100_000.0, 0.3), (3.0e5, 3.0e5, 0.1), (20.0, 150.0, 1.0)]
+)
 def test_friction_ellipse_grid(model, fz, C, mu):
     tan_a = np.linspace(-3.0, 3.0, 301)
     brake = np.concatenate([np.linspace(0.0, 1.0, 101), [0.9999, 1.0 - 1e-12, 1.2]])

@@ -24,23 +24,31 @@ from __future__ import annotations
 import functools
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from trailer_env.physics import kinematics
 from trailer_env._io import atomic_path
+from trailer_env.physics import kinematics
 from trailer_env.physics.linear import LinState, state_space
 from trailer_env.physics.params import VehicleParams
 
 MANOEUVRES = ("constant-turn", "lane-change")  #: manoeuvre names accepted everywhere
 MODELS = ("linear",)  #: vehicle models with a simulation function in this module
 CSV_COLUMNS = (
-    "t", "x_tractor", "y_tractor", "x_hitch", "y_hitch", "x_trailer", "y_trailer", "articulation",
+    "t",
+    "x_tractor",
+    "y_tractor",
+    "x_hitch",
+    "y_hitch",
+    "x_trailer",
+    "y_trailer",
+    "articulation",
 )  #: header of :func:`trajectory_to_csv` (SI units, radians)
 
 MAX_SPEED = 100.0  #: [m/s] upper bound accepted for the forward speed
@@ -58,8 +66,10 @@ def _check(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False
     ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
     if not ok:
         bracket = "(" if lo_open else "["
-        raise ValueError(f"{name}={value!r}{' ' + unit if unit else ''} is outside the allowed range "
-                         f"{bracket}{lo:g}, {hi:g}]")
+        raise ValueError(
+            f"{name}={value!r}{' ' + unit if unit else ''} is outside the allowed range "
+            f"{bracket}{lo:g}, {hi:g}]"
+        )
     return v
 
 
@@ -146,8 +156,9 @@ def steer_profile(manoeuvre: str, amplitude: float, **profile_kwargs: float) -> 
     allowed = _PROFILE_OPTIONS[manoeuvre]
     bad = sorted(set(profile_kwargs) - set(allowed))
     if bad:
-        raise ValueError(f"unknown option(s) {', '.join(bad)} for manoeuvre {manoeuvre!r}; "
-                         f"allowed: {', '.join(allowed)}")
+        raise ValueError(
+            f"unknown option(s) {', '.join(bad)} for manoeuvre {manoeuvre!r}; allowed: {', '.join(allowed)}"
+        )
     if manoeuvre == "constant-turn":
         fn = functools.partial(step_steer, amplitude=amplitude, **profile_kwargs)
         fn(0.0)  # validates the options
@@ -192,8 +203,20 @@ class Trajectory:
         n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
         if n < 1:
             raise ValueError(f"Trajectory: t must be a non-empty 1-D array, got shape {np.shape(self.t)}")
-        for name in ("t", "states", "steer", "X", "Y", "theta1", "x_hitch", "y_hitch",
-                     "x_trailer", "y_trailer", "articulation", "speed"):
+        for name in (
+            "t",
+            "states",
+            "steer",
+            "X",
+            "Y",
+            "theta1",
+            "x_hitch",
+            "y_hitch",
+            "x_trailer",
+            "y_trailer",
+            "articulation",
+            "speed",
+        ):
             arr = np.array(getattr(self, name), dtype=float)  # private copy
             want = (n, len(LinState)) if name == "states" else (n,)
             if arr.shape != want:
@@ -226,8 +249,17 @@ class Trajectory:
 
 
 def trajectory_from_states(
-    params: VehicleParams, t: np.ndarray, states: np.ndarray, steer: np.ndarray, X: np.ndarray,
-    Y: np.ndarray, theta1: np.ndarray, speed: np.ndarray | float, *, model: str, manoeuvre: str,
+    params: VehicleParams,
+    t: np.ndarray,
+    states: np.ndarray,
+    steer: np.ndarray,
+    X: np.ndarray,
+    Y: np.ndarray,
+    theta1: np.ndarray,
+    speed: np.ndarray | float,
+    *,
+    model: str,
+    manoeuvre: str,
 ) -> Trajectory:
     """Build a :class:`Trajectory` from body states and the tractor's global pose (any model).
 
@@ -247,10 +279,21 @@ def trajectory_from_states(
     xh, yh = kinematics.hitch_position(X, Y, theta1, params)  # Eq. 3.5/3.6
     xt, yt = kinematics.trailer_position(X, Y, theta1, psi, params)  # Eq. 3.7/3.8
     return Trajectory(
-        t=t, states=states, steer=steer, X=X, Y=Y, theta1=theta1, x_hitch=xh, y_hitch=yh,
-        x_trailer=xt, y_trailer=yt, articulation=psi,
+        t=t,
+        states=states,
+        steer=steer,
+        X=X,
+        Y=Y,
+        theta1=theta1,
+        x_hitch=xh,
+        y_hitch=yh,
+        x_trailer=xt,
+        y_trailer=yt,
+        articulation=psi,
         speed=np.broadcast_to(np.asarray(speed, dtype=float), np.shape(t)),
-        preset=params.name, model=model, manoeuvre=manoeuvre,
+        preset=params.name,
+        model=model,
+        manoeuvre=manoeuvre,
     )
 
 
@@ -270,8 +313,12 @@ def time_grid(duration: float, dt: float) -> np.ndarray:
 
 
 def integrate_piecewise(
-    rhs: Callable[[float, np.ndarray, float], np.ndarray], y0: np.ndarray, t_eval: np.ndarray,
-    profile: SteerProfile, *, method: str = "DOP853",
+    rhs: Callable[[float, np.ndarray, float], np.ndarray],
+    y0: np.ndarray,
+    t_eval: np.ndarray,
+    profile: SteerProfile,
+    *,
+    method: str = "DOP853",
 ) -> np.ndarray:
     """Integrate ``ydot = rhs(t, y, delta(t))`` over ``t_eval``, restarting at each breakpoint.
 
@@ -303,8 +350,9 @@ def integrate_piecewise(
         t_seg = t_eval[mask]
         if t_seg.size == 0 or t_seg[-1] < tb:
             t_seg = np.append(t_seg, tb)  # also report the segment's end state
-        sol = solve_ivp(seg_rhs, (ta, tb), y, method=method, t_eval=t_seg, rtol=RTOL, atol=ATOL,
-                        max_step=max_step)
+        sol = solve_ivp(
+            seg_rhs, (ta, tb), y, method=method, t_eval=t_seg, rtol=RTOL, atol=ATOL, max_step=max_step
+        )
         if not sol.success:
             raise RuntimeError(f"integration failed on [{ta:g}, {tb:g}] s: {sol.message}")
         out[mask] = sol.y.T[: int(mask.sum())]
@@ -317,8 +365,13 @@ _X, _Y, _TH = len(LinState), len(LinState) + 1, len(LinState) + 2
 
 
 def run_linear_manoeuvre(
-    params: VehicleParams, manoeuvre: str, speed: float, steer_rad: float, duration: float,
-    dt: float = 0.01, **profile_kwargs: float,
+    params: VehicleParams,
+    manoeuvre: str,
+    speed: float,
+    steer_rad: float,
+    duration: float,
+    dt: float = 0.01,
+    **profile_kwargs: float,
 ) -> Trajectory:
     """Simulate a manoeuvre with the corrected linear model at constant speed.
 
@@ -350,8 +403,16 @@ def run_linear_manoeuvre(
 
     y = integrate_piecewise(rhs, np.zeros(len(LinState) + 3), t, profile)
     return trajectory_from_states(
-        params, t, y[:, :_X], np.asarray(profile(t)), y[:, _X], y[:, _Y], y[:, _TH], U,
-        model="linear", manoeuvre=manoeuvre,
+        params,
+        t,
+        y[:, :_X],
+        np.asarray(profile(t)),
+        y[:, _X],
+        y[:, _Y],
+        y[:, _TH],
+        U,
+        model="linear",
+        manoeuvre=manoeuvre,
     )
 
 
@@ -369,8 +430,18 @@ def trajectory_to_csv(traj: Trajectory, path: str | os.PathLike) -> Path:
     :return: the path written
     """
     path = Path(path)
-    data = np.column_stack([traj.t, traj.X, traj.Y, traj.x_hitch, traj.y_hitch, traj.x_trailer,
-                            traj.y_trailer, traj.articulation])
+    data = np.column_stack(
+        [
+            traj.t,
+            traj.X,
+            traj.Y,
+            traj.x_hitch,
+            traj.y_hitch,
+            traj.x_trailer,
+            traj.y_trailer,
+            traj.articulation,
+        ]
+    )
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         np.savetxt(fh, data, fmt="%.12g", delimiter=",", header=",".join(CSV_COLUMNS), comments="")
     return path

@@ -13,7 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from trailer_env.analysis.manoeuvres import Trajectory, steer_profile, time_grid, trajectory_from_states
-from trailer_env.physics.nonlinear import NLState, PlantConfig, make_input, plant_vector, rk4_step, straight_state
+from trailer_env.physics.nonlinear import (
+    NLState,
+    PlantConfig,
+    make_input,
+    plant_vector,
+    rk4_step,
+    straight_state,
+)
 from trailer_env.physics.params import VehicleParams
 
 AXLES = {"front": 0, "drive": 1, "trailer": 2}
@@ -36,10 +43,19 @@ class BrakingScenario:
             raise ValueError(f"braking start {self.start!r} s must be >= 0")
 
 
-def run_nonlinear_manoeuvre(params: VehicleParams, manoeuvre: str, speed: float, steer_rad: float,
-                            duration: float, dt: float = 0.01, tyre: str = "fiala", mu: float = 0.8,
-                            braking: BrakingScenario | None = None, n_sub: int = 4,
-                            **profile_kwargs: float) -> Trajectory:
+def run_nonlinear_manoeuvre(
+    params: VehicleParams,
+    manoeuvre: str,
+    speed: float,
+    steer_rad: float,
+    duration: float,
+    dt: float = 0.01,
+    tyre: str = "fiala",
+    mu: float = 0.8,
+    braking: BrakingScenario | None = None,
+    n_sub: int = 4,
+    **profile_kwargs: float,
+) -> Trajectory:
     """Integrate a manoeuvre on the nonlinear model; returns a :class:`Trajectory`."""
     cfg = PlantConfig(tyre=tyre, mu=mu, steer_tau=0.02, steer_rate_max=10.0)
     P = plant_vector(params, cfg)
@@ -59,6 +75,15 @@ def run_nonlinear_manoeuvre(params: VehicleParams, manoeuvre: str, speed: float,
         x = rk4_step(x, u, P, T, t[k] - t[k - 1], n_sub)
         out[k] = x
     states = out[:, [NLState.V, NLState.R1, NLState.R2, NLState.PSI]]
-    return trajectory_from_states(params, t, states, out[:, NLState.DELTA], out[:, NLState.X],
-                                  out[:, NLState.Y], out[:, NLState.THETA1], out[:, NLState.U],
-                                  model=f"nonlinear-{tyre}", manoeuvre=manoeuvre)
+    return trajectory_from_states(
+        params,
+        t,
+        states,
+        out[:, NLState.DELTA],
+        out[:, NLState.X],
+        out[:, NLState.Y],
+        out[:, NLState.THETA1],
+        out[:, NLState.U],
+        model=f"nonlinear-{tyre}",
+        manoeuvre=manoeuvre,
+    )

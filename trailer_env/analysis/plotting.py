@@ -15,18 +15,19 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
-from trailer_env.physics import linear
 from trailer_env._io import atomic_path, atomic_write
 from trailer_env.analysis.manoeuvres import Trajectory, run_linear_manoeuvre
+from trailer_env.analysis.similitude import froude_speed, similitude_table
+from trailer_env.physics import linear
 from trailer_env.physics.params import VehicleParams
 from trailer_env.physics.presets import get_preset
-from trailer_env.analysis.similitude import froude_speed, similitude_table
 
 DPI = 110
 FigureBuilder = Callable[[Path], list[Path]]
@@ -96,26 +97,47 @@ def plot_root_locus(params: VehicleParams, speeds: Sequence[float], path: str | 
         kw = dict(c=speed_grid[~unstable], cmap="viridis", vmin=U.min(), vmax=U.max())
         sc = ax.scatter(lam.real[~unstable], lam.imag[~unstable], s=14, marker="o", **kw, label="stable")
         if unstable.any():
-            ax.scatter(lam.real[unstable], lam.imag[unstable], s=36, marker="x", c=speed_grid[unstable],
-                       cmap="viridis", vmin=U.min(), vmax=U.max(), label="unstable (Re > 0)")
+            ax.scatter(
+                lam.real[unstable],
+                lam.imag[unstable],
+                s=36,
+                marker="x",
+                c=speed_grid[unstable],
+                cmap="viridis",
+                vmin=U.min(),
+                vmax=U.max(),
+                label="unstable (Re > 0)",
+            )
         ax.axvline(0.0, color="0.3", lw=0.8)
         ax.axhline(0.0, color="0.7", lw=0.6)
         ax.set_xlabel("Re(λ) [1/s]")
         ax.set_ylabel("Im(λ) [rad/s]")
         ax.grid(alpha=0.3)
         if cs.speed is not None:
-            ax.plot([0.0], [cs.eigenvalue.imag], marker="*", ms=14, color="crimson", zorder=5,
-                    label=f"critical: U_c = {cs.speed:.2f} m/s ({cs.mode})")
+            ax.plot(
+                [0.0],
+                [cs.eigenvalue.imag],
+                marker="*",
+                ms=14,
+                color="crimson",
+                zorder=5,
+                label=f"critical: U_c = {cs.speed:.2f} m/s ({cs.mode})",
+            )
     ax_zoom.set_xlim(-w, 0.6 * w)
     ax_zoom.set_ylim(-w, w)
     ax_all.set_title(f"{params.name}: eigenvalues of A, U = {U.min():.3g}–{U.max():.3g} m/s")
     ax_zoom.set_title("zoom on the slow modes")
     ax_all.legend(loc="upper left", fontsize=8)
     if cs.speed is not None:
-        ax_zoom.annotate(f"U_c = {cs.speed:.2f} m/s\n{cs.mode}: real root crosses 0"
-                         if cs.mode == "divergent" else f"U_c = {cs.speed:.2f} m/s\n{cs.mode}",
-                         xy=(0.0, cs.eigenvalue.imag), xytext=(0.15 * w, 0.35 * w), fontsize=9,
-                         arrowprops=dict(arrowstyle="->", color="crimson"))
+        ax_zoom.annotate(
+            f"U_c = {cs.speed:.2f} m/s\n{cs.mode}: real root crosses 0"
+            if cs.mode == "divergent"
+            else f"U_c = {cs.speed:.2f} m/s\n{cs.mode}",
+            xy=(0.0, cs.eigenvalue.imag),
+            xytext=(0.15 * w, 0.35 * w),
+            fontsize=9,
+            arrowprops=dict(arrowstyle="->", color="crimson"),
+        )
     # real parts versus speed: which root crosses zero, and where
     re_sorted = np.sort(lam.real, axis=1)
     for k in range(re_sorted.shape[1]):
@@ -123,8 +145,9 @@ def plot_root_locus(params: VehicleParams, speeds: Sequence[float], path: str | 
         ax_re.scatter(U, re_sorted[:, k], c=U, cmap="viridis", s=10, vmin=U.min(), vmax=U.max())
     ax_re.axhline(0.0, color="0.3", lw=0.8)
     if cs.speed is not None:
-        ax_re.axvline(cs.speed, color="crimson", lw=1.0, ls="--",
-                      label=f"U_c = {cs.speed:.2f} m/s ({cs.mode})")
+        ax_re.axvline(
+            cs.speed, color="crimson", lw=1.0, ls="--", label=f"U_c = {cs.speed:.2f} m/s ({cs.mode})"
+        )
         ax_re.legend(loc="lower right", fontsize=8)
     ax_re.set_ylim(-2.5 * w, 1.2 * max(w * 0.6, float(re_sorted.max())))
     ax_re.set_xlabel("forward speed U [m/s]")
@@ -155,15 +178,23 @@ def plot_trajectory(traj: Trajectory, path: str | os.PathLike, title: str | None
     narrow = span_y < 0.15 * max(span_x, 1e-9)
     fig = _new_figure(figsize=(9, 8.8 if narrow else 8.5), layout="constrained")
     axes = fig.subplots(3 if narrow else 2, 1, height_ratios=[1.1, 1.5, 1.2] if narrow else [2.4, 1])
-    series = ((traj.X, traj.Y, "tractor cg", "C0", "-"), (traj.x_hitch, traj.y_hitch, "hitch", "C1", "--"),
-              (traj.x_trailer, traj.y_trailer, "trailer cg", "C2", "-"))
+    series = (
+        (traj.X, traj.Y, "tractor cg", "C0", "-"),
+        (traj.x_hitch, traj.y_hitch, "hitch", "C1", "--"),
+        (traj.x_trailer, traj.y_trailer, "trailer cg", "C2", "-"),
+    )
     idx = np.linspace(0, traj.t.size - 1, 8).round().astype(int)
     for ax in axes[:-1]:
         for x, y, label, color, ls in series:
             ax.plot(x, y, ls, color=color, lw=1.4, label=label)
         for i in idx:
-            ax.plot([traj.X[i], traj.x_hitch[i], traj.x_trailer[i]],
-                    [traj.Y[i], traj.y_hitch[i], traj.y_trailer[i]], "-", color="0.55", lw=0.8)
+            ax.plot(
+                [traj.X[i], traj.x_hitch[i], traj.x_trailer[i]],
+                [traj.Y[i], traj.y_hitch[i], traj.y_trailer[i]],
+                "-",
+                color="0.55",
+                lw=0.8,
+            )
             ax.plot([traj.X[i]], [traj.Y[i]], "o", color="C0", ms=3)
         ax.set_xlabel("X [m]")
         ax.set_ylabel("Y [m]")
@@ -189,8 +220,10 @@ def plot_trajectory(traj: Trajectory, path: str | os.PathLike, title: str | None
     lines = ax_t.get_lines() + ax_s.get_lines()
     ax_t.legend(lines, [ln.get_label() for ln in lines], loc="lower right", fontsize=8)
     if title is None:
-        title = (f"{traj.preset}, {traj.model} model: {traj.manoeuvre} at {float(traj.speed[0]):g} m/s, "
-                 f"steer {math.degrees(float(np.max(np.abs(traj.steer)))):g} deg")
+        title = (
+            f"{traj.preset}, {traj.model} model: {traj.manoeuvre} at {float(traj.speed[0]):g} m/s, "
+            f"steer {math.degrees(float(np.max(np.abs(traj.steer)))):g} deg"
+        )
     fig.suptitle(title, fontsize=11)
     return _save(fig, path)
 
@@ -243,10 +276,18 @@ def make_figures(out_dir: str | os.PathLike, extra: Iterable[FigureBuilder] = ()
     scale_speeds = [froude_speed(u, full, scale) for u in ROOT_LOCUS_SPEEDS_FULL]
     written.append(plot_root_locus(scale, scale_speeds, out / "root_locus_thesis-scale-1-14.png"))
     for spec in THESIS_B_FIGURES:
-        traj = run_linear_manoeuvre(get_preset(spec.preset), spec.manoeuvre, spec.speed,
-                                    math.radians(spec.steer_deg), spec.duration, t0=spec.t0)
-        title = (f"Fig. {spec.name} (corrected linear model), {spec.preset}: {spec.manoeuvre} "
-                 f"at {spec.speed:g} m/s, steer {spec.steer_deg:g} deg")
+        traj = run_linear_manoeuvre(
+            get_preset(spec.preset),
+            spec.manoeuvre,
+            spec.speed,
+            math.radians(spec.steer_deg),
+            spec.duration,
+            t0=spec.t0,
+        )
+        title = (
+            f"Fig. {spec.name} (corrected linear model), {spec.preset}: {spec.manoeuvre} "
+            f"at {spec.speed:g} m/s, steer {spec.steer_deg:g} deg"
+        )
         written.append(plot_trajectory(traj, out / spec.filename, title=title))
     md = out / "similitude.md"
     table = similitude_table(full, scale, 15.0)
@@ -271,10 +312,14 @@ def plot_nonlinear_comparison(out_dir: Path) -> list[Path]:
     written = []
     lin = run_linear_manoeuvre(mack, "constant-turn", 15.0, math.radians(7.0), 20.0, t0=0.5)
     runs = [("linear model", lin)] + [
-        (f"nonlinear, {tyre}, mu={mu:g}",
-         run_nonlinear_manoeuvre(mack, "constant-turn", 15.0, math.radians(7.0), 20.0, tyre=tyre,
-                                 mu=mu, t0=0.5))
-        for tyre, mu in (("fiala", 0.8), ("magic", 0.8), ("fiala", 0.3))]
+        (
+            f"nonlinear, {tyre}, mu={mu:g}",
+            run_nonlinear_manoeuvre(
+                mack, "constant-turn", 15.0, math.radians(7.0), 20.0, tyre=tyre, mu=mu, t0=0.5
+            ),
+        )
+        for tyre, mu in (("fiala", 0.8), ("magic", 0.8), ("fiala", 0.3))
+    ]
     fig = _new_figure(figsize=(11, 4.5), dpi=DPI)
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     for label, tr in runs:
@@ -290,16 +335,24 @@ def plot_nonlinear_comparison(out_dir: Path) -> list[Path]:
     # jackknife under braking
     fig = _new_figure(figsize=(11, 4.5), dpi=DPI)
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    for label, brk in (("no braking", None), ("drive axle locked at 3 s", BrakingScenario("drive", 3.0, 1.0)),
-                       ("trailer axle locked at 3 s", BrakingScenario("trailer", 3.0, 1.0))):
-        tr = run_nonlinear_manoeuvre(mack, "constant-turn", 25.0, math.radians(1.0), 8.0, tyre="fiala",
-                                     mu=0.3, braking=brk, t0=0.0)
+    for label, brk in (
+        ("no braking", None),
+        ("drive axle locked at 3 s", BrakingScenario("drive", 3.0, 1.0)),
+        ("trailer axle locked at 3 s", BrakingScenario("trailer", 3.0, 1.0)),
+    ):
+        tr = run_nonlinear_manoeuvre(
+            mack, "constant-turn", 25.0, math.radians(1.0), 8.0, tyre="fiala", mu=0.3, braking=brk, t0=0.0
+        )
         ax1.plot(tr.t, np.degrees(tr.articulation), label=label)
         ax2.plot(tr.X, tr.Y, label=label)
     ax1.axhline(30, color="k", ls=":", lw=1)
     ax1.axhline(-30, color="k", ls=":", lw=1)
-    ax1.set(xlabel="t [s]", ylabel="articulation psi [deg]", ylim=(-120, 120),
-            title="25 m/s, 1 deg steer, mu = 0.3, Fiala tyres")
+    ax1.set(
+        xlabel="t [s]",
+        ylabel="articulation psi [deg]",
+        ylim=(-120, 120),
+        title="25 m/s, 1 deg steer, mu = 0.3, Fiala tyres",
+    )
     ax1.legend(fontsize=8)
     ax1.grid(True)
     ax2.set(xlabel="X [m]", ylabel="Y [m]", title="tractor cg path")

@@ -17,7 +17,9 @@ OPTION_KEYS = (
     "kappa_max",  # [1/m] largest curvature of the random road
     "curvature",  # [1/m] a constant bend from 30 m on (replaces the random road)
     "road",  # array of curvature samples every road_ds metres (replaces the random road)
-    "ey0", "epsi0", "psi0",  # initial lateral offset [m], heading error [rad], articulation [rad]
+    "ey0",
+    "epsi0",
+    "psi0",  # initial lateral offset [m], heading error [rad], articulation [rad]
     "gust",  # (start [s], duration [s], peak force [N]) or None
     "brake",  # (start [s], duration [s], axle in {"front","drive","trailer"}, demand) or None
 )
@@ -39,20 +41,28 @@ class TrailerEnvConfig:
     preset: str = "thesis-mack"
     tyre: str = "fiala"  #: nonlinear model only: "linear", "fiala", "magic"
     dt: float = _f(0.1, "s", 0.01, 1.0, "control period (render_fps = 1/dt)")
-    n_substeps: int = _f(5, "-", 1, 100, "RK4 sub-steps per control step (nonlinear; 5 at dt=0.1: see docs/nonlinear.md)")
+    n_substeps: int = _f(
+        5, "-", 1, 100, "RK4 sub-steps per control step (nonlinear; 5 at dt=0.1: see docs/nonlinear.md)"
+    )
     steer_cmd_max: float = _f(0.1, "rad", 0.005, 0.7, "road-wheel command at action = +-1")
     steer_tau: float = _f(0.05, "s", 0.001, 1.0, "steering actuator lag")
     steer_rate_max: float = _f(0.35, "rad/s", 0.01, 10.0, "steering rate limit (nonlinear)")
     speed_range: tuple[float, float] = _f((8.0, 30.0), "m/s", 3.0, 45.0, "forward speed")
     payload_fraction_range: tuple[float, float] = _f(
-        (0.0, 1.0), "-", 0.0, 1.0, "payload mass as a fraction of the maximum")
+        (0.0, 1.0), "-", 0.0, 1.0, "payload mass as a fraction of the maximum"
+    )
     payload_length_fraction_range: tuple[float, float] = _f(
-        (0.25, 1.0), "-", 0.05, 1.0, "load extent as a fraction of the deck length")
-    min_cg_ahead_of_axle: float = _f(0.5, "m", 0.0, 5.0, "loads putting the cg closer to the trailer axle are redrawn")
+        (0.25, 1.0), "-", 0.05, 1.0, "load extent as a fraction of the deck length"
+    )
+    min_cg_ahead_of_axle: float = _f(
+        0.5, "m", 0.0, 5.0, "loads putting the cg closer to the trailer axle are redrawn"
+    )
     load_dependent_stiffness: bool = True  #: nonlinear model: C(Fz) law of tyres.py
     mu_range: tuple[float, float] = _f((0.15, 1.0), "-", 0.05, 1.5, "road friction (nonlinear)")
     kappa_max: float = _f(1.0 / 400.0, "1/m", 0.0, 0.02, "largest road curvature")
-    lateral_accel_fraction: float = _f(0.35, "-", 0.05, 1.0, "bends limited to this share of mu g at the episode speed")
+    lateral_accel_fraction: float = _f(
+        0.35, "-", 0.05, 1.0, "bends limited to this share of mu g at the episode speed"
+    )
     road_ds: float = _f(2.0, "m", 0.5, 20.0, "road curvature sample spacing")
     preview_times: tuple[float, ...] = (0.0, 0.5, 1.0, 2.0)  #: [s] curvature preview ahead
     ey0_range: tuple[float, float] = _f((-0.3, 0.3), "m", -2.0, 2.0, "initial lateral offset")
@@ -64,10 +74,18 @@ class TrailerEnvConfig:
     brake_probability: float = _f(0.2, "-", 0.0, 1.0, "chance of a braking event (nonlinear)")
     brake_demand_range: tuple[float, float] = _f((0.5, 1.0), "-", 0.0, 1.0, "brake demand (1 = lock)")
     brake_duration_range: tuple[float, float] = _f((1.0, 3.0), "s", 0.1, 20.0, "braking duration")
-    brake_trailer_share: float = _f(0.4, "-", 0.0, 1.0, "share of braking events on the trailer axle (rest: drive axle)")
-    event_window: tuple[float, float] = _f((2.0, 20.0), "s", 0.0, 600.0, "start time range of gusts and braking")
-    stop_speed: float = _f(1.0, "m/s", 0.2, 10.0, "episode ends (no penalty) when braking slows the truck below this")
-    lane_limit: float = _f(1.8, "m", 0.3, 5.0, "lane departure: |offset| of tractor or trailer axle beyond this")
+    brake_trailer_share: float = _f(
+        0.4, "-", 0.0, 1.0, "share of braking events on the trailer axle (rest: drive axle)"
+    )
+    event_window: tuple[float, float] = _f(
+        (2.0, 20.0), "s", 0.0, 600.0, "start time range of gusts and braking"
+    )
+    stop_speed: float = _f(
+        1.0, "m/s", 0.2, 10.0, "episode ends (no penalty) when braking slows the truck below this"
+    )
+    lane_limit: float = _f(
+        1.8, "m", 0.3, 5.0, "lane departure: |offset| of tractor or trailer axle beyond this"
+    )
     articulation_noise: float = _f(0.0, "rad", 0.0, 0.2, "hitch-angle sensor noise (std)")
     articulation_bias: float = _f(0.0, "rad", -0.2, 0.2, "hitch-angle sensor bias")
     articulation_rate_noise: float = _f(0.0, "rad/s", 0.0, 1.0, "hitch-angle-rate sensor noise (std)")
@@ -103,12 +121,13 @@ class TrailerEnvConfig:
                 raise ValueError(
                     f"TrailerEnvConfig.{f.name}={value!r} [{f.metadata['unit']}] "
                     f"({f.metadata['doc']}) must be within [{lo:g}, {hi:g}]"
-                    + (" as an ordered pair (lo, hi)" if isinstance(value, tuple) else ""))
+                    + (" as an ordered pair (lo, hi)" if isinstance(value, tuple) else "")
+                )
         if not self.preview_times or any(t < 0 or t > 10 for t in self.preview_times):
             raise ValueError(f"preview_times={self.preview_times!r} must be non-empty, each in [0, 10] s")
 
     @classmethod
-    def from_kwargs(cls, **kwargs: Any) -> "TrailerEnvConfig":
+    def from_kwargs(cls, **kwargs: Any) -> TrailerEnvConfig:
         """Build from keyword arguments, rejecting unknown names with the list of valid ones."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(kwargs) - names)

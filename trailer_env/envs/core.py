@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.envs import kernels as task
+from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
 from trailer_env.physics import jackknife as jk
 from trailer_env.physics import sim
 from trailer_env.physics._jitable import HAVE_NUMBA
-from trailer_env.envs import kernels as task
-from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
 from trailer_env.physics.linear import LaneState, discretize, lane_model
 from trailer_env.physics.nonlinear import PIdx, PlantConfig, plant_vector
 from trailer_env.physics.params import G, VehicleParams
@@ -58,15 +58,25 @@ def obs_layout(cfg: TrailerEnvConfig) -> dict[str, int]:
 def obs_bounds(cfg: TrailerEnvConfig) -> tuple[np.ndarray, np.ndarray]:
     """Finite observation bounds (sensor ranges)."""
     n_prev = len(cfg.preview_times)
-    hi = np.array([10.0, math.pi, 5.0, 50.0, 50.0] + [0.05] * n_prev + [0.7, math.pi, 10.0],
-                  dtype=np.float32)
+    hi = np.array([10.0, math.pi, 5.0, 50.0, 50.0] + [0.05] * n_prev + [0.7, math.pi, 10.0], dtype=np.float32)
     lo = -hi.copy()
     lo[Obs.SPEED] = 0.0
     return lo, hi
 
 
-assert [r.name for r in task.R] == ["R_LANE", "R_ART", "R_STEER", "R_TERM", "REASON", "TRAILER_OFFSET",
-                                   "ART_ERR", "CMD", "WIND", "BRAKING", "REWARD"]  # info_one unpacks
+assert [r.name for r in task.R] == [
+    "R_LANE",
+    "R_ART",
+    "R_STEER",
+    "R_TERM",
+    "REASON",
+    "TRAILER_OFFSET",
+    "ART_ERR",
+    "CMD",
+    "WIND",
+    "BRAKING",
+    "REWARD",
+]  # info_one unpacks
 _REASON, _REWARD = int(task.R.REASON), int(task.R.REWARD)
 _EVENT_NAMES = {int(e): name for e, name in jk.EVENT_NAMES.items()}  #: by integer code
 
@@ -82,9 +92,13 @@ class BatchCore:
         self.linear = cfg.model == "linear"
         self.tyre = int(tyre_model(cfg.tyre if not self.linear else "linear"))
         self.plant_cfg = PlantConfig(
-            tyre=cfg.tyre, steer_max=max(cfg.steer_cmd_max, 0.01), steer_rate_max=cfg.steer_rate_max,
-            steer_tau=cfg.steer_tau, load_dependent_stiffness=cfg.load_dependent_stiffness,
-            fz_ref=self.full.axle_loads)
+            tyre=cfg.tyre,
+            steer_max=max(cfg.steer_cmd_max, 0.01),
+            steer_rate_max=cfg.steer_rate_max,
+            steer_tau=cfg.steer_tau,
+            load_dependent_stiffness=cfg.load_dependent_stiffness,
+            fz_ref=self.full.axle_loads,
+        )
         horizon = (max_steps or 300) * cfg.dt
         length = cfg.speed_range[1] * horizon + ROAD_MARGIN + cfg.speed_range[1] * max(cfg.preview_times)
         self.n_grid = int(math.ceil(length / cfg.road_ds)) + 2
@@ -116,25 +130,49 @@ class BatchCore:
         self.prev_t = np.asarray(cfg.preview_times, dtype=np.float64)
         self.res = np.zeros((n, task.N_R))
         #: per-env episode quantities as arrays (vector-env infos); NaN where not applicable
-        self.episode_arrays = {k: np.full(n, np.nan) for k in
-                               ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e")}
+        self.episode_arrays = {
+            k: np.full(n, np.nan) for k in ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e")
+        }
         self.cls = np.zeros(n, dtype=np.int64)
         self._zero_noise = np.zeros((n, 2))
         self._all = np.arange(n)
         crit = jk.JackknifeCriteria()
         c = np.zeros(task.N_C)
         c[[task.C.DT, task.C.NSUB, task.C.STEER_CMD_MAX, task.C.STEER_MAX]] = (
-            cfg.dt, cfg.n_substeps, cfg.steer_cmd_max, self.plant_cfg.steer_max)
+            cfg.dt,
+            cfg.n_substeps,
+            cfg.steer_cmd_max,
+            self.plant_cfg.steer_max,
+        )
         c[[task.C.LANE_LIMIT, task.C.W_LANE, task.C.W_ART, task.C.W_STEER, task.C.W_RATE]] = (
-            cfg.lane_limit, cfg.w_lane, cfg.w_articulation, cfg.w_steer, cfg.w_steer_rate)
+            cfg.lane_limit,
+            cfg.w_lane,
+            cfg.w_articulation,
+            cfg.w_steer,
+            cfg.w_steer_rate,
+        )
         c[[task.C.JK_PEN, task.C.DEP_PEN, task.C.STOP_SPEED]] = (
-            cfg.jackknife_penalty, cfg.departure_penalty, cfg.stop_speed)
+            cfg.jackknife_penalty,
+            cfg.departure_penalty,
+            cfg.stop_speed,
+        )
         c[[task.C.ERR_LIMIT, task.C.ABS_LIMIT, task.C.SPIN_TAN]] = (
-            crit.error_limit, crit.absolute_limit, math.tan(crit.spin_slip_limit))
+            crit.error_limit,
+            crit.absolute_limit,
+            math.tan(crit.spin_slip_limit),
+        )
         c[[task.C.L_EFF, task.C.D, task.C.L_T, task.C.L_REAR]] = (
-            self.l_eff, self.full.d, self.full.e + self.full.h, self.l_rear)
+            self.l_eff,
+            self.full.d,
+            self.full.e + self.full.h,
+            self.l_rear,
+        )
         c[[task.C.BIAS, task.C.DS, task.C.LINEAR, task.C.TYRE]] = (
-            cfg.articulation_bias, cfg.road_ds, 1.0 if self.linear else 0.0, self.tyre)
+            cfg.articulation_bias,
+            cfg.road_ds,
+            1.0 if self.linear else 0.0,
+            self.tyre,
+        )
         self.consts = c
         self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
         self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
@@ -170,12 +208,19 @@ class BatchCore:
         road_seed = int(rng.integers(2**63 - 1))
         ey0, epsi0, psi0 = uniform(cfg.ey0_range), uniform(cfg.epsi0_range), uniform(cfg.psi0_range)
         gust_on = rand() < cfg.gust_probability
-        gust = (uniform(cfg.event_window), uniform(cfg.gust_duration_range),
-                (-1.0 + 2.0 * rand()) * cfg.gust_force_max)
+        gust = (
+            uniform(cfg.event_window),
+            uniform(cfg.gust_duration_range),
+            (-1.0 + 2.0 * rand()) * cfg.gust_force_max,
+        )
         brake_on = (not self.linear) and rand() < cfg.brake_probability
         brake_axle = "trailer" if rand() < cfg.brake_trailer_share else "drive"
-        brake = (uniform(cfg.event_window), uniform(cfg.brake_duration_range), brake_axle,
-                 uniform(cfg.brake_demand_range))
+        brake = (
+            uniform(cfg.event_window),
+            uniform(cfg.brake_duration_range),
+            brake_axle,
+            uniform(cfg.brake_demand_range),
+        )
         # scripted overrides
         speed = float(opts.get("speed", speed))
         if any(k in opts for k in ("payload_mass", "payload_front", "payload_length")):
@@ -184,8 +229,11 @@ class BatchCore:
             front = float(opts.get("payload_front", front))
             p = trailer_with_payload(self.full, Payload(mass, front, length))
         mu = float(opts.get("mu", mu))
-        ey0, epsi0, psi0 = (float(opts.get("ey0", ey0)), float(opts.get("epsi0", epsi0)),
-                            float(opts.get("psi0", psi0)))
+        ey0, epsi0, psi0 = (
+            float(opts.get("ey0", ey0)),
+            float(opts.get("epsi0", epsi0)),
+            float(opts.get("psi0", psi0)),
+        )
         if "gust" in opts:
             gust_on, gust = opts["gust"] is not None, opts["gust"] or (0.0, 1.0, 0.0)
         if "brake" in opts:
@@ -204,10 +252,12 @@ class BatchCore:
         elif "curvature" in opts:
             K = constant_curvature(self.n_grid * cfg.road_ds, cfg.road_ds, float(opts["curvature"]), 30.0)
         else:
-            kmax = float(opts.get("kappa_max", min(cfg.kappa_max,
-                                                   cfg.lateral_accel_fraction * mu * G / speed**2)))
-            K = random_curvature(np.random.default_rng(road_seed), self.n_grid * cfg.road_ds,
-                                 cfg.road_ds, kmax)
+            kmax = float(
+                opts.get("kappa_max", min(cfg.kappa_max, cfg.lateral_accel_fraction * mu * G / speed**2))
+            )
+            K = random_curvature(
+                np.random.default_rng(road_seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax
+            )
         self.K[i] = K[: self.n_grid]
         self.params[i] = p
         self.gust[i] = gust if gust_on else (0.0, 1.0, 0.0)
@@ -233,18 +283,35 @@ class BatchCore:
         self.ay[i] = 0.0
         self.hist_len[i] = 0
         self.episode[i] = {
-            "speed": speed, "mu": mu if not self.linear else None,
-            "payload_mass": mass, "payload_front": front, "payload_length": length,
-            "trailer_mass": p.m2, "trailer_e": p.e, "trailer_h": p.h, "trailer_I2": p.I2,
+            "speed": speed,
+            "mu": mu if not self.linear else None,
+            "payload_mass": mass,
+            "payload_front": front,
+            "payload_length": length,
+            "trailer_mass": p.m2,
+            "trailer_e": p.e,
+            "trailer_h": p.h,
+            "trailer_I2": p.I2,
             "gust": tuple(self.gust[i]) if gust_on else None,
             "brake": brake if brake_on else None,
         }
         for key, arr in self.episode_arrays.items():
             val = self.episode[i][key]
             arr[i] = np.nan if val is None else val
-        self.prev_art_err[i] = task.observe(i, self.Zs, self.ay, self.speed0, self.K,
-                                            self._noise(np.array([i])), self.consts, self.prev_t,
-                                            self.lo64, self.hi64, self.last_obs, self.use_numba)
+        self.prev_art_err[i] = task.observe(
+            i,
+            self.Zs,
+            self.ay,
+            self.speed0,
+            self.K,
+            self._noise(np.array([i])),
+            self.consts,
+            self.prev_t,
+            self.lo64,
+            self.hi64,
+            self.last_obs,
+            self.use_numba,
+        )
 
     # ------------------------------------------------------------------------------ helpers
     def _noise(self, idx: np.ndarray) -> np.ndarray:
@@ -267,21 +334,61 @@ class BatchCore:
         is the linear model's speed."""
         if self.linear:
             u = (self.speed0 if speed0 is None else speed0).copy()
-            return {"ey": z[:, LaneState.EY], "epsi": z[:, LaneState.EPSI], "v": z[:, LaneState.V1],
-                    "r1": z[:, LaneState.R1], "r2": z[:, LaneState.R2], "psi": z[:, LaneState.PSI],
-                    "delta": z[:, LaneState.DELTA], "u": u, "s": z[:, sim.Z.S]}
-        return {"ey": z[:, sim.Z.EY], "epsi": z[:, sim.Z.EPSI], "v": z[:, sim.Z.V],
-                "r1": z[:, sim.Z.R1], "r2": z[:, sim.Z.R2], "psi": z[:, sim.Z.PSI],
-                "delta": z[:, sim.Z.DELTA], "u": z[:, sim.Z.U], "s": z[:, sim.Z.S],
-                "x": z[:, sim.Z.X], "y": z[:, sim.Z.Y], "theta1": z[:, sim.Z.THETA1]}
+            return {
+                "ey": z[:, LaneState.EY],
+                "epsi": z[:, LaneState.EPSI],
+                "v": z[:, LaneState.V1],
+                "r1": z[:, LaneState.R1],
+                "r2": z[:, LaneState.R2],
+                "psi": z[:, LaneState.PSI],
+                "delta": z[:, LaneState.DELTA],
+                "u": u,
+                "s": z[:, sim.Z.S],
+            }
+        return {
+            "ey": z[:, sim.Z.EY],
+            "epsi": z[:, sim.Z.EPSI],
+            "v": z[:, sim.Z.V],
+            "r1": z[:, sim.Z.R1],
+            "r2": z[:, sim.Z.R2],
+            "psi": z[:, sim.Z.PSI],
+            "delta": z[:, sim.Z.DELTA],
+            "u": z[:, sim.Z.U],
+            "s": z[:, sim.Z.S],
+            "x": z[:, sim.Z.X],
+            "y": z[:, sim.Z.Y],
+            "theta1": z[:, sim.Z.THETA1],
+        }
 
     # ------------------------------------------------------------------------------ step
     def _kernel_args(self, noise: np.ndarray) -> tuple:
         """The arrays of :func:`trailer_env.envs.kernels.task_row` (persistent; updated in place)."""
-        return (self.Zs, self._act, self.prev_action, self.prev_art_err, self.t, self.ay,
-                self.gust, self.brake, self.P, self.K, self.Ad, self.Bd, self.Arow, self.Brow,
-                self.speed0, self.hist, self.hist_len, noise, self.consts, self.prev_t,
-                self.lo64, self.hi64, self.last_obs, self.res)
+        return (
+            self.Zs,
+            self._act,
+            self.prev_action,
+            self.prev_art_err,
+            self.t,
+            self.ay,
+            self.gust,
+            self.brake,
+            self.P,
+            self.K,
+            self.Ad,
+            self.Bd,
+            self.Arow,
+            self.Brow,
+            self.speed0,
+            self.hist,
+            self.hist_len,
+            noise,
+            self.consts,
+            self.prev_t,
+            self.lo64,
+            self.hi64,
+            self.last_obs,
+            self.res,
+        )
 
     def _run(self) -> None:
         if self._noisy:
@@ -323,15 +430,18 @@ class BatchCore:
         """Per-step info arrays of the last :meth:`step` (vector env convention)."""
         res = self.res
         return {
-            "reward_lane": res[:, task.R.R_LANE].copy(), "reward_articulation": res[:, task.R.R_ART].copy(),
-            "reward_steer": res[:, task.R.R_STEER].copy(), "reward_terminal": res[:, task.R.R_TERM].copy(),
-            "termination": res[:, task.R.REASON].astype(np.int64), "jackknife_class": self.cls.copy(),
+            "reward_lane": res[:, task.R.R_LANE].copy(),
+            "reward_articulation": res[:, task.R.R_ART].copy(),
+            "reward_steer": res[:, task.R.R_STEER].copy(),
+            "reward_terminal": res[:, task.R.R_TERM].copy(),
+            "termination": res[:, task.R.REASON].astype(np.int64),
+            "jackknife_class": self.cls.copy(),
             "trailer_offset": res[:, task.R.TRAILER_OFFSET].copy(),
             "articulation_error": res[:, task.R.ART_ERR].copy(),
-            "steer_command": res[:, task.R.CMD].copy(), "wind_force": res[:, task.R.WIND].copy(),
+            "steer_command": res[:, task.R.CMD].copy(),
+            "wind_force": res[:, task.R.WIND].copy(),
             "braking": res[:, task.R.BRAKING] > 0.5,
         }
-
 
     def classify(self, i: int) -> jk.Event:
         """Classify env ``i``'s articulation event from its recorded history."""
@@ -352,16 +462,27 @@ class BatchCore:
             st["s"] = z[9]
         else:
             st = dict(zip(self._STATE_KEYS_NL, z))
-        info: dict[str, Any] = {"state": st, "episode": dict(self.episode[i]),
-                                "t": float(self.t[i]) * self.cfg.dt}
+        info: dict[str, Any] = {
+            "state": st,
+            "episode": dict(self.episode[i]),
+            "t": float(self.t[i]) * self.cfg.dt,
+        }
         if stepped:
             # unpacked in task.R order (checked at import); attribute look-ups cost more than the dict
             lane, art, steer, term, reason, toff, art_err, cmd, wind, braking, _ = self.res[i].tolist()
-            info.update({
-                "reward_lane": lane, "reward_articulation": art, "reward_steer": steer,
-                "reward_terminal": term, "termination": TERMINATION_NAMES[int(reason)],
-                "jackknife_class": _EVENT_NAMES[int(self.cls[i])], "trailer_offset": toff,
-                "articulation_error": art_err, "steer_command": cmd, "wind_force": wind,
-                "braking": braking > 0.5,
-            })
+            info.update(
+                {
+                    "reward_lane": lane,
+                    "reward_articulation": art,
+                    "reward_steer": steer,
+                    "reward_terminal": term,
+                    "termination": TERMINATION_NAMES[int(reason)],
+                    "jackknife_class": _EVENT_NAMES[int(self.cls[i])],
+                    "trailer_offset": toff,
+                    "articulation_error": art_err,
+                    "steer_command": cmd,
+                    "wind_force": wind,
+                    "braking": braking > 0.5,
+                }
+            )
         return info

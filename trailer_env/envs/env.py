@@ -107,8 +107,7 @@ class TractorTrailerEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
 
-    def __init__(self, render_mode: str | None = None, config: TrailerEnvConfig | None = None,
-                 **kwargs: Any):
+    def __init__(self, render_mode: str | None = None, config: TrailerEnvConfig | None = None, **kwargs: Any):
         self.config = _make_config(config, kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}; choose one of {self.metadata['render_modes']}")
@@ -175,8 +174,13 @@ class TractorTrailerVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": [], "render_fps": 10}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 300,
-                 config: TrailerEnvConfig | None = None, **kwargs: Any):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 300,
+        config: TrailerEnvConfig | None = None,
+        **kwargs: Any,
+    ):
         kwargs.pop("render_mode", None)
         self.config = _make_config(config, kwargs)
         if int(num_envs) < 1:
@@ -187,7 +191,9 @@ class TractorTrailerVectorEnv(VectorEnv):
         lo, hi = obs_bounds(self.config)
         self.single_observation_space = spaces.Box(lo, hi, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
-        self.observation_space = spaces.Box(np.tile(lo, (self.num_envs, 1)), np.tile(hi, (self.num_envs, 1)), dtype=np.float32)
+        self.observation_space = spaces.Box(
+            np.tile(lo, (self.num_envs, 1)), np.tile(hi, (self.num_envs, 1)), dtype=np.float32
+        )
         self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, 1), dtype=np.float32)
         self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.config.dt)))
         self.obs_index = obs_layout(self.config)
@@ -211,8 +217,11 @@ class TractorTrailerVectorEnv(VectorEnv):
         a = _check_action(actions, (self.num_envs, 1))[:, 0]
         obs, reward, terminated = self.core.step(a)
         obs, reward, info = obs.copy(), reward.copy(), self.core.step_info()
-        truncated = (np.zeros(self.num_envs, dtype=bool) if self.max_episode_steps is None
-                     else (self.core.t >= self.max_episode_steps) & ~terminated)
+        truncated = (
+            np.zeros(self.num_envs, dtype=bool)
+            if self.max_episode_steps is None
+            else (self.core.t >= self.max_episode_steps) & ~terminated
+        )
         infos = self._infos(info)
         done = np.nonzero(terminated | truncated)[0]
         if done.size:
@@ -221,8 +230,11 @@ class TractorTrailerVectorEnv(VectorEnv):
                 final_obs[i] = obs[i].copy()
             infos["final_obs"] = final_obs
             infos["_final_obs"] = terminated | truncated
-            infos["final_info"] = {k: v.copy() for k, v in infos.items()
-                                   if not k.startswith("final") and not k.startswith("_final")}
+            infos["final_info"] = {
+                k: v.copy()
+                for k, v in infos.items()
+                if not k.startswith("final") and not k.startswith("_final")
+            }
             infos["_final_info"] = terminated | truncated
             obs = obs.copy()
             for i in done:

@@ -102,8 +102,34 @@ def observe_row(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs):
 
 
 @jitable
-def task_row(r, Zs, A, prev_a, prev_art, t, ay, gust, brake, P, K, Ad, Bd, Arow, Brow, speed0,
-             hist, hist_len, noise, c, prev_t, lo, hi, obs, res, work):
+def task_row(
+    r,
+    Zs,
+    A,
+    prev_a,
+    prev_art,
+    t,
+    ay,
+    gust,
+    brake,
+    P,
+    K,
+    Ad,
+    Bd,
+    Arow,
+    Brow,
+    speed0,
+    hist,
+    hist_len,
+    noise,
+    c,
+    prev_t,
+    lo,
+    hi,
+    obs,
+    res,
+    work,
+):
     """One control step of env ``r`` (see module docstring); updates the arrays in place."""
     z = Zs[r]
     a = A[r]
@@ -214,12 +240,62 @@ def _build():  # pragma: no cover - compiled code is exercised through batch_ker
         rng = numba.prange if parallel else range
 
         @numba.njit(cache=True, parallel=parallel)
-        def kernel(Zs, A, prev_a, prev_art, t, ay, gust, brake, P, K, Ad, Bd, Arow, Brow, speed0,
-                   hist, hist_len, noise, c, prev_t, lo, hi, obs, res):
+        def kernel(
+            Zs,
+            A,
+            prev_a,
+            prev_art,
+            t,
+            ay,
+            gust,
+            brake,
+            P,
+            K,
+            Ad,
+            Bd,
+            Arow,
+            Brow,
+            speed0,
+            hist,
+            hist_len,
+            noise,
+            c,
+            prev_t,
+            lo,
+            hi,
+            obs,
+            res,
+        ):
             for r in rng(Zs.shape[0]):
                 work = np.empty((6, 12))
-                task_row(r, Zs, A, prev_a, prev_art, t, ay, gust, brake, P, K, Ad, Bd, Arow, Brow,
-                         speed0, hist, hist_len, noise, c, prev_t, lo, hi, obs, res, work)
+                task_row(
+                    r,
+                    Zs,
+                    A,
+                    prev_a,
+                    prev_art,
+                    t,
+                    ay,
+                    gust,
+                    brake,
+                    P,
+                    K,
+                    Ad,
+                    Bd,
+                    Arow,
+                    Brow,
+                    speed0,
+                    hist,
+                    hist_len,
+                    noise,
+                    c,
+                    prev_t,
+                    lo,
+                    hi,
+                    obs,
+                    res,
+                    work,
+                )
 
         return kernel
 

@@ -62,11 +62,25 @@ def render_frame(env: Any, renderer: Any, trail: list) -> tuple[np.ndarray, Any]
         ax.fill(cx + c * dx - s * dy, cy + s * dx + c * dy, color=color, alpha=0.85)
 
     w = p.track_width
-    box(X + c1 * (p.a - p.tractor_length / 2 + 1.2), Y + s1 * (p.a - p.tractor_length / 2 + 1.2),
-        c1, s1, p.tractor_length, w, "tab:red")
+    box(
+        X + c1 * (p.a - p.tractor_length / 2 + 1.2),
+        Y + s1 * (p.a - p.tractor_length / 2 + 1.2),
+        c1,
+        s1,
+        p.tractor_length,
+        w,
+        "tab:red",
+    )
     hx, hy = pts["hitch"]
-    box(hx - c2 * p.trailer_length / 2, hy - s2 * p.trailer_length / 2, c2, s2,
-        p.trailer_length, p.trailer_width, "tab:blue")
+    box(
+        hx - c2 * p.trailer_length / 2,
+        hy - s2 * p.trailer_length / 2,
+        c2,
+        s2,
+        p.trailer_length,
+        p.trailer_width,
+        "tab:blue",
+    )
     tr = np.array(trail)
     ax.plot(tr[:, 0], tr[:, 1], color="k", lw=1)
     ax.plot(*pts["hitch"], "ko", ms=3)
@@ -74,8 +88,15 @@ def render_frame(env: Any, renderer: Any, trail: list) -> tuple[np.ndarray, Any]
     ax.set_ylim(Y - WINDOW, Y + WINDOW)
     ax.set_aspect("equal")
     ax.set_axis_off()
-    ax.text(0.02, 0.97, f"t = {core.t[0] * core.cfg.dt:5.1f} s   U = {env.core.true_state(np.array([0]))['u'][0]:4.1f} m/s"
-            f"   psi = {np.degrees(psi):5.1f} deg", transform=ax.transAxes, va="top", fontsize=9)
+    ax.text(
+        0.02,
+        0.97,
+        f"t = {core.t[0] * core.cfg.dt:5.1f} s   U = {env.core.true_state(np.array([0]))['u'][0]:4.1f} m/s"
+        f"   psi = {np.degrees(psi):5.1f} deg",
+        transform=ax.transAxes,
+        va="top",
+        fontsize=9,
+    )
     canvas.draw()
     frame = np.asarray(canvas.buffer_rgba())[..., :3].copy()
     return frame, renderer

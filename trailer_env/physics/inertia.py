@@ -67,7 +67,10 @@ class PendulumResult:
 
 
 def pendulum_inertia_from_trials(
-    mass: float, r_g: float, trial_times: tuple[float, ...] | list[float], oscillations: int,
+    mass: float,
+    r_g: float,
+    trial_times: tuple[float, ...] | list[float],
+    oscillations: int,
     g: float = G,
 ) -> PendulumResult:
     """Eq. 5.1 at the mean period of the trials, with the uncertainty the trials imply.

@@ -85,8 +85,7 @@ def slip_limit_exceeded(u, v, tan_limit):
 
 def articulation_exceeded(psi, psi_ss, criteria: JackknifeCriteria = JackknifeCriteria()):
     """Boolean (array): the terminal articulation definition is met."""
-    return articulation_limit_exceeded(np.asarray(psi), psi_ss, criteria.error_limit,
-                                       criteria.absolute_limit)
+    return articulation_limit_exceeded(np.asarray(psi), psi_ss, criteria.error_limit, criteria.absolute_limit)
 
 
 def spun_out(u, v, criteria: JackknifeCriteria = JackknifeCriteria()):
@@ -94,9 +93,12 @@ def spun_out(u, v, criteria: JackknifeCriteria = JackknifeCriteria()):
     return slip_limit_exceeded(u, v, math.tan(criteria.spin_slip_limit))
 
 
-def classify(psi_err: np.ndarray, tractor_heading_err: np.ndarray,
-             trailer_heading_err: np.ndarray, criteria: JackknifeCriteria = JackknifeCriteria(),
-             ) -> Event:
+def classify(
+    psi_err: np.ndarray,
+    tractor_heading_err: np.ndarray,
+    trailer_heading_err: np.ndarray,
+    criteria: JackknifeCriteria = JackknifeCriteria(),
+) -> Event:
     """Classify an articulation event from histories of one vehicle (1-D arrays over time).
 
     ``psi_err`` is ``psi - psi_ss``; the heading errors are each unit's heading minus the path
@@ -142,8 +144,9 @@ class Warnings:
     locally_unstable: bool  #: Bernard & Mikulcik (1974): a real eigenvalue > 0
 
 
-def local_jacobian(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel,
-                   eps: float = 1e-6) -> np.ndarray:
+def local_jacobian(
+    x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel, eps: float = 1e-6
+) -> np.ndarray:
     """Central-difference Jacobian of (vdot, r1dot, r2dot, psidot) w.r.t. (v, r1, r2, psi)."""
     idx = [NLState.V, NLState.R1, NLState.R2, NLState.PSI]
     J = np.empty((4, 4))

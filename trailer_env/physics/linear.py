@@ -94,9 +94,7 @@ def state_space(p: VehicleParams, U: float) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.solve(M, stiffness_matrix(p, U)), np.linalg.solve(M, input_matrix(p))
 
 
-def thesis_printed_matrices(
-    p: VehicleParams, U: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def thesis_printed_matrices(p: VehicleParams, U: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(M, A', B')`` exactly as printed in Eq. 2.16 and the Appendix B m-file.
 
     The thesis's negative cornering stiffnesses are restored (``c = -C``) before they are put
@@ -307,8 +305,12 @@ class LaneInput(IntEnum):
     WIND = 2  #: lateral force on the trailer at its centre of pressure [N]
 
 
-def lane_model(p: VehicleParams, U: float, steer_tau: float, x_wind: float | None = None,
-               ) -> tuple[np.ndarray, np.ndarray]:
+def lane_model(
+    p: VehicleParams,
+    U: float,
+    steer_tau: float,
+    x_wind: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Continuous ``(A, B)`` of the lane-keeping plant, state :class:`LaneState`.
 
     ``e_ydot = V1 + U e_psi`` and ``e_psidot = r1 - U kappa`` (small-angle Frenet kinematics),

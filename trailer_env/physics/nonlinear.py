@@ -36,8 +36,8 @@ from typing import Any
 
 import numpy as np
 
-from trailer_env.physics.params import VehicleParams
 from trailer_env.physics._jitable import jitable
+from trailer_env.physics.params import VehicleParams
 from trailer_env.physics.tyres import TyreModel, axle_force, load_dependent_stiffness, tyre_model
 
 
@@ -143,7 +143,7 @@ class PlantConfig:
         """The tyre model as an enum."""
         return tyre_model(self.tyre)
 
-    def replace(self, **changes: Any) -> "PlantConfig":
+    def replace(self, **changes: Any) -> PlantConfig:
         """A validated copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 
@@ -172,21 +172,51 @@ def plant_vector(p: VehicleParams, cfg: PlantConfig, mu: float | None = None) ->
     vec[PIdx.MU] = cfg.mu if mu is None else mu
     vec[PIdx.XW] = 0.5 * p.trailer_length if cfg.wind_cp is None else cfg.wind_cp
     vec[PIdx.STEER_MAX], vec[PIdx.STEER_RATE], vec[PIdx.STEER_TAU] = (
-        cfg.steer_max, cfg.steer_rate_max, cfg.steer_tau)
+        cfg.steer_max,
+        cfg.steer_rate_max,
+        cfg.steer_tau,
+    )
     return np.array(vec, dtype=np.float64)
 
 
 @jitable
-def _body_forces(psi, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct,
-                 fzf, fzr, fzt, mu, xw, tyre):
+def _body_forces(
+    psi, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct, fzf, fzr, fzt, mu, xw, tyre
+):
     """See :func:`_body_forces_cs` (this form computes ``cos psi``, ``sin psi`` itself)."""
-    return _body_forces_cs(np.cos(psi), np.sin(psi), U, v, r1, r2, dl, bf, br, bt, fw, a, b, d,
-                           e, h, cf, cr, ct, fzf, fzr, fzt, mu, xw, tyre)
+    return _body_forces_cs(
+        np.cos(psi),
+        np.sin(psi),
+        U,
+        v,
+        r1,
+        r2,
+        dl,
+        bf,
+        br,
+        bt,
+        fw,
+        a,
+        b,
+        d,
+        e,
+        h,
+        cf,
+        cr,
+        ct,
+        fzf,
+        fzr,
+        fzt,
+        mu,
+        xw,
+        tyre,
+    )
 
 
 @jitable
-def _body_forces_cs(c, s, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct,
-                    fzf, fzr, fzt, mu, xw, tyre):
+def _body_forces_cs(
+    c, s, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct, fzf, fzr, fzt, mu, xw, tyre
+):
     """Axle forces resolved on the bodies, and the trailer cg velocity (scalars or arrays).
 
     Returns ``(F1x, F1y, N1, F2x, F2y, N2, u2, v2, fxf, fyf, fxr, fyr, fxt, fyt)``: body 1
@@ -210,8 +240,37 @@ def _body_forces_cs(c, s, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, c
 
 
 @jitable
-def _accelerations(psi, U, v, r1, r2, dl, bf, br, bt, fw, hold, m1, I1, a, b, d, m2, I2, e, h,
-                   cf, cr, ct, fzf, fzr, fzt, mu, xw, tyre):
+def _accelerations(
+    psi,
+    U,
+    v,
+    r1,
+    r2,
+    dl,
+    bf,
+    br,
+    bt,
+    fw,
+    hold,
+    m1,
+    I1,
+    a,
+    b,
+    d,
+    m2,
+    I2,
+    e,
+    h,
+    cf,
+    cr,
+    ct,
+    fzf,
+    fzr,
+    fzt,
+    mu,
+    xw,
+    tyre,
+):
     """``(udot, vdot, r1dot, r2dot)`` from Kane's equations ``M(psi) wdot = Q``.
 
     The symmetric 3x3 system for ``(vdot, r1dot, r2dot)`` is solved by cofactors after the
@@ -219,8 +278,8 @@ def _accelerations(psi, U, v, r1, r2, dl, bf, br, bt, fw, hold, m1, I1, a, b, d,
     """
     c, s = np.cos(psi), np.sin(psi)
     F1x, F1y, N1, F2x, F2y, N2, u2, v2, _, _, _, _, _, _ = _body_forces_cs(
-        c, s, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct, fzf, fzr, fzt, mu,
-        xw, tyre)
+        c, s, U, v, r1, r2, dl, bf, br, bt, fw, a, b, d, e, h, cf, cr, ct, fzf, fzr, fzt, mu, xw, tyre
+    )
     # trailer cg acceleration = J wdot + (b2x, b2y), trailer axes
     b2x = -v2 * r1 + e * r2 * (r2 - r1)
     b2y = u2 * r1
@@ -252,30 +311,100 @@ def _accelerations(psi, U, v, r1, r2, dl, bf, br, bt, fw, hold, m1, I1, a, b, d,
 
 
 @jitable
-def plant_rhs(th, psi, U, v, r1, r2, dl, dcmd, bf, br, bt, fw, hold, m1, I1, a, b, d, m2, I2,
-              e, h, cf, cr, ct, fzf, fzr, fzt, mu, xw, smax, srate, stau, tyre):
+def plant_rhs(
+    th,
+    psi,
+    U,
+    v,
+    r1,
+    r2,
+    dl,
+    dcmd,
+    bf,
+    br,
+    bt,
+    fw,
+    hold,
+    m1,
+    I1,
+    a,
+    b,
+    d,
+    m2,
+    I2,
+    e,
+    h,
+    cf,
+    cr,
+    ct,
+    fzf,
+    fzr,
+    fzt,
+    mu,
+    xw,
+    smax,
+    srate,
+    stau,
+    tyre,
+):
     """The right-hand side written once, on scalars or arrays (NLState order, without X, Y).
 
     Returns ``(Xdot, Ydot, theta1dot, psidot, udot, vdot, r1dot, r2dot, deltadot)``.
     """
     udot, vdot, r1dot, r2dot = _accelerations(
-        psi, U, v, r1, r2, dl, bf, br, bt, fw, hold, m1, I1, a, b, d, m2, I2, e, h, cf, cr, ct,
-        fzf, fzr, fzt, mu, xw, tyre)
+        psi,
+        U,
+        v,
+        r1,
+        r2,
+        dl,
+        bf,
+        br,
+        bt,
+        fw,
+        hold,
+        m1,
+        I1,
+        a,
+        b,
+        d,
+        m2,
+        I2,
+        e,
+        h,
+        cf,
+        cr,
+        ct,
+        fzf,
+        fzr,
+        fzt,
+        mu,
+        xw,
+        tyre,
+    )
     cmd = np.minimum(np.maximum(dcmd, -smax), smax)  # steering lock (plant saturation)
     ddot = np.minimum(np.maximum((cmd - dl) / stau, -srate), srate)  # lag with rate limit
     ct1, st1 = np.cos(th), np.sin(th)
-    return (U * ct1 - v * st1,  # thesis Eq. 3.3
-            U * st1 + v * ct1,  # thesis Eq. 3.4
-            r1,
-            r2 - r1,  # thesis Eq. 2.1 (third line)
-            udot, vdot, r1dot, r2dot, ddot)
+    return (
+        U * ct1 - v * st1,  # thesis Eq. 3.3
+        U * st1 + v * ct1,  # thesis Eq. 3.4
+        r1,
+        r2 - r1,  # thesis Eq. 2.1 (third line)
+        udot,
+        vdot,
+        r1dot,
+        r2dot,
+        ddot,
+    )
 
 
 def _args(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> tuple:
     """Unpack state, input and parameter arrays into the argument list of :func:`plant_rhs`."""
-    return (tuple(x[..., k] for k in range(NLState.THETA1, N_STATE))
-            + tuple(u[..., k] for k in range(N_INPUT))
-            + tuple(P[..., k] for k in range(N_PARAM)))
+    return (
+        tuple(x[..., k] for k in range(NLState.THETA1, N_STATE))
+        + tuple(u[..., k] for k in range(N_INPUT))
+        + tuple(P[..., k] for k in range(N_PARAM))
+    )
 
 
 def derivatives(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> np.ndarray:
@@ -287,10 +416,24 @@ def forces(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> tupl
     """Body forces, trailer velocity and wheel-frame axle forces at ``x`` (see :func:`_body_forces`)."""
     sel = [NLState.PSI, NLState.U, NLState.V, NLState.R1, NLState.R2, NLState.DELTA]
     ins = [NLInput.BRAKE_FRONT, NLInput.BRAKE_DRIVE, NLInput.BRAKE_TRAILER, NLInput.WIND]
-    pars = [PIdx.A, PIdx.B, PIdx.D, PIdx.E, PIdx.H, PIdx.CF, PIdx.CR, PIdx.CT, PIdx.FZF,
-            PIdx.FZR, PIdx.FZT, PIdx.MU, PIdx.XW]
-    return _body_forces(*(x[..., k] for k in sel), *(u[..., k] for k in ins),
-                        *(P[..., k] for k in pars), int(tyre))
+    pars = [
+        PIdx.A,
+        PIdx.B,
+        PIdx.D,
+        PIdx.E,
+        PIdx.H,
+        PIdx.CF,
+        PIdx.CR,
+        PIdx.CT,
+        PIdx.FZF,
+        PIdx.FZR,
+        PIdx.FZT,
+        PIdx.MU,
+        PIdx.XW,
+    ]
+    return _body_forces(
+        *(x[..., k] for k in sel), *(u[..., k] for k in ins), *(P[..., k] for k in pars), int(tyre)
+    )
 
 
 def accelerations(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> tuple:
@@ -299,8 +442,9 @@ def accelerations(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) 
     return tuple(xd[..., k] for k in (NLState.U, NLState.V, NLState.R1, NLState.R2))
 
 
-def rk4_step(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel, dt: float,
-             n_sub: int) -> np.ndarray:
+def rk4_step(
+    x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel, dt: float, n_sub: int
+) -> np.ndarray:
     """Advance ``dt`` with ``n_sub`` classical RK4 sub-steps, input held (zero-order hold)."""
     h = dt / n_sub
     for _ in range(n_sub):
@@ -337,8 +481,9 @@ class Diagnostics:
 
 def diagnostics(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> Diagnostics:
     """Accelerations, friction use, slip angles and hitch force at state ``x``."""
-    psi, U, v, r1, r2, dl = (x[..., k] for k in (NLState.PSI, NLState.U, NLState.V,
-                                                 NLState.R1, NLState.R2, NLState.DELTA))
+    psi, U, v, r1, r2, dl = (
+        x[..., k] for k in (NLState.PSI, NLState.U, NLState.V, NLState.R1, NLState.R2, NLState.DELTA)
+    )
     a, b, d, e, h = (P[..., k] for k in (PIdx.A, PIdx.B, PIdx.D, PIdx.E, PIdx.H))
     udot, vdot, r1dot, r2dot = accelerations(x, u, P, tyre)
     _, _, _, F2x, F2y, _, u2, v2, fxf, fyf, fxr, fyr, fxt, fyt = forces(x, u, P, tyre)
@@ -350,11 +495,14 @@ def diagnostics(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) ->
     fmag = np.stack([np.hypot(fxf, fyf), np.hypot(fxr, fyr), np.hypot(fxt, fyt)], axis=-1)
     use = fmag / np.maximum(mu[..., None] * fz, 1e-9)
     vxa = np.maximum(np.abs(U), 1e-9)
-    slip = np.stack([
-        np.arctan2(v + a * r1, vxa) - dl,
-        np.arctan2(v - b * r1, vxa),
-        np.arctan2(v2 - h * r2, np.maximum(np.abs(u2), 1e-9)),
-    ], axis=-1)
+    slip = np.stack(
+        [
+            np.arctan2(v + a * r1, vxa) - dl,
+            np.arctan2(v - b * r1, vxa),
+            np.arctan2(v2 - h * r2, np.maximum(np.abs(u2), 1e-9)),
+        ],
+        axis=-1,
+    )
     m2 = P[..., PIdx.M2]
     hitch = np.stack([m2 * a2x - F2x, m2 * a2y - F2y], axis=-1)
     return Diagnostics(vdot + U * r1, a2y, use, slip, hitch)

@@ -34,8 +34,11 @@ def _ranged_fields(cls: type) -> tuple[tuple[str, float, float, bool], ...]:
     """``(name, lo, hi, lo_open)`` of every ranged field of ``cls`` (computed once per class)."""
     table = _RANGED.get(cls)
     if table is None:
-        table = tuple((f.name, f.metadata["range"][0], f.metadata["range"][1], f.metadata["lo_open"])
-                      for f in dataclasses.fields(cls) if "range" in f.metadata)
+        table = tuple(
+            (f.name, f.metadata["range"][0], f.metadata["range"][1], f.metadata["lo_open"])
+            for f in dataclasses.fields(cls)
+            if "range" in f.metadata
+        )
         _RANGED[cls] = table
     return table
 
@@ -79,8 +82,7 @@ class VehicleParams:
         for name, lo, hi, lo_open in _ranged_fields(type(self)):
             value = getattr(self, name)
             # a plain float (the common case) skips the slower isinstance checks
-            ok = (type(value) is float
-                  or (isinstance(value, numbers.Real) and not isinstance(value, bool)))
+            ok = type(value) is float or (isinstance(value, numbers.Real) and not isinstance(value, bool))
             ok = ok and math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
             if not ok:
                 md = {f.name: f.metadata for f in dataclasses.fields(self)}[name]
@@ -130,7 +132,7 @@ class VehicleParams:
         trailer = self.m2 * G * self.e / self.trailer_wheelbase
         return front, drive, trailer
 
-    def replace(self, **changes: Any) -> "VehicleParams":
+    def replace(self, **changes: Any) -> VehicleParams:
         """A validated copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 

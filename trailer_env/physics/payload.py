@@ -57,16 +57,21 @@ def trailer_with_payload(full: VehicleParams, load: Payload) -> VehicleParams:
         raise ValueError(f"payload mass {load.mass!r} kg outside [0, {m_max:.1f}]")
     if not (math.isfinite(load.length) and 0.0 < load.length <= L * (1 + 1e-12)):
         raise ValueError(f"payload length {load.length!r} m outside (0, {L:g}]")
-    if not (math.isfinite(load.front) and -1e-12 <= load.front
-            and load.front + load.length <= L * (1 + 1e-12)):
+    if not (
+        math.isfinite(load.front) and -1e-12 <= load.front and load.front + load.length <= L * (1 + 1e-12)
+    ):
         raise ValueError(
-            f"payload front {load.front!r} m with length {load.length:g} m must lie on the deck "
-            f"[0, {L:g}] m")
+            f"payload front {load.front!r} m with length {load.length:g} m must lie on the deck [0, {L:g}] m"
+        )
     mt, mp = TARE_MASS, load.mass
     xt, xp = 0.5 * L, load.front + 0.5 * load.length
     m2 = mt + mp
     e = (mt * xt + mp * xp) / m2
-    I2 = (mt * (L * L + W * W) / 12.0 + mt * (xt - e) ** 2
-          + mp * (load.length ** 2 + W * W) / 12.0 + mp * (xp - e) ** 2)
+    I2 = (
+        mt * (L * L + W * W) / 12.0
+        + mt * (xt - e) ** 2
+        + mp * (load.length**2 + W * W) / 12.0
+        + mp * (xp - e) ** 2
+    )
     wheelbase = full.e + full.h
     return full.replace(m2=m2, I2=I2, e=e, h=wheelbase - e)

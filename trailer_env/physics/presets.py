@@ -99,9 +99,7 @@ def _thesis_scale() -> VehicleParams:
 
 THESIS_SCALE_1_14 = _thesis_scale()
 
-PRESETS: dict[str, VehicleParams] = {
-    p.name: p for p in (THESIS_MACK, THESIS_CAR_CHECK, THESIS_SCALE_1_14)
-}
+PRESETS: dict[str, VehicleParams] = {p.name: p for p in (THESIS_MACK, THESIS_CAR_CHECK, THESIS_SCALE_1_14)}
 
 
 def get_preset(name: str) -> VehicleParams:

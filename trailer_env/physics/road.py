@@ -10,10 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 
-def random_curvature(rng: np.random.Generator, length: float, ds: float, kappa_max: float,
-                     straight: tuple[float, float] = (40.0, 250.0),
-                     arc: tuple[float, float] = (60.0, 300.0),
-                     transition: tuple[float, float] = (20.0, 60.0)) -> np.ndarray:
+def random_curvature(
+    rng: np.random.Generator,
+    length: float,
+    ds: float,
+    kappa_max: float,
+    straight: tuple[float, float] = (40.0, 250.0),
+    arc: tuple[float, float] = (60.0, 300.0),
+    transition: tuple[float, float] = (20.0, 60.0),
+) -> np.ndarray:
     """Curvature samples ``kappa(k ds)`` [1/m], ``k = 0..n`` covering ``length`` metres.
 
     Alternates straight (length uniform in ``straight``) and bend (curvature magnitude uniform

@@ -65,19 +65,24 @@ def curvature_at(K: np.ndarray, s: np.ndarray, ds: float) -> np.ndarray:
     return K[rows, ii] * (1.0 - f) + K[rows, ii + 1] * f
 
 
-def aug_derivatives(Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float,
-                    tyre: int) -> np.ndarray:
+def aug_derivatives(
+    Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float, tyre: int
+) -> np.ndarray:
     """Derivative of the augmented state, numpy over the batch (N, 12)."""
     kappa = curvature_at(K, Zs[:, Z.S], ds)
-    args = (tuple(Zs[:, k] for k in range(Z.THETA1, N_STATE)) + tuple(Uin[:, k] for k in range(N_INPUT))
-            + tuple(P[:, k] for k in range(N_PARAM)))
+    args = (
+        tuple(Zs[:, k] for k in range(Z.THETA1, N_STATE))
+        + tuple(Uin[:, k] for k in range(N_INPUT))
+        + tuple(P[:, k] for k in range(N_PARAM))
+    )
     d = plant_rhs(*args, tyre)
     ln = lane_rhs(Zs[:, Z.U], Zs[:, Z.V], Zs[:, Z.R1], Zs[:, Z.EY], Zs[:, Z.EPSI], kappa)
     return np.stack(np.broadcast_arrays(*d, *ln), axis=-1)
 
 
-def step_numpy(Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float,
-               dt: float, n_sub: int, tyre: int) -> np.ndarray:
+def step_numpy(
+    Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float, dt: float, n_sub: int, tyre: int
+) -> np.ndarray:
     """One control step of ``n_sub`` RK4 sub-steps, inputs held; returns the new (N, 12) state."""
     h = dt / n_sub
     x = Zs
@@ -90,8 +95,9 @@ def step_numpy(Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds
     return x
 
 
-def lateral_acceleration(Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray,
-                         ds: float, tyre: int) -> np.ndarray:
+def lateral_acceleration(
+    Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float, tyre: int
+) -> np.ndarray:
     """Tractor cg lateral acceleration ``vdot + u r1`` [m/s^2] (an accelerometer's reading)."""
     d = aug_derivatives(Zs, Uin, P, K, ds, tyre)
     return d[:, Z.V] + Zs[:, Z.U] * Zs[:, Z.R1]
@@ -115,9 +121,42 @@ def curvature_row(krow, s, ds):
 def rhs_row(z, u, p, krow, ds, tyre, out):
     """Augmented derivative of one vehicle into ``out`` (12,)."""
     kappa = curvature_row(krow, z[9], ds)
-    d = plant_rhs(z[2], z[3], z[4], z[5], z[6], z[7], z[8], u[0], u[1], u[2], u[3], u[4],
-                  u[5], p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10],
-                  p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], tyre)
+    d = plant_rhs(
+        z[2],
+        z[3],
+        z[4],
+        z[5],
+        z[6],
+        z[7],
+        z[8],
+        u[0],
+        u[1],
+        u[2],
+        u[3],
+        u[4],
+        u[5],
+        p[0],
+        p[1],
+        p[2],
+        p[3],
+        p[4],
+        p[5],
+        p[6],
+        p[7],
+        p[8],
+        p[9],
+        p[10],
+        p[11],
+        p[12],
+        p[13],
+        p[14],
+        p[15],
+        p[16],
+        p[17],
+        p[18],
+        p[19],
+        tyre,
+    )
     for j in range(9):
         out[j] = d[j]
     ln = lane_rhs(z[4], z[5], z[6], z[10], z[11], kappa)
@@ -181,8 +220,17 @@ def _build_kernels():  # pragma: no cover - compiled code is exercised through s
 PARALLEL_MIN_BATCH = 512  #: batches at least this large use the multi-threaded kernel
 
 
-def step(Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float, dt: float,
-         n_sub: int, tyre: TyreModel | int, backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+def step(
+    Zs: np.ndarray,
+    Uin: np.ndarray,
+    P: np.ndarray,
+    K: np.ndarray,
+    ds: float,
+    dt: float,
+    n_sub: int,
+    tyre: TyreModel | int,
+    backend: str = "auto",
+) -> tuple[np.ndarray, np.ndarray]:
     """Advance the batch one control step; returns ``(new_state, lateral_acceleration)``.
 
     :param backend: ``"numba"``, ``"numpy"`` or ``"auto"`` (numba when installed).
