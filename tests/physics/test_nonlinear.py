@@ -681,3 +681,40 @@ def test_early_warning_equals_linear_stability(p, speeds):
         unstable, lam = _linear_real_unstable(p, U)
         assert w.locally_unstable == unstable == (not linear.is_stable(p, U)) == (U > u_c), U
         assert w.max_real_eigenvalue == pytest.approx(lam, rel=1e-5, abs=1e-7)
+
+
+# ---------------------------------------------------------------------------------------------
+# classification on hand-built histories
+# ---------------------------------------------------------------------------------------------
+def _ramp_history(n=60):
+    """A monotonic divergence after sub-degree wobbles (the v0 seed 20_000_042 shape)."""
+    t = np.arange(200) * 0.1
+    wobble = np.radians(0.8) * np.sin(2 * np.pi * 0.3 * t)  # 0.8 deg, below the sway floor
+    err = wobble.copy()
+    err[-n:] = np.radians(np.linspace(0.5, -35.0, n)) ** 1  # one-way growth to the limit
+    tractor = np.zeros_like(err)
+    tractor[-n:] = np.linspace(0.0, np.radians(20.0), n)  # the tractor rotates away
+    trailer = tractor + err
+    return err, tractor, trailer
+
+
+def test_subdegree_wobbles_are_not_sway():
+    err, tractor, trailer = _ramp_history()
+    assert jk.classify(err, tractor, trailer) is Event.TRACTOR_JACKKNIFE
+
+
+def test_growing_oscillation_above_the_floor_is_sway():
+    t = np.arange(200) * 0.1
+    err = np.radians(1.0) * np.exp(0.2 * t) * np.sin(2 * np.pi * 0.25 * t)  # 1 deg -> 30 deg
+    assert jk.classify(err, np.zeros_like(err), err) is Event.SWAY
+    # the same growth with its peaks scaled under the floor is not
+    small = err * (np.radians(1.5) / np.abs(err).max())
+    assert jk.classify(small, np.zeros_like(err), small) is not Event.SWAY
+
+
+def test_lock_triggered_events_are_labelled_by_the_locked_axle():
+    err, tractor, trailer = _ramp_history()
+    # headings alone would say tractor; a locked trailer axle says trailer swing
+    assert jk.classify(err, tractor, trailer, locked_axle="trailer") is Event.TRAILER_SWING
+    assert jk.classify(err, trailer, tractor, locked_axle="drive") is Event.TRACTOR_JACKKNIFE
+    assert jk.classify(err, trailer, tractor) is Event.TRAILER_SWING

@@ -17,8 +17,9 @@ Definitions (defaults in :class:`JackknifeCriteria`):
   to the path: ``tractor_jackknife`` when the tractor's heading departed from the path more
   than the trailer's over the event (the drive axle lost its side force: tractor rotates),
   ``trailer_swing`` when the trailer's did (trailer axle lost side force), and ``sway`` when the
-  articulation error oscillated with growing amplitude (at least three sign changes and rising
-  successive peaks) before it crossed the limit.
+  articulation error oscillated with growing amplitude within the event (at least three
+  trailing half-waves above a 2 deg floor with rising peaks) before it crossed the limit;
+  an event that began with an axle locked is labelled by that axle (:func:`classify`).
 * **Early warnings** (:func:`early_warnings`): articulation rate, drive-axle friction use, and
   the local-linearisation criterion of Bernard & Mikulcik (1974): the model linearised at the
   current state has a real eigenvalue > 0.
@@ -57,9 +58,11 @@ class JackknifeCriteria:
     error_limit: float = math.radians(30.0)  #: [rad] |psi - psi_ss| limit
     absolute_limit: float = math.radians(60.0)  #: [rad] |psi| limit
     spin_slip_limit: float = math.radians(30.0)  #: [rad] tractor body slip angle limit
+    #: [rad] smallest half-wave peak of the articulation error that counts as sway oscillation
+    sway_peak_floor: float = math.radians(2.0)
 
     def __post_init__(self) -> None:
-        for name in ("error_limit", "absolute_limit", "spin_slip_limit"):
+        for name in ("error_limit", "absolute_limit", "spin_slip_limit", "sway_peak_floor"):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0.0 < v < math.pi):
                 raise ValueError(f"JackknifeCriteria.{name}={v!r} rad must be in (0, pi)")
@@ -98,22 +101,38 @@ def classify(
     tractor_heading_err: np.ndarray,
     trailer_heading_err: np.ndarray,
     criteria: JackknifeCriteria = JackknifeCriteria(),
+    locked_axle: str | None = None,
 ) -> Event:
     """Classify an articulation event from histories of one vehicle (1-D arrays over time).
 
     ``psi_err`` is ``psi - psi_ss``; the heading errors are each unit's heading minus the path
-    heading.  The event window starts at the last time ``|psi_err|`` was below a sixth of the
-    limit (5 deg by default).
+    heading.  In order:
+
+    1. **Lock-triggered** (``locked_axle`` names an axle locked, demand 1, when the event
+       began): a locked tractor drive axle gives ``tractor_jackknife``, a locked trailer axle
+       ``trailer_swing`` (the mechanism is known: Bernard & Mikulcik 1974; FACTS.md).
+    2. **Sway**: the articulation error oscillates with growing amplitude *within the event*:
+       the trailing half-waves whose peaks all exceed ``criteria.sway_peak_floor`` (2 deg by
+       default) number at least three and their last three peaks rise.  Sub-degree wobbles
+       earlier in the history (lane keeping, sensor noise) are not an oscillation of the event.
+    3. Otherwise by which unit's heading departed more from the path over the event window
+       (from the last time ``|psi_err|`` was below a sixth of the limit, 5 deg by default):
+       the tractor's (``tractor_jackknife``) or the trailer's (``trailer_swing``).
     """
     psi_err = np.asarray(psi_err, dtype=float)
+    if locked_axle == "drive":
+        return Event.TRACTOR_JACKKNIFE
+    if locked_axle == "trailer":
+        return Event.TRAILER_SWING
+    peaks = _half_wave_peaks(psi_err)
+    run = 0
+    for peak in reversed(peaks):
+        if peak < criteria.sway_peak_floor:
+            break
+        run += 1
+    if run >= 3 and peaks[-3] < peaks[-2] < peaks[-1]:
+        return Event.SWAY
     quiet = np.nonzero(np.abs(psi_err) < criteria.error_limit / 6.0)[0]
-    # sway: growing oscillation of the articulation error over the whole history
-    sign = np.sign(psi_err[np.abs(psi_err) > 1e-6])
-    crossings = int(np.count_nonzero(np.diff(sign) != 0)) if sign.size > 1 else 0
-    if crossings >= 3:
-        peaks = _half_wave_peaks(psi_err)
-        if len(peaks) >= 3 and all(q > p for p, q in zip(peaks[-3:-1], peaks[-2:])):
-            return Event.SWAY
     start = int(quiet[-1]) if quiet.size else 0
     d1 = abs(float(tractor_heading_err[-1] - tractor_heading_err[start]))
     d2 = abs(float(trailer_heading_err[-1] - trailer_heading_err[start]))
