@@ -1,0 +1,92 @@
+"""Steady turning: articulation, steer and trailer-axle offtracking on a bend of constant curvature.
+
+The steady state of the lane-keeping plant (:func:`trailer_env.physics.linear.lane_model`) on a
+bend of curvature ``kappa`` at speed ``U`` solves ``A x + B_delta delta + B_kappa kappa = 0``
+with the tractor cg on the lane centre (``e_y = 0``).  It gives the steady articulation
+``psi_ss(U, kappa)`` (at low speed the kinematic ``-(e + h + d - b) kappa``; at speed the tyre
+slip angles move it), the steady road-wheel angle and the lateral offset of the trailer axle,
+``c' x - kappa l_rear^2 / 2`` with the env's definition of the trailer-axle offset
+(``ey - d sin(epsi) - (e+h) sin(epsi + psi) - kappa l_rear^2 / 2`` linearised).
+
+**Saturating tyres.**  In a steady turn every axle of the single-track model carries the side
+force ``Fz_i a_y / g`` (the moment balance of each unit is that of its static loads), so every
+axle uses the same share ``rho = a_y / (mu g)`` of its friction.  With the Fiala brush model
+(``docs/nonlinear.md``) that force needs the slip ``tan(alpha) = 3 mu Fz z / C`` with
+``1 - (1 - z)^3 = rho``; the *secant* stiffness ``C_sec = Fz (a_y/g) / tan(alpha)`` makes the
+linear steady state reproduce those slip angles (to first order in the angles), which is how
+:func:`steady_turn` accounts for friction.  ``rho >= 1`` has no steady state: the bend cannot
+be driven at that speed on that road.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from trailer_env.physics.linear import LaneInput, LaneState, lane_model
+from trailer_env.physics.params import G, VehicleParams
+
+#: [s] actuator lag used for the steady state (it does not change it; any positive value)
+_TAU = 0.1
+
+
+@dataclass(frozen=True)
+class SteadyTurn:
+    """The steady state of a constant bend (tractor cg on the lane centre)."""
+
+    speed: float  #: [m/s]
+    curvature: float  #: [1/m]
+    lateral_acceleration: float  #: [m/s^2] U^2 kappa
+    friction_use: float  #: [-] a_y / (mu g) of every axle (0 when mu is not given)
+    articulation: float  #: [rad] psi_ss
+    steer: float  #: [rad] road-wheel angle
+    trailer_offset: float  #: [m] trailer-axle offset from the lane centre, + left
+    feasible: bool  #: a steady state exists (friction use below 1)
+
+
+def fiala_secant_factor(rho: float) -> float:
+    """``C_sec / C`` of a Fiala tyre at friction use ``rho`` in [0, 1): ``rho / (3 z)``."""
+    if not 0.0 <= rho < 1.0:
+        raise ValueError(f"friction use {rho!r} must be in [0, 1)")
+    if rho < 1e-9:
+        return 1.0
+    z = 1.0 - (1.0 - rho) ** (1.0 / 3.0)
+    return rho / (3.0 * z)
+
+
+def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | None = None) -> SteadyTurn:
+    """Steady state of ``p`` at ``speed`` [m/s] on a bend of ``curvature`` [1/m].
+
+    :param mu: road friction; ``None``: linear tyres (the thesis model); a number: Fiala tyres
+        through their secant stiffness at the friction use of the bend (module docstring).
+    """
+    if not (math.isfinite(speed) and speed > 0):
+        raise ValueError(f"speed {speed!r} m/s must be finite and > 0")
+    if not math.isfinite(curvature):
+        raise ValueError(f"curvature {curvature!r} 1/m must be finite")
+    ay = speed * speed * curvature
+    rho = 0.0
+    q = p
+    if mu is not None:
+        if not (math.isfinite(mu) and mu > 0):
+            raise ValueError(f"mu {mu!r} must be finite and > 0")
+        rho = abs(ay) / (mu * G)
+        if rho >= 1.0:
+            inf = math.copysign(math.inf, curvature)
+            return SteadyTurn(speed, curvature, ay, rho, -inf, inf, inf, False)
+        f = fiala_secant_factor(rho)
+        q = p.replace(C_f=p.C_f * f, C_r=p.C_r * f, C_t=p.C_t * f)
+    A, B = lane_model(q, speed, _TAU)
+    # unknowns: x without ey (6) and delta_cmd; equations: xdot = 0 (7)
+    cols = [k for k in range(A.shape[0]) if k != LaneState.EY]
+    M = np.column_stack([A[:, cols], B[:, LaneInput.DELTA_CMD]])
+    sol = np.linalg.lstsq(M, -B[:, LaneInput.KAPPA] * curvature, rcond=None)[0]
+    x = np.zeros(A.shape[0])
+    x[cols] = sol[:-1]
+    l_rear = p.d + p.e + p.h
+    offset = -l_rear * x[LaneState.EPSI] - (p.e + p.h) * x[LaneState.PSI] - 0.5 * curvature * l_rear**2
+    return SteadyTurn(
+        speed, curvature, ay, rho, float(x[LaneState.PSI]), float(x[LaneState.DELTA]), float(offset), True
+    )

@@ -1,0 +1,313 @@
+"""A road-legal heavy truck: a 5-axle tractor with a 53 ft van, truck-tyre stiffness, payload.
+
+The thesis vehicle (``thesis-mack``) has tyres about 5-7x softer per unit load than truck tyres
+(cornering coefficient C/Fz about 1.0 per rad at the trailer axle) and one fixed load.  This
+module builds the vehicle of the v1 task from sourced numbers (``FACTS.md`` of the project's
+shared notes; each number cites its source below):
+
+* **tractor** (:data:`US_TRACTOR_6X4`): 8,600 kg, 5.6 m wheelbase from the steer axle to the
+  drive-tandem centre, yaw inertia of a uniform slab of its length and width;
+* **van** (:data:`VAN_53FT`): 16.15 m x 2.59 m deck, 6,500 kg tare with its cg 8.8 m behind
+  the kingpin and 134,000 kg m^2 yaw inertia, kingpin to tandem centre 11.57 m, payload
+  0-21,000 kg (so the gross combination weight stays within 36,287 kg);
+* **tyres** (:data:`TRUCK_TYRE`): the Magic Formula 5.2 cornering-stiffness law of a
+  315/80R22.5 truck tyre, ``Ky(Fz) = pKy1 Fz0 sin(2 atan(Fz / (pKy2 Fz0)))`` per tyre
+  (Pacejka 2012, Eq. 4.E25 without camber and pressure terms), summed over the tyres of each
+  axle group: 2 on the steer axle, 8 on the drive tandem, 8 on the trailer tandem.  About
+  7.7 per rad of load at 5 kN per tyre falling to 7.1 at 45 kN.
+
+Each axle group is lumped into one axle at its centre (the single-track model of the thesis);
+the tandems' own yaw resistance (tyre scrub) is neglected, which makes low-speed turning
+slightly too easy and does not change the highway dynamics this task is about.
+
+:func:`loaded_vehicle` turns a payload (mass, cg position, extent) into the
+:class:`~trailer_env.physics.params.VehicleParams` of the combination, with mass, cg and yaw
+inertia consistent with one another (a uniform slab of the given extent that lies on the deck)
+and the cornering stiffness of every axle from the tyre law at its static load.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from trailer_env.physics.params import G, VehicleParams
+
+INCH = 0.0254  #: [m]
+FOOT = 0.3048  #: [m]
+LB = 0.45359237  #: [kg]
+
+
+@dataclass(frozen=True)
+class TyreLaw:
+    """Magic Formula cornering-stiffness law of one tyre, ``Ky(Fz)`` [N/rad]."""
+
+    name: str
+    p_ky1: float  #: [-] peak of Ky / Fz0
+    p_ky2: float  #: [-] load (in Fz0) at which Ky peaks, divided by 2 as in MF 5.2
+    fz0: float  #: [N] nominal load
+
+    def stiffness(self, fz_tyre: float | np.ndarray) -> float | np.ndarray:
+        """Cornering stiffness [N/rad] of one tyre carrying ``fz_tyre`` [N] (0 at no load)."""
+        fz = np.maximum(np.asarray(fz_tyre, dtype=float), 0.0)
+        out = self.p_ky1 * self.fz0 * np.sin(2.0 * np.arctan(fz / (self.p_ky2 * self.fz0)))
+        return float(out) if out.ndim == 0 else out
+
+
+#: 315/80R22.5 truck tyre, MF 5.2 (Lemerle tyre data bank via FACTS.md): Ky/Fz 7.7 per rad at
+#: 5 kN, 7.1 per rad at 45 kN
+TRUCK_TYRE = TyreLaw("315/80R22.5 (MF 5.2)", p_ky1=17.3024, p_ky2=4.4896, fz0=35224.7)
+
+
+@dataclass(frozen=True)
+class Tractor:
+    """A tractor unit (lengths from its cg as in the thesis's Figure 2-3)."""
+
+    name: str
+    mass: float  #: [kg]
+    wheelbase: float  #: [m] steer axle to drive-tandem centre
+    front_load_share: float  #: [-] share of the bare tractor's weight on the steer axle
+    fifth_wheel_lead: float  #: [m] fifth wheel ahead of the drive-tandem centre
+    length: float  #: [m] overall (yaw inertia slab and drawing)
+    width: float  #: [m] (yaw inertia slab)
+    track_width: float  #: [m] (lever arm of differential braking: half of it)
+    tyres: tuple[int, int] = (2, 8)  #: tyres on the steer axle and on the drive tandem
+
+    @property
+    def a(self) -> float:
+        """Cg to steer axle [m]."""
+        return (1.0 - self.front_load_share) * self.wheelbase
+
+    @property
+    def b(self) -> float:
+        """Cg to drive-tandem centre [m]."""
+        return self.front_load_share * self.wheelbase
+
+    @property
+    def yaw_inertia(self) -> float:
+        """Uniform slab ``m (L^2 + W^2) / 12`` [kg m^2] (OpenPBS payloadMassProperties form)."""
+        return self.mass * (self.length**2 + self.width**2) / 12.0
+
+
+@dataclass(frozen=True)
+class VanTrailer:
+    """A semitrailer: deck geometry, tare body and payload limit (positions behind the kingpin)."""
+
+    name: str
+    deck_length: float  #: [m]
+    width: float  #: [m]
+    kingpin_setback: float  #: [m] front of the deck ahead of the kingpin
+    wheelbase: float  #: [m] kingpin to trailer-tandem centre
+    tare_mass: float  #: [kg]
+    tare_cg: float  #: [m] behind the kingpin
+    tare_inertia: float  #: [kg m^2] yaw, about the tare cg
+    max_payload: float  #: [kg]
+    tyres: int = 8  #: on the trailer tandem
+
+    @property
+    def deck_front(self) -> float:
+        """Front of the deck [m behind the kingpin] (negative: ahead of it)."""
+        return -self.kingpin_setback
+
+    @property
+    def deck_rear(self) -> float:
+        """Rear of the deck [m behind the kingpin]."""
+        return self.deck_length - self.kingpin_setback
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A payload slab on the deck: mass, cg position and fore-aft extent."""
+
+    mass: float  #: [kg]
+    cg: float  #: [m] behind the kingpin
+    length: float  #: [m] fore-aft extent (yaw inertia m (length^2 + W^2)/12 about its cg)
+
+    def check(self, trailer: VanTrailer) -> None:
+        """Raise ``ValueError`` naming the value if the load is not physical on ``trailer``."""
+        if not (math.isfinite(self.mass) and 0.0 <= self.mass <= trailer.max_payload):
+            raise ValueError(f"payload mass {self.mass!r} kg outside [0, {trailer.max_payload:g}]")
+        if not (math.isfinite(self.length) and 0.0 < self.length <= trailer.deck_length):
+            raise ValueError(f"payload length {self.length!r} m outside (0, {trailer.deck_length:g}]")
+        lo, hi = trailer.deck_front + 0.5 * self.length, trailer.deck_rear - 0.5 * self.length
+        if not (math.isfinite(self.cg) and lo - 1e-9 <= self.cg <= hi + 1e-9):
+            raise ValueError(
+                f"payload cg {self.cg!r} m with length {self.length:g} m must lie in [{lo:.3f}, {hi:.3f}] m "
+                "behind the kingpin (the load must stay on the deck)"
+            )
+
+
+@dataclass(frozen=True)
+class Truck:
+    """A tractor-semitrailer combination of the v1 task."""
+
+    name: str
+    tractor: Tractor
+    trailer: VanTrailer
+    tyre: TyreLaw = TRUCK_TYRE
+    max_gcw: float = 80000 * LB  #: [kg] US federal gross combination weight limit (FHWA)
+
+    def payload_limits(self, length: float) -> tuple[float, float]:
+        """Cg range [m behind the kingpin] of a load of extent ``length`` that stays on the deck."""
+        t = self.trailer
+        return t.deck_front + 0.5 * length, t.deck_rear - 0.5 * length
+
+
+#: 6x4 US highway tractor.  Mass 8,600 kg and wheelbase 5.6 m: McHenry m-smac, OpenPBS
+#: TractorSemitrailer6x2, openvd (FACTS.md).  Front share 0.558 puts 5,443 kg on the steer axle
+#: at the legal full load (FHWA, FACTS.md) with the fifth wheel 0.3 m ahead of the tandem centre
+#: (a typical setting [unverified]).  Length 7.0 m (5.6 m wheelbase, 1.0 m front and 0.4 m rear
+#: overhang) and width 2.59 m give a slab yaw inertia of 39,900 kg m^2, inside the 24,000-46,000
+#: of the same sources.  Track 2.41 m: the Mack CXN 603 of the thesis (Table A-1).
+US_TRACTOR_6X4 = Tractor(
+    name="us-6x4-tractor",
+    mass=8600.0,
+    wheelbase=5.6,
+    front_load_share=0.5577,
+    fifth_wheel_lead=0.3,
+    length=7.0,
+    width=102 * INCH,
+    track_width=2.41,
+)
+
+#: 53 ft dry van.  Deck 53 ft x 102 in (state limits, California); kingpin to the rearmost axle
+#: at most 40 ft (California), so with a 49 in tandem spread the tandem centre is 11.57 m behind
+#: the kingpin; 36 in kingpin setback [typical, unverified].  Tare 6,500 kg with its cg 8.8 m
+#: behind the kingpin and 134,000 kg m^2 yaw inertia, payload 0-21,000 kg ([derived], FACTS.md).
+VAN_53FT = VanTrailer(
+    name="53ft-van",
+    deck_length=53 * FOOT,
+    width=102 * INCH,
+    kingpin_setback=36 * INCH,
+    wheelbase=40 * FOOT - 0.5 * 49 * INCH,
+    tare_mass=6500.0,
+    tare_cg=8.8,
+    tare_inertia=134000.0,
+    max_payload=21000.0,
+)
+
+US_5AXLE_53FT_VAN = Truck(name="us-5axle-53ft-van", tractor=US_TRACTOR_6X4, trailer=VAN_53FT)
+
+TRUCKS: dict[str, Truck] = {t.name: t for t in (US_5AXLE_53FT_VAN,)}
+
+
+def trailer_mass_properties(truck: Truck, load: Payload) -> tuple[float, float, float]:
+    """``(m2, e, I2)``: trailer mass [kg], cg behind the kingpin [m], yaw inertia about it [kg m^2].
+
+    Tare body plus a uniform payload slab, with the parallel-axis terms (OpenPBS
+    payloadMassProperties): ``I2 = I_tare + m_t (x_t - e)^2 + m_p (l^2 + W^2)/12 + m_p (x_p - e)^2``.
+    """
+    t = truck.trailer
+    load.check(t)
+    mt, mp = t.tare_mass, load.mass
+    m2 = mt + mp
+    e = (mt * t.tare_cg + mp * load.cg) / m2
+    i_payload = mp * (load.length**2 + t.width**2) / 12.0
+    I2 = t.tare_inertia + mt * (t.tare_cg - e) ** 2 + i_payload + mp * (load.cg - e) ** 2
+    return m2, e, I2
+
+
+def static_axle_loads(truck: Truck, m2: float, e: float) -> tuple[float, float, float]:
+    """Static vertical loads [N] of the steer axle, the drive tandem and the trailer tandem."""
+    tr, t = truck.tractor, truck.trailer
+    kingpin = m2 * G * (t.wheelbase - e) / t.wheelbase
+    lead = tr.fifth_wheel_lead  # kingpin load shared by lever: lead ahead of the tandem centre
+    front = tr.mass * G * tr.b / tr.wheelbase + kingpin * lead / tr.wheelbase
+    drive = tr.mass * G * tr.a / tr.wheelbase + kingpin * (tr.wheelbase - lead) / tr.wheelbase
+    return front, drive, m2 * G * e / t.wheelbase
+
+
+def axle_stiffness(truck: Truck, loads: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Cornering stiffness [N/rad] of each axle group from the tyre law at its load, shared
+    equally by its tyres."""
+    n_tyres = (*truck.tractor.tyres, truck.trailer.tyres)
+    return tuple(n * truck.tyre.stiffness(fz / n) for n, fz in zip(n_tyres, loads, strict=True))  # type: ignore[return-value]
+
+
+def loaded_vehicle(truck: Truck, load: Payload) -> VehicleParams:
+    """The combination carrying ``load`` as thesis-model parameters (validated).
+
+    Mass, cg and yaw inertia of the trailer from :func:`trailer_mass_properties`; every axle's
+    cornering stiffness from :attr:`Truck.tyre` at its static load (:func:`static_axle_loads`).
+    """
+    tr, t = truck.tractor, truck.trailer
+    m2, e, I2 = trailer_mass_properties(truck, load)
+    if tr.mass + m2 > truck.max_gcw * (1 + 1e-9):
+        raise ValueError(f"gross combination weight {tr.mass + m2:.0f} kg exceeds {truck.max_gcw:.0f} kg")
+    c_f, c_r, c_t = axle_stiffness(truck, static_axle_loads(truck, m2, e))
+    return VehicleParams(
+        name=truck.name,
+        m1=tr.mass,
+        I1=tr.yaw_inertia,
+        a=tr.a,
+        b=tr.b,
+        d=tr.b - tr.fifth_wheel_lead,
+        C_f=c_f,
+        C_r=c_r,
+        m2=m2,
+        I2=I2,
+        e=e,
+        h=t.wheelbase - e,
+        C_t=c_t,
+        track_width=tr.track_width,
+        tractor_length=tr.length,
+        trailer_length=t.deck_length,
+        trailer_width=t.width,
+    )
+
+
+def empty(truck: Truck) -> Payload:
+    """No payload (a zero-mass slab over the whole deck)."""
+    t = truck.trailer
+    return Payload(0.0, 0.5 * (t.deck_front + t.deck_rear), t.deck_length)
+
+
+def uniform(truck: Truck, mass: float | None = None) -> Payload:
+    """``mass`` (default: the maximum) spread uniformly over the whole deck."""
+    t = truck.trailer
+    return Payload(t.max_payload if mass is None else mass, 0.5 * (t.deck_front + t.deck_rear), t.deck_length)
+
+
+def replace(truck: Truck, **changes: object) -> Truck:
+    """A copy of ``truck`` with fields changed (``dataclasses.replace``)."""
+    return dataclasses.replace(truck, **changes)  # type: ignore[arg-type]
+
+
+def stability_table(
+    truck: Truck,
+    masses: tuple[float, ...] = (0.0, 5000.0, 10000.0, 15000.0, 21000.0),
+    cgs: tuple[float, ...] = (5.0, 7.5, 10.0, 12.0, 13.0, 14.0),
+    length: float = 2.0,
+    u_max: float = 45.0,
+) -> list[dict[str, float | str | None]]:
+    """Critical speed and mode of the linear model over a payload grid (mass x cg position).
+
+    Each row: ``payload_mass`` [kg], ``payload_cg`` [m behind the kingpin], ``trailer_h`` [m]
+    (combined cg ahead of the trailer axle), ``critical_speed`` [m/s] (``None``: stable up to
+    ``u_max``) and ``mode`` (``divergent``/``oscillatory``).  Loads that do not fit on the deck or
+    exceed the gross combination weight are skipped.
+    """
+    from trailer_env.physics.linear import critical_speed
+
+    rows: list[dict[str, float | str | None]] = []
+    for m in masses:
+        loads = [empty(truck)] if m == 0 else [Payload(m, cg, length) for cg in cgs]
+        for load in loads:
+            try:
+                p = loaded_vehicle(truck, load)
+            except ValueError:
+                continue
+            cs = critical_speed(p, u_max=u_max)
+            rows.append(
+                {
+                    "payload_mass": m,
+                    "payload_cg": load.cg,
+                    "trailer_h": p.h,
+                    "critical_speed": cs.speed,
+                    "mode": cs.mode,
+                }
+            )
+    return rows
