@@ -138,3 +138,12 @@ def test_stability_table_covers_the_payload_range():
     # the further back the load, the lower the sway speed
     heavy = [r["critical_speed"] for r in rows if r["payload_mass"] == 21000.0 and r["critical_speed"]]
     assert heavy == sorted(heavy, reverse=True)
+
+
+def test_docs_truck_tables_are_generated_from_the_code():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "truck.md").read_text()
+    start, end = "<!-- generated: truck -->\n", "<!-- end generated -->"
+    block = text[text.index(start) + len(start) : text.index(end)]
+    assert block == T.markdown_tables(TRUCK)

@@ -311,3 +311,49 @@ def stability_table(
                 }
             )
     return rows
+
+
+def markdown_tables(truck: Truck = US_5AXLE_53FT_VAN) -> str:
+    """The vehicle's load cases and its stability table as Markdown (``docs/truck.md``)."""
+    lines = [
+        "| load case | trailer mass [kg] | cg behind kingpin [m] | I2 [kg m^2] "
+        "| axle loads steer / drive / trailer [kg] | C steer / drive / trailer [kN/rad] | C/Fz [1/rad] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    t = truck.trailer
+    cases = [
+        ("empty", empty(truck)),
+        ("21 t uniform over the deck", uniform(truck)),
+        ("21 t, front 12 m (legal axle loads)", Payload(21000.0, 5.7, 12.0)),
+        ("20 t concentrated mid-deck", Payload(20000.0, 0.5 * (t.deck_front + t.deck_rear), 0.5)),
+        ("12 t behind the trailer axle", Payload(12000.0, 14.0, 2.0)),
+    ]
+    for name, load in cases:
+        p = loaded_vehicle(truck, load)
+        fz = p.axle_loads
+        cs = (p.C_f, p.C_r, p.C_t)
+        lines.append(
+            f"| {name} | {p.m2:.0f} | {p.e:.2f} | {p.I2:,.0f} | "
+            + " / ".join(f"{f / G:,.0f}" for f in fz)
+            + " | "
+            + " / ".join(f"{c / 1e3:.0f}" for c in cs)
+            + " | "
+            + " / ".join(f"{c / f:.2f}" for c, f in zip(cs, fz, strict=True))
+            + " |"
+        )
+    lines += [
+        "",
+        "| payload [kg] | payload cg behind kingpin [m] | combined cg ahead of trailer axle h [m] "
+        "| critical speed [m/s] | mode |",
+        "|---|---|---|---|---|",
+    ]
+    for r in stability_table(truck):
+        crit = "stable to 45" if r["critical_speed"] is None else f"{r['critical_speed']:.1f}"
+        lines.append(
+            f"| {r['payload_mass']:.0f} | {r['payload_cg']:.2f} | {r['trailer_h']:.2f} | {crit} | {r['mode'] or '-'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown_tables(), end="")
