@@ -17,7 +17,7 @@ __version__ = "0.1.0"
 ENV_IDS = ("trailer_env/TractorTrailer-v0", "trailer_env/TractorTrailerNonlinear-v0")
 MAX_EPISODE_STEPS = 300
 
-for _id, _model in zip(ENV_IDS, ("linear", "nonlinear")):
+for _id, _model in zip(ENV_IDS, ("linear", "nonlinear"), strict=True):
     if _id not in registry:
         register(
             id=_id,

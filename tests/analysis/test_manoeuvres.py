@@ -55,7 +55,7 @@ def test_hitch_and_trailer_positions_closed_form():
     xr, yr = kinematics.rear_axle_position(X, Y, th1, MACK)
     np.testing.assert_allclose(np.hypot(xf - xr, yf - yr), MACK.a + MACK.b)
     np.testing.assert_allclose(xf, X + MACK.a * np.cos(th1))
-    for before, after in zip(inputs, (X, Y, th1, psi)):  # pure: inputs untouched
+    for before, after in zip(inputs, (X, Y, th1, psi), strict=True):  # pure: inputs untouched
         np.testing.assert_array_equal(before, after)
     pts = kinematics.body_points(X, Y, th1, psi, MACK)
     assert list(pts) == ["front_axle", "tractor_cg", "rear_axle", "hitch", "trailer_cg", "trailer_axle"]

@@ -16,6 +16,7 @@ steers left, psi = theta2 - theta1, positive cornering stiffnesses with F = -C a
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -43,14 +44,15 @@ S = np.diag([1.0, 1.0, 1.0, -1.0])  # flips the sign of psi only
 # =============================================================================================
 # (a) car check = 2-DOF bicycle model
 # =============================================================================================
-def bicycle_eigenvalues(m, I, a, b, Cf, Cr, U):
+def bicycle_eigenvalues(m, I_yaw, a, b, Cf, Cr, U):
     """Roots of s^2 + 2 zeta wn s + wn^2 of the classic 2-DOF bicycle model (closed form).
 
     trace = -(Cf+Cr)/(mU) - (a^2 Cf + b^2 Cr)/(IU);
-    det   = Cf Cr (a+b)^2/(m I U^2) + (b Cr - a Cf)/I   (the (bCr-aCf)^2 terms cancel).
+    det   = Cf Cr (a+b)^2/(m I U^2) + (b Cr - a Cf)/I   (the (bCr-aCf)^2 terms cancel),
+    with ``I`` the yaw inertia (``I_yaw``).
     """
-    tr = -(Cf + Cr) / (m * U) - (a * a * Cf + b * b * Cr) / (I * U)
-    det = Cf * Cr * (a + b) ** 2 / (m * I * U * U) + (b * Cr - a * Cf) / I
+    tr = -(Cf + Cr) / (m * U) - (a * a * Cf + b * b * Cr) / (I_yaw * U)
+    det = Cf * Cr * (a + b) ** 2 / (m * I_yaw * U * U) + (b * Cr - a * Cf) / I_yaw
     disc = complex(tr * tr / 4 - det)
     root = np.sqrt(disc)
     return np.array([tr / 2 + root, tr / 2 - root])
@@ -72,17 +74,17 @@ def test_car_check_is_bicycle_model(U):
     ref = _sort(bicycle_eigenvalues(p.m1, p.I1, p.a, p.b, p.C_f, p.C_r, U))
     np.testing.assert_allclose(rest, ref, rtol=1e-9)
     # and the 2x2 block of A is the textbook bicycle matrix
-    m, I, a, b, Cf, Cr = p.m1, p.I1, p.a, p.b, p.C_f, p.C_r
+    m, I_yaw, a, b, Cf, Cr = p.m1, p.I1, p.a, p.b, p.C_f, p.C_r
     A2 = np.array(
         [
             [-(Cf + Cr) / (m * U), (b * Cr - a * Cf) / (m * U) - U],
-            [(b * Cr - a * Cf) / (I * U), -(a * a * Cf + b * b * Cr) / (I * U)],
+            [(b * Cr - a * Cf) / (I_yaw * U), -(a * a * Cf + b * b * Cr) / (I_yaw * U)],
         ]
     )
     A, B = linear.state_space(p, U)
     # d = e = h = 1e-4 m enter only multiplied by C_t = 0 or m2 = 0
     np.testing.assert_allclose(A[:2, :2], A2, rtol=1e-12)
-    np.testing.assert_allclose(B[:2, 0], [Cf / m, a * Cf / I], rtol=1e-12)
+    np.testing.assert_allclose(B[:2, 0], [Cf / m, a * Cf / I_yaw], rtol=1e-12)
     np.testing.assert_array_equal(A[2], 0.0)
 
 
@@ -109,7 +111,7 @@ def test_low_speed_articulation_tends_to_kinematic(p):
     speeds = [0.05, 0.1, 0.2, 0.5]
     err = [abs(linear.steady_state_gains(p, U).articulation_per_steer - kin) for U in speeds]
     assert err[0] < 1e-4 * abs(kin)
-    assert all(e1 < e2 for e1, e2 in zip(err, err[1:]))  # monotone approach
+    assert all(e1 < e2 for e1, e2 in itertools.pairwise(err))  # monotone approach
     # the departure is O(U^2) (inertia terms m U^2 against stiffness terms C):
     assert err[1] / err[0] == pytest.approx(4.0, rel=0.01)
     assert err[2] / err[1] == pytest.approx(4.0, rel=0.02)
@@ -286,7 +288,7 @@ def mfile_matrices(p, U):
 @pytest.mark.parametrize("p", [MACK, CAR, SCALE], ids=lambda p: p.name)
 def test_printed_matrices_reproduce_the_thesis(p):
     for U in (1.0, 10.0, 33.0):
-        for got, want in zip(linear.thesis_printed_matrices(p, U), mfile_matrices(p, U)):
+        for got, want in zip(linear.thesis_printed_matrices(p, U), mfile_matrices(p, U), strict=True):
             np.testing.assert_allclose(got, want, rtol=1e-14, atol=0)
 
 

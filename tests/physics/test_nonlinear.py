@@ -402,7 +402,7 @@ def test_rk4_against_solve_ivp(speed, manoeuvre):
     H = simulate(x0, inputs, P, cfg.tyre_id)
     R = _reference(x0, inputs, P, cfg.tyre_id)
     err = np.abs(H - R).max(axis=0)
-    assert np.all(err < RK4_TOL), dict(zip([s.name for s in NLState], err))
+    assert np.all(err < RK4_TOL), dict(zip([s.name for s in NLState], err, strict=True))
     # the manoeuvre did something
     assert np.abs(R[:, NLState.PSI]).max() > 1e-3
 
@@ -505,7 +505,7 @@ def _random_batch(n, seed=3):
                 THESIS_MACK.replace(m2=THESIS_MACK.m2 * k, I2=THESIS_MACK.I2 * max(k, 1e-6)),
                 cfg.replace(mu=float(m)),
             )
-            for k, m in zip(loads, rng.uniform(0.1, 1.0, n))
+            for k, m in zip(loads, rng.uniform(0.1, 1.0, n), strict=True)
         ]
     )
     x = np.zeros((n, N_STATE))

@@ -161,15 +161,17 @@ def test_scale_stiffness_by_similitude():
     full, scale = MACK.axle_loads, THESIS_SCALE_1_14.axle_loads
     c_full = (MACK.C_f, MACK.C_r, MACK.C_t)
     c_scale = (THESIS_SCALE_1_14.C_f, THESIS_SCALE_1_14.C_r, THESIS_SCALE_1_14.C_t)
-    for cf, fz, cs, fzs in zip(c_full, full, c_scale, scale):
+    for cf, fz, cs, fzs in zip(c_full, full, c_scale, scale, strict=True):
         assert cs / fzs == pytest.approx(cf / fz, rel=1e-12)
     # full-scale cornering coefficients C/Fz [1/rad]: front 3.57, drive 2.08, trailer 0.996
-    assert [c / f for c, f in zip(c_full, full)] == pytest.approx([3.5725, 2.0797, 0.99597], rel=1e-4)
+    assert [c / f for c, f in zip(c_full, full, strict=True)] == pytest.approx(
+        [3.5725, 2.0797, 0.99597], rel=1e-4
+    )
     # dimensionless group C L /(m U^2) is equal at Froude-equal speeds U^2/(g L)
     L_f, L_s = MACK.a + MACK.b, THESIS_SCALE_1_14.a + THESIS_SCALE_1_14.b
     U_f = 20.0
     U_s = U_f * math.sqrt(L_s / L_f)
-    for cf, fz, cs, fzs in zip(c_full, full, c_scale, scale):
+    for cf, fz, cs, fzs in zip(c_full, full, c_scale, scale, strict=True):
         pi_full = cf * L_f / ((fz / G) * U_f**2)
         pi_scale = cs * L_s / ((fzs / G) * U_s**2)
         assert pi_scale == pytest.approx(pi_full, rel=1e-12)

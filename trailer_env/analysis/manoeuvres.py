@@ -22,6 +22,7 @@ same :class:`Trajectory` with :func:`steer_profile`, :func:`integrate_piecewise`
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import os
 from collections.abc import Callable
@@ -161,11 +162,11 @@ def steer_profile(manoeuvre: str, amplitude: float, **profile_kwargs: float) -> 
         )
     if manoeuvre == "constant-turn":
         fn = functools.partial(step_steer, amplitude=amplitude, **profile_kwargs)
-        fn(0.0)  # validates the options
+        fn(t=0.0)  # validates the options
         t0, ramp = float(profile_kwargs.get("t0", 0.0)), float(profile_kwargs.get("ramp", 0.0))
         return SteerProfile(manoeuvre, fn, (t0, t0 + ramp), ramp if ramp > 0 else math.inf)
     fn = functools.partial(single_sine_steer, amplitude=amplitude, **profile_kwargs)
-    fn(0.0)
+    fn(t=0.0)
     t0, period = float(profile_kwargs.get("t0", 0.5)), float(profile_kwargs.get("period", 2.5))
     return SteerProfile(manoeuvre, fn, (t0, t0 + period), period)
 
@@ -339,7 +340,7 @@ def integrate_piecewise(
     edges = [t_start, *sorted(b for b in set(profile.breakpoints) if t_start < b < t_end), t_end]
     out = np.empty((t_eval.size, np.size(y0)))
     y = np.array(y0, dtype=float)
-    for k, (ta, tb) in enumerate(zip(edges[:-1], edges[1:])):
+    for k, (ta, tb) in enumerate(itertools.pairwise(edges)):
         last = k == len(edges) - 2
         mask = (t_eval >= ta) & ((t_eval <= tb) if last else (t_eval < tb))
         t_left = tb - 1e-9 * (tb - ta)
