@@ -60,10 +60,10 @@ def test_trailer_by_hand():
 
 def test_parallel_axis_round_trip():
     """Eq. 5.1 inverts tau = 2 pi sqrt((I + m r^2)/(m g r)) for a compound pendulum."""
-    m, r, I = 2.0, 0.4, 0.07
-    tau = TWO_PI * math.sqrt((I + m * r * r) / (m * 9.81 * r))
-    assert pendulum_inertia(m, r, tau) == pytest.approx(I, rel=1e-12)
-    assert pendulum_inertia(m, r, tau, g=9.80665) != pytest.approx(I, rel=1e-6)
+    m, r, inertia = 2.0, 0.4, 0.07
+    tau = TWO_PI * math.sqrt((inertia + m * r * r) / (m * 9.81 * r))
+    assert pendulum_inertia(m, r, tau) == pytest.approx(inertia, rel=1e-12)
+    assert pendulum_inertia(m, r, tau, g=9.80665) != pytest.approx(inertia, rel=1e-6)
 
 
 @pytest.mark.parametrize("which", [scale_tractor_inertia, scale_trailer_inertia])
