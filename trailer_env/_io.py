@@ -32,11 +32,12 @@ def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]
 
 def atomic_write(path: str | os.PathLike, data: str | bytes) -> Path:
     """Write text or bytes to ``path`` atomically (flushed and fsynced before the rename)."""
+    # text is written as its UTF-8 bytes: the same file as text mode with newline="" (no newline
+    # translation), through one binary code path
+    raw = data.encode("utf-8") if isinstance(data, str) else data
     with atomic_path(path) as tmp:
-        mode = "wb" if isinstance(data, bytes) else "w"
-        kw = {} if isinstance(data, bytes) else {"encoding": "utf-8", "newline": ""}
-        with open(tmp, mode, **kw) as fh:
-            fh.write(data)
+        with open(tmp, "wb") as fh:
+            fh.write(raw)
             fh.flush()
             os.fsync(fh.fileno())
     return Path(path)

@@ -71,7 +71,8 @@ def plot_root_locus(params: VehicleParams, speeds: Sequence[float], path: str | 
 
     Points are coloured by speed; stable ones are dots, unstable ones (Re > 0) crosses.  The
     critical speed (:func:`~trailer_env.physics.linear.critical_speed`) is annotated at the root that
-    crosses the imaginary axis.  Top left: all roots; top right: zoom on the slow modes; bottom: the real parts versus speed.
+    crosses the imaginary axis.  Top left: all roots; top right: zoom on the slow modes; bottom:
+    the real parts versus speed.
 
     :param params: vehicle parameters
     :param speeds: forward speeds [m/s], each > 0
@@ -113,7 +114,7 @@ def plot_root_locus(params: VehicleParams, speeds: Sequence[float], path: str | 
         ax.set_xlabel("Re(λ) [1/s]")
         ax.set_ylabel("Im(λ) [rad/s]")
         ax.grid(alpha=0.3)
-        if cs.speed is not None:
+        if cs.speed is not None and cs.eigenvalue is not None:
             ax.plot(
                 [0.0],
                 [cs.eigenvalue.imag],
@@ -128,7 +129,7 @@ def plot_root_locus(params: VehicleParams, speeds: Sequence[float], path: str | 
     ax_all.set_title(f"{params.name}: eigenvalues of A, U = {U.min():.3g}–{U.max():.3g} m/s")
     ax_zoom.set_title("zoom on the slow modes")
     ax_all.legend(loc="upper left", fontsize=8)
-    if cs.speed is not None:
+    if cs.speed is not None and cs.eigenvalue is not None:
         ax_zoom.annotate(
             f"U_c = {cs.speed:.2f} m/s\n{cs.mode}: real root crosses 0"
             if cs.mode == "divergent"
