@@ -51,10 +51,10 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from trailer_env.physics import jackknife as jk  # noqa: E402
-from trailer_env.physics import nonlinear as nl  # noqa: E402
-from trailer_env.physics.nonlinear import NLState  # noqa: E402
-from trailer_env.physics.presets import THESIS_MACK  # noqa: E402
+from trailer_env.physics import jackknife as jk
+from trailer_env.physics import nonlinear as nl
+from trailer_env.physics.nonlinear import NLState
+from trailer_env.physics.presets import THESIS_MACK
 
 DT = 0.05  #: [s] control step
 N_SUBS = (1, 2, 4, 5, 10, 20)

@@ -29,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-import trailer_env  # noqa: E402
+import trailer_env
 
 BASELINES = ("CartPole-v1", "Pendulum-v1")
 
