@@ -154,7 +154,7 @@ def plant_vector(p: VehicleParams, cfg: PlantConfig, mu: float | None = None) ->
     Raises :class:`ValueError` if a static axle load is not positive (the vehicle would tip).
     """
     fz = p.axle_loads
-    for name, load in zip(("front", "drive", "trailer"), fz):
+    for name, load in zip(("front", "drive", "trailer"), fz, strict=True):
         if not load > 0 and not (name == "trailer" and p.m2 == 0):
             raise ValueError(
                 f"{p.name}: static {name} axle load {load:.1f} N must be > 0 "
@@ -163,7 +163,7 @@ def plant_vector(p: VehicleParams, cfg: PlantConfig, mu: float | None = None) ->
     stiff = [p.C_f, p.C_r, p.C_t]
     if cfg.load_dependent_stiffness:
         ref = cfg.fz_ref if cfg.fz_ref is not None else fz
-        stiff = [float(load_dependent_stiffness(c, f, r)) for c, f, r in zip(stiff, fz, ref)]
+        stiff = [float(load_dependent_stiffness(c, f, r)) for c, f, r in zip(stiff, fz, ref, strict=True)]
     vec = [0.0] * N_PARAM  # filled by name; one array at the end (resets call this per episode)
     vec[PIdx.M1], vec[PIdx.I1], vec[PIdx.A], vec[PIdx.B], vec[PIdx.D] = p.m1, p.I1, p.a, p.b, p.d
     vec[PIdx.M2], vec[PIdx.I2], vec[PIdx.E], vec[PIdx.H] = p.m2, p.I2, p.e, p.h
@@ -409,7 +409,8 @@ def _args(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> tuple:
 
 def derivatives(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> np.ndarray:
     """Right-hand side ``xdot = f(x, u, P)``; pure (inputs are never written), any leading shape."""
-    return np.stack(np.broadcast_arrays(*plant_rhs(*_args(x, u, P), int(tyre))), axis=-1)
+    args = (*_args(x, u, P), int(tyre))
+    return np.stack(np.broadcast_arrays(*plant_rhs(*args)), axis=-1)
 
 
 def forces(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> tuple:
@@ -431,9 +432,8 @@ def forces(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> tupl
         PIdx.MU,
         PIdx.XW,
     ]
-    return _body_forces(
-        *(x[..., k] for k in sel), *(u[..., k] for k in ins), *(P[..., k] for k in pars), int(tyre)
-    )
+    args = (*(x[..., k] for k in sel), *(u[..., k] for k in ins), *(P[..., k] for k in pars), int(tyre))
+    return _body_forces(*args)
 
 
 def accelerations(x: np.ndarray, u: np.ndarray, P: np.ndarray, tyre: TyreModel) -> tuple:

@@ -70,7 +70,7 @@ def _similitude_stiffness(full: VehicleParams, fz_scale: tuple[float, float, flo
     """
     fz_full = full.axle_loads
     stiff_full = (full.C_f, full.C_r, full.C_t)
-    return tuple(c / fz * fzs for c, fz, fzs in zip(stiff_full, fz_full, fz_scale))
+    return tuple(c / fz * fzs for c, fz, fzs in zip(stiff_full, fz_full, fz_scale, strict=True))
 
 
 def _thesis_scale() -> VehicleParams:

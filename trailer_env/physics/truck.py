@@ -349,8 +349,9 @@ def markdown_tables(truck: Truck = US_5AXLE_53FT_VAN) -> str:
     ]
     for r in stability_table(truck):
         crit = "stable to 45" if r["critical_speed"] is None else f"{r['critical_speed']:.1f}"
+        mode = r["mode"] or "-"
         lines.append(
-            f"| {r['payload_mass']:.0f} | {r['payload_cg']:.2f} | {r['trailer_h']:.2f} | {crit} | {r['mode'] or '-'} |"
+            f"| {r['payload_mass']:.0f} | {r['payload_cg']:.2f} | {r['trailer_h']:.2f} | {crit} | {mode} |"
         )
     return "\n".join(lines) + "\n"
 
