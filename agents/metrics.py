@@ -131,7 +131,7 @@ def episode_metrics(
     :param observations: ``(T + 1, n_obs)``, the reset observation first
     :param actions: ``(T,)`` or ``(T, 1)`` normalised actions applied
     :param rewards: ``(T,)``
-    :param infos: ``T + 1`` info dicts, the reset info first (needs ``state``, ``episode``;
+    :param infos: ``T + 1`` info dicts, the reset info first (needs ``state``, ``episode_draw``;
         the step infos ``termination``, ``jackknife_class``, ``trailer_offset``,
         ``articulation_error``)
     :param obs_index: :func:`trailer_env.envs.core.obs_layout` of the env
@@ -155,7 +155,7 @@ def episode_metrics(
     steps = infos[1:]
     trailer_off = np.array([float(f["trailer_offset"]) for f in steps]) if T else np.zeros(0)
     art_err = np.array([float(f["articulation_error"]) for f in steps]) if T else np.zeros(0)
-    e = float(infos[0]["episode"]["trailer_e"])
+    e = float(infos[0]["episode_draw"]["trailer_e"])
     ay1, ay2 = _trailer_and_tractor_ay([f["state"] for f in infos], dt, hitch_offset, e)
     peak1 = float(np.max(np.abs(ay1))) if ay1.size else 0.0
     ra = float(np.max(np.abs(ay2)) / peak1) if peak1 >= MIN_TRACTOR_AY else math.nan

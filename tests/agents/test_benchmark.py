@@ -39,7 +39,7 @@ def _synthetic(termination: str = "none"):
     r1 = [0.0, 0.01, 0.02, 0.01, 0.0]
     r2 = [0.0, 0.01, 0.03, 0.02, 0.0]
     states = [{"v": 0.0, "u": 20.0, "r1": a, "r2": b, "psi": 0.0} for a, b in zip(r1, r2)]
-    infos = [{"state": states[0], "episode": {"trailer_e": 0.0}}]
+    infos = [{"state": states[0], "episode_draw": {"trailer_e": 0.0}}]
     toff = [0.5, -0.2, 0.4, 0.0]
     for k in range(T):
         infos.append(

@@ -194,7 +194,7 @@ def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
     }
     # evaluation on the default distribution: speeds outside the training range occur
     env = gym.make(NONLINEAR)
-    speeds = [env.reset(seed=s)[1]["episode"]["speed"] for s in ev["seeds"]]
+    speeds = [env.reset(seed=s)[1]["episode_draw"]["speed"] for s in ev["seeds"]]
     assert ev["controllers"]["ppo"]["seeds"] == ev["seeds"] and max(speeds) > 12.0
 
 

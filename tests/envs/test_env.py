@@ -320,7 +320,7 @@ def test_uncontrolled_above_critical_speed_terminates(env_id):
     k, te, tr, info = _run_open_loop(env_id, opts)
     assert te and not tr and k < 300
     assert info["termination"] in ("jackknife", "spin_out", "lane_departure")
-    assert info["episode"]["trailer_mass"] == THESIS_MACK.m2
+    assert info["episode_draw"]["trailer_mass"] == THESIS_MACK.m2
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -353,7 +353,7 @@ def test_drive_axle_lock_in_bend_is_tractor_jackknife():
         "psi0": 0.0,
     }
     obs, info = env.reset(seed=0, options=opts)
-    assert info["episode"]["brake"] == (2.0, 3.0, "drive", 1.0)
+    assert info["episode_draw"]["brake"] == (2.0, 3.0, "drive", 1.0)
     ix = env.unwrapped.obs_index
     braked = False
     for _ in range(300):
@@ -483,7 +483,7 @@ def test_bad_render_mode_raises():
 def test_info_contents(env_id):
     env = gym.make(env_id)
     obs, info = env.reset(seed=2, options={"speed": 22.0})
-    assert info["episode"]["speed"] == 22.0
+    assert info["episode_draw"]["speed"] == 22.0
     for key in (
         "payload_mass",
         "payload_front",
@@ -495,7 +495,7 @@ def test_info_contents(env_id):
         "gust",
         "brake",
     ):
-        assert key in info["episode"]
+        assert key in info["episode_draw"]
     assert {"ey", "epsi", "psi", "r1", "r2", "u", "delta"} <= set(info["state"])
     arng = np.random.default_rng(0)
     for _ in range(300):
@@ -508,13 +508,13 @@ def test_info_contents(env_id):
         assert info["termination"] in TERMINATION_NAMES
         assert info["jackknife_class"] in jk.EVENT_NAMES.values()
         assert info["state"]["ey"] == pytest.approx(float(obs[Obs.EY]), abs=1e-5)
-        assert info["episode"]["speed"] == 22.0
+        assert info["episode_draw"]["speed"] == 22.0
         if te or tr:
             break
     assert te and info["termination"] != "none" and info["reward_terminal"] < 0
     if info["termination"] != "jackknife":
         assert info["jackknife_class"] in ("none", "spin_out")
-    assert (MODEL[env_id] == "linear") == (info["episode"]["mu"] is None)
+    assert (MODEL[env_id] == "linear") == (info["episode_draw"]["mu"] is None)
 
 
 # ------------------------------------------------------------------------------ health

@@ -464,7 +464,7 @@ class BatchCore:
             st = dict(zip(self._STATE_KEYS_NL, z))
         info: dict[str, Any] = {
             "state": st,
-            "episode": dict(self.episode[i]),
+            "episode_draw": dict(self.episode[i]),
             "t": float(self.t[i]) * self.cfg.dt,
         }
         if stepped:

@@ -103,6 +103,10 @@ class TractorTrailerEnv(gym.Env):
 
     ## Version History
     * v0: initial release.
+    * v0 (info key renamed): the per-episode draws moved from ``info["episode"]`` to
+      ``info["episode_draw"]`` (same content), leaving ``info["episode"]`` to the episode
+      statistics ``{"r", "l", "t"}`` of Gymnasium and SB3 wrappers; dynamics, reward and spaces
+      unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
