@@ -1,0 +1,281 @@
+"""The registered ids under the real third-party clients, used the way their READMEs use them.
+
+Stable-baselines3 (PPO and SAC straight on ``gym.make(id)``, SB3's ``Monitor`` and
+``make_vec_env``), Gymnasium's standard wrapper chain (``RecordEpisodeStatistics``,
+``NormalizeObservation``, ``ClipAction``, ``NormalizeReward``, and the vector
+``RecordEpisodeStatistics`` over the native vector env and over ``SyncVectorEnv``) and the RL
+Zoo's ``rl_zoo3.train`` command (skipped when rl_zoo3 is not installed).  All of them
+reserve ``info["episode"]`` for their episode statistics ``{"r", "l", "t"}``; the env's own
+per-episode draw is ``info["episode_draw"]``.
+
+Budgets are tiny: these check that the clients run end to end, not that they learn.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trailer_env
+
+IDS = trailer_env.ENV_IDS
+RESERVED = "episode"  #: the info key Gymnasium and SB3 fill with {"r", "l", "t"}
+
+
+def _rollout_to_end(env: gym.Env, seed: int, action: float = 0.0, max_steps: int = 400):
+    obs, info = env.reset(seed=seed)
+    rewards = []
+    for _ in range(max_steps):
+        obs, r, term, trunc, info = env.step(np.full(env.action_space.shape, action, np.float32))
+        rewards.append(float(r))
+        if term or trunc:
+            return rewards, info
+    raise AssertionError(f"no episode end within {max_steps} steps")
+
+
+# ------------------------------------------------------------------------------ the env itself
+@pytest.mark.parametrize("env_id", IDS)
+def test_env_leaves_the_reserved_episode_key_free(env_id):
+    env = gym.make(env_id)
+    _, info = env.reset(seed=0)
+    assert RESERVED not in info
+    assert {"speed", "mu", "trailer_e"} <= set(info["episode_draw"])
+    _, _, _, _, info = env.step(np.zeros(1, np.float32))
+    assert RESERVED not in info and "episode_draw" in info
+
+
+# ------------------------------------------------------------------------------ stable-baselines3
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_ppo_on_gym_make(env_id):
+    from stable_baselines3 import PPO
+
+    env = gym.make(env_id)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(128)  # two rollouts: the first one ends in a buffer of infos SB3 reads
+    assert model.num_timesteps == 128
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_ppo_under_monitor_logs_episode_stats(env_id):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.monitor import Monitor
+
+    env = Monitor(gym.make(env_id))
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(128)
+    # Monitor's own bookkeeping and the learner's ep_info_buffer (behind ep_rew_mean) agree
+    _, info = _rollout_to_end(env, seed=3, action=1.0)
+    ep = info[RESERVED]
+    assert set(ep) == {"r", "l", "t"}
+    assert ep["l"] == env.get_episode_lengths()[-1]
+    assert ep["r"] == pytest.approx(env.get_episode_rewards()[-1])
+    assert "episode_draw" in info
+    for ep_info in model.ep_info_buffer:
+        assert set(ep_info) == {"r", "l", "t"}
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_ppo_ep_rew_mean_from_monitor(env_id):
+    """The untrained policy ends episodes (lane departure, jackknife) well within this budget."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.utils import safe_mean
+
+    env = Monitor(gym.make(env_id))
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(64 * 6)
+    assert len(env.get_episode_rewards()) >= 1
+    assert len(model.ep_info_buffer) == len(env.get_episode_rewards())
+    assert [e["r"] for e in model.ep_info_buffer] == pytest.approx(env.get_episode_rewards())
+    assert np.isfinite(safe_mean([e["r"] for e in model.ep_info_buffer]))  # what ep_rew_mean logs
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_sac_on_gym_make(env_id):
+    from stable_baselines3 import SAC
+
+    env = gym.make(env_id)
+    model = SAC(
+        "MlpPolicy",
+        env,
+        learning_starts=50,
+        batch_size=32,
+        buffer_size=1000,
+        train_freq=8,
+        gradient_steps=1,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=0,
+        device="cpu",
+    )
+    model.learn(300)
+    assert model.num_timesteps >= 300  # rounded up to whole train_freq chunks
+    assert model._n_updates > 0  # past learning_starts: the replay buffer of infos was used
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_make_vec_env(env_id):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    venv = make_vec_env(env_id, n_envs=2, seed=0)  # DummyVecEnv of Monitor(gym.make(id))
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(2 * 64 * 2)
+    assert model.num_timesteps == 256
+    venv.reset()
+    done_infos = []
+    for _ in range(400):
+        _, _, dones, infos = venv.step(np.ones((2, 1), np.float32))
+        done_infos += [i for d, i in zip(dones, infos, strict=True) if d]
+        if len(done_infos) >= 2:
+            break
+    assert done_infos
+    for info in done_infos:
+        assert set(info[RESERVED]) == {"r", "l", "t"} and "terminal_observation" in info
+        assert "episode_draw" in info
+
+
+# ------------------------------------------------------------------------------ gymnasium wrappers
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_record_episode_statistics(env_id):
+    env = gym.wrappers.RecordEpisodeStatistics(gym.make(env_id))
+    rewards, info = _rollout_to_end(env, seed=1, action=1.0)
+    ep = info[RESERVED]
+    assert set(ep) == {"r", "l", "t"}
+    assert int(ep["l"]) == len(rewards)
+    assert float(ep["r"]) == pytest.approx(sum(rewards), rel=1e-6, abs=1e-6)
+    assert env.length_queue[-1] == len(rewards)
+    assert "episode_draw" in info  # the env's own draw still there
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_standard_wrapper_chain(env_id):
+    base = gym.make(env_id)
+    env = gym.wrappers.RecordEpisodeStatistics(base)
+    env = gym.wrappers.NormalizeObservation(env)
+    env = gym.wrappers.ClipAction(env)
+    env = gym.wrappers.NormalizeReward(env)
+    obs, info = env.reset(seed=2)
+    assert np.all(np.isfinite(obs))
+    normed, n = [], 0
+    rng = np.random.default_rng(0)
+    while True:
+        # out-of-range actions: ClipAction must bring them into [-1, 1] for the env's check
+        obs, r, term, trunc, info = env.step(rng.uniform(-3.0, 3.0, size=(1,)).astype(np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+        normed.append(float(r))
+        n += 1
+        if term or trunc:
+            break
+        assert n < 400
+    ep = info[RESERVED]
+    assert set(ep) == {"r", "l", "t"} and int(ep["l"]) == n
+    # RecordEpisodeStatistics sits under NormalizeReward, so it sums the env's raw rewards
+    raw = _raw_rewards_replay(env_id, seed=2, n=n, rng=np.random.default_rng(0))
+    assert float(ep["r"]) == pytest.approx(sum(raw), rel=1e-6, abs=1e-6)
+    assert not np.allclose(normed, raw)  # NormalizeReward did scale what the learner sees
+
+
+def _raw_rewards_replay(env_id: str, seed: int, n: int, rng: np.random.Generator) -> list[float]:
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    out = []
+    for _ in range(n):
+        a = np.clip(rng.uniform(-3.0, 3.0, size=(1,)).astype(np.float32), -1.0, 1.0)
+        out.append(float(env.step(a)[1]))
+    return out
+
+
+@pytest.mark.parametrize("mode", ["vector_entry_point", "sync"])
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_vector_record_episode_statistics(env_id, mode):
+    """Gymnasium's vector ``RecordEpisodeStatistics`` over the native vector env (same-step
+    autoreset) and over Gymnasium's ``SyncVectorEnv`` of the single env (next-step autoreset:
+    the reset step after an episode end counts towards no episode)."""
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+
+    n = 3
+    venv = RecordEpisodeStatistics(gym.make_vec(env_id, num_envs=n, vectorization_mode=mode))
+    ref = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode)
+    next_step = mode == "sync"
+    assert venv.metadata["autoreset_mode"] == (
+        gym.vector.AutoresetMode.NEXT_STEP if next_step else gym.vector.AutoresetMode.SAME_STEP
+    )
+    venv.reset(seed=10)
+    ref.reset(seed=10)
+    ret, length, seen = np.zeros(n), np.zeros(n, int), 0
+    prev_done = np.zeros(n, bool)
+    a = np.ones((n, 1), np.float32)
+    for _ in range(400):
+        _, r, term, trunc, info = venv.step(a)
+        _, r_ref, *_ = ref.step(a)
+        np.testing.assert_array_equal(r, r_ref)  # the wrapper passes rewards through
+        live = ~prev_done if next_step else np.ones(n, bool)
+        ret[live] += r[live]
+        length[live] += 1
+        done = term | trunc
+        if done.any():
+            ep = info[RESERVED]
+            np.testing.assert_array_equal(info["_" + RESERVED], done)
+            np.testing.assert_allclose(ep["r"][done], ret[done], rtol=1e-6, atol=1e-6)
+            np.testing.assert_array_equal(ep["l"][done], length[done])
+            ret[done], length[done], seen = 0.0, 0, seen + int(done.sum())
+        else:
+            assert RESERVED not in info
+        prev_done = done
+        if seen >= n:
+            break
+    assert seen >= n
+    assert len(venv.return_queue) == seen
+
+
+# ------------------------------------------------------------------------------ RL Zoo
+HAS_ZOO = importlib.util.find_spec("rl_zoo3") is not None
+
+
+@pytest.mark.skipif(not HAS_ZOO, reason="rl_zoo3 not installed (pip install -e '.[dev]')")
+@pytest.mark.parametrize("env_id", IDS)
+def test_rl_zoo_train(env_id, tmp_path):
+    cmd = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "ppo",
+        "--env",
+        env_id,
+        "--gym-packages",
+        "trailer_env",
+        "-n",
+        "2048",
+        "--eval-freq",
+        "-1",
+        "--log-folder",
+        str(tmp_path / "logs"),
+        "--seed",
+        "0",
+        "--device",
+        "cpu",
+        "-params",
+        "n_steps:256",
+        "batch_size:64",
+        "n_epochs:1",
+    ]
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    res = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    # the zoo names runs after the id with "/" replaced: logs/ppo/trailer_env-<name>_1/trailer_env-<name>.zip
+    name = env_id.replace("/", "-")
+    models = sorted((tmp_path / "logs" / "ppo").glob(f"{name}_*/{name}.zip"))
+    assert len(models) == 1, sorted(str(p) for p in tmp_path.rglob("*"))
+    from stable_baselines3 import PPO
+
+    model = PPO.load(models[0], device="cpu")
+    assert model.n_steps == 256 and model.batch_size == 64
+    monitor = sorted((tmp_path / "logs" / "ppo").glob(f"{name}_*/0.monitor.csv"))
+    assert monitor and len(monitor[0].read_text().splitlines()) >= 3  # header, columns, >= 1 episode
