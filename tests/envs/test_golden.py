@@ -13,7 +13,7 @@ from the infos, so that a change of info conventions shows as exactly that.
 
 Regenerate (only in a commit that says why the values move)::
 
-    python tests/test_golden.py --write
+    python tests/envs/test_golden.py --write
 """
 
 from __future__ import annotations
@@ -187,7 +187,7 @@ def test_digest_sees_the_last_bit():
 
 if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
-        raise SystemExit("usage: python tests/test_golden.py --write")
+        raise SystemExit("usage: python tests/envs/test_golden.py --write")
     GOLDEN.parent.mkdir(exist_ok=True)
     GOLDEN.write_text(json.dumps(compute(), indent=1, sort_keys=True) + "\n")
     print(f"wrote {GOLDEN}")
