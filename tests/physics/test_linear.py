@@ -490,3 +490,17 @@ def test_expm_small_matches_scipy():
     blk = np.zeros((10, 10))
     blk[:7, :7], blk[:7, 7:] = A * 0.1, B * 0.1
     assert np.allclose(expm_small(blk), expm(blk), rtol=1e-12, atol=1e-14)
+
+
+def test_yaw_moment_input_is_a_pure_moment_on_the_tractor():
+    """The differential-braking column: the other columns unchanged bit for bit; a yaw moment
+    adds no lateral force (M row 0 times the response is 0) and no trailer yaw moment, and
+    turns the tractor left (r1dot > 0) when positive."""
+    p = THESIS_MACK
+    A, B = linear.lane_model(p, 20.0, 0.05)
+    A2, B2 = linear.lane_model(p, 20.0, 0.05, yaw_moment=True)
+    assert np.array_equal(A, A2) and np.array_equal(B, B2[:, :3]) and B2.shape == (7, 4)
+    col = B2[2:6, linear.LaneInput.YAW_MOMENT]
+    M = linear.mass_matrix(p)
+    np.testing.assert_allclose(M @ col, [0.0, 1.0, 0.0, 0.0], atol=1e-15)
+    assert col[linear.LinState.R1] > 0

@@ -88,6 +88,12 @@ def disturbance_matrix(p: VehicleParams, x_p: float) -> np.ndarray:
     return np.array([[1.0], [-p.d], [-float(x_p)], [0.0]])
 
 
+def yaw_moment_matrix() -> np.ndarray:
+    """``E'`` of a yaw moment on the tractor (differential braking): it enters the tractor's
+    yaw-moment row only, a pure moment adding no lateral force (``docs/derivation.md``)."""
+    return np.array([[0.0], [1.0], [0.0], [0.0]])
+
+
 def state_space(p: VehicleParams, U: float) -> tuple[np.ndarray, np.ndarray]:
     """``A = M^-1 A'`` and ``B = M^-1 B'`` (thesis Eq. 3.1/3.2)."""
     M = mass_matrix(p)
@@ -303,6 +309,7 @@ class LaneInput(IntEnum):
     DELTA_CMD = 0  #: commanded road-wheel angle [rad]
     KAPPA = 1  #: lane curvature [1/m]
     WIND = 2  #: lateral force on the trailer at its centre of pressure [N]
+    YAW_MOMENT = 3  #: yaw moment on the tractor [N m] (differential braking; ``yaw_moment=True``)
 
 
 def lane_model(
@@ -310,13 +317,15 @@ def lane_model(
     U: float,
     steer_tau: float,
     x_wind: float | None = None,
+    yaw_moment: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Continuous ``(A, B)`` of the lane-keeping plant, state :class:`LaneState`.
 
     ``e_ydot = V1 + U e_psi`` and ``e_psidot = r1 - U kappa`` (small-angle Frenet kinematics),
     the 3-DOF model driven by the actuator state ``delta`` with ``deltadot = (delta_cmd -
     delta)/tau``, and a side force on the trailer at ``x_wind`` behind the fifth wheel
-    (default half the trailer length).
+    (default half the trailer length).  ``yaw_moment=True`` appends the input column of a yaw
+    moment on the tractor (:data:`LaneInput.YAW_MOMENT`); the first three columns are the same.
     """
     U = _check_speed(U)
     if not (np.isfinite(steer_tau) and steer_tau > 0):
@@ -336,4 +345,7 @@ def lane_model(
     B[2:6, LaneInput.WIND] = E4[:, 0]
     A[LaneState.DELTA, LaneState.DELTA] = -1.0 / steer_tau
     B[LaneState.DELTA, LaneInput.DELTA_CMD] = 1.0 / steer_tau
+    if yaw_moment:
+        B = np.column_stack([B, np.zeros(7)])
+        B[2:6, LaneInput.YAW_MOMENT] = np.linalg.solve(M, yaw_moment_matrix())[:, 0]
     return A, B
