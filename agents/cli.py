@@ -1,8 +1,9 @@
-"""``trailer-env bench`` and ``trailer-env evaluate``: the fixed benchmark and one-episode reports.
+"""The ``trailer-env`` console script (:func:`main`).
 
-Registered in :mod:`trailer_env.cli` with ``register_subcommand``.  The controllers and the
-suite live in :mod:`agents.benchmark` (imported lazily, so the rest of the CLI does not need
-the agents' dependencies).
+Its subcommands: the physics ones of :mod:`trailer_env.cli` (analyze, simulate, figures,
+inertia) and those of this module: ``bench`` (the fixed benchmark), ``evaluate`` (one-episode
+reports) and ``train`` (PPO training, ``train.py``'s arguments).  The controllers and the
+suite are imported lazily, so the physics subcommands do not need the agents' dependencies.
 """
 
 from __future__ import annotations
@@ -11,18 +12,14 @@ import argparse
 import io
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import trailer_env
-
-
-def register(register_subcommand: Any) -> None:
-    """Add ``bench`` and ``evaluate`` through :func:`trailer_env.cli.register_subcommand`."""
-    register_subcommand("bench", add_bench_parser)
-    register_subcommand("evaluate", add_evaluate_parser)
+from trailer_env import cli as physics_cli
 
 
 def _env_id(text: str) -> str:
@@ -69,7 +66,10 @@ def _seed(text: str) -> int:
 # bench
 # ---------------------------------------------------------------------------------------------
 def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """``bench --env ID --controllers zero,pd,lqr[,ppo] --episodes N [--scenarios ...] --out DIR [--json]``."""
+    """``bench --env ID --controllers zero,pd,lqr[,ppo] --episodes N [--scenarios ...] --out DIR``.
+
+    Also ``--json``, ``--no-plots``, ``--no-progress``.
+    """
     p = subparsers.add_parser(
         "bench",
         help="run the fixed benchmark (held-out test seeds + scripted scenarios)",
@@ -348,3 +348,78 @@ def _plots(
     fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
     plt.close(fig)
     atomic_write(out / "trajectory.png", buf.getvalue())
+
+
+# ---------------------------------------------------------------------------------------------
+# train
+# ---------------------------------------------------------------------------------------------
+def _train_script() -> Path:
+    """The repository's ``train.py`` (next to the package in a source checkout)."""
+    return Path(__file__).resolve().parents[1] / "train.py"
+
+
+def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``train ...``: listed in the help; :func:`main` hands its arguments to ``train.py``."""
+    p = subparsers.add_parser(
+        "train", help="train PPO (train.py; see trailer-env train --help)", add_help=False
+    )
+    p.set_defaults(handler=lambda args: run_train([]))
+    return p
+
+
+def run_train(rest: Sequence[str]) -> int:
+    """``trailer-env train ARGS``: run ``train.py`` with its own argument parser."""
+    import runpy
+
+    script = _train_script()
+    if not script.exists():
+        print(
+            f"{physics_cli.PROG} train: error: {script} not found; train from a source checkout",
+            file=sys.stderr,
+        )
+        return 2
+    saved = sys.argv
+    sys.argv = [str(script), *rest]
+    try:
+        runpy.run_path(str(script), run_name="__main__")
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 0
+    finally:
+        sys.argv = saved
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# main
+# ---------------------------------------------------------------------------------------------
+#: the subcommands of this module, after the physics ones of :data:`trailer_env.cli.SUBCOMMANDS`
+SUBCOMMANDS: list[tuple[str, physics_cli.AddParser]] = [
+    ("bench", add_bench_parser),
+    ("evaluate", add_evaluate_parser),
+    ("train", add_train_parser),
+]
+
+
+def subcommands() -> list[tuple[str, physics_cli.AddParser]]:
+    """Every subcommand of ``trailer-env``: the physics ones (as registered now), then these."""
+    return [*physics_cli.SUBCOMMANDS, *SUBCOMMANDS]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``trailer-env`` parser with every subcommand."""
+    return physics_cli.build_parser(subcommands())
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``trailer-env``; return the exit code (2 for bad input, 1 if output cannot be written).
+
+    :param argv: arguments without the program name (default: ``sys.argv[1:]``)
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["train"]:  # train.py owns its arguments (one dataclass, see train.py --help)
+        return run_train(argv[1:])
+    return physics_cli.main(argv, subcommands())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,9 +1,13 @@
-"""The ``trailer-env`` console script: analyse, simulate, make figures, pendulum inertias.
+"""The physics subcommands of ``trailer-env``: analyse, simulate, make figures, pendulum inertias.
 
 Subcommands are registered in :data:`SUBCOMMANDS` as ``(name, add_parser)`` pairs; an
 ``add_<name>_parser(subparsers)`` function builds the subcommand's parser and sets its handler
 (``parser.set_defaults(handler=run_<name>)``), a function ``(args) -> exit code``.  Another
 module adds a subcommand with :func:`register_subcommand` before calling :func:`main`.
+
+The ``trailer-env`` console script is :func:`agents.cli.main`: these subcommands plus
+``bench``, ``evaluate`` and ``train``.  This package imports nothing from ``agents``;
+``python -m trailer_env.cli`` runs the physics subcommands alone.
 
 Bad input (unknown preset, speeds that are not positive numbers, ...) gives a message on stderr
 naming the value and the allowed choices or range, and exit code 2, without a traceback.
@@ -314,7 +318,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         f"{s['duration_s']:g} s"
     )
     print(
-        f"  final position ({s['final_x_m']:.4g}, {s['final_y_m']:.4g}) m, heading {s['final_heading_deg']:.4g} deg, "
+        f"  final position ({s['final_x_m']:.4g}, {s['final_y_m']:.4g}) m, "
+        f"heading {s['final_heading_deg']:.4g} deg, "
         f"peak |articulation| {s['peak_articulation_deg']:.4g} deg"
     )
     print(f"  wrote {csv_path}\n  wrote {png_path}")
@@ -421,68 +426,31 @@ def register_subcommand(name: str, add_parser: AddParser) -> None:
     SUBCOMMANDS.append((name, add_parser))
 
 
-from agents import cli as _cli_bench  # noqa: E402  (bench, evaluate)
+def build_parser(subcommands: Sequence[tuple[str, AddParser]] | None = None) -> argparse.ArgumentParser:
+    """The top-level parser with ``subcommands`` (default: every registered one).
 
-_cli_bench.register(register_subcommand)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with every registered subcommand."""
+    :param subcommands: ``(name, add_parser)`` pairs, e.g. these and those of another package
+    """
     parser = argparse.ArgumentParser(
         prog=PROG,
         description="Tractor-semitrailer dynamics (thesis model, corrected): analysis, manoeuvres, figures.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for _name, add_parser in SUBCOMMANDS:
+    for _name, add_parser in SUBCOMMANDS if subcommands is None else subcommands:
         add_parser(sub)
     return parser
 
 
-def _train_script() -> Path:
-    """The repository's ``train.py`` (next to the package in a source checkout)."""
-    return Path(__file__).resolve().parents[1] / "train.py"
-
-
-def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """``train ...``: listed in the help; :func:`main` hands its arguments to ``train.py``."""
-    p = subparsers.add_parser(
-        "train", help="train PPO (train.py; see trailer-env train --help)", add_help=False
-    )
-    p.set_defaults(handler=lambda args: _run_train([]))
-    return p
-
-
-def _run_train(rest: Sequence[str]) -> int:
-    """``trailer-env train ARGS``: run ``train.py`` with its own argument parser."""
-    import runpy
-
-    script = _train_script()
-    if not script.exists():
-        print(f"{PROG} train: error: {script} not found; train from a source checkout", file=sys.stderr)
-        return 2
-    saved = sys.argv
-    sys.argv = [str(script), *rest]
-    try:
-        runpy.run_path(str(script), run_name="__main__")
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 0
-    finally:
-        sys.argv = saved
-    return 0
-
-
-register_subcommand("train", add_train_parser)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
+def main(
+    argv: Sequence[str] | None = None, subcommands: Sequence[tuple[str, AddParser]] | None = None
+) -> int:
     """Run the CLI; return the exit code (2 for bad input, 1 if output cannot be written).
 
     :param argv: arguments without the program name (default: ``sys.argv[1:]``)
+    :param subcommands: as in :func:`build_parser` (default: every registered one)
     """
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["train"]:  # train.py owns its arguments (one dataclass, see train.py --help)
-        return _run_train(argv[1:])
-    parser = build_parser()
+    parser = build_parser(subcommands)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse already printed usage and the error

@@ -11,8 +11,8 @@ import pytest
 
 import trailer_env
 from agents import benchmark as B
+from agents.cli import main
 from agents.metrics import aggregate, bootstrap_ci, episode_metrics, iqm, paired_comparison
-from trailer_env.cli import main
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import obs_layout
 

@@ -1,4 +1,4 @@
-"""The ``trailer-env`` console script (trailer_env.cli)."""
+"""The ``trailer-env`` console script (agents.cli; physics subcommands in trailer_env.cli)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from trailer_env import cli
+from agents import cli
+from trailer_env import cli as physics_cli
 from trailer_env.physics import linear
 from trailer_env.physics.inertia import scale_tractor_inertia, scale_trailer_inertia
 from trailer_env.physics.presets import get_preset
@@ -172,9 +173,10 @@ def test_bad_profile_option_exit_code_2(capsys, tmp_path):
     assert "period" in capsys.readouterr().err
 
 
-def test_console_script_bad_preset_no_traceback():
+@pytest.mark.parametrize("module", ["agents.cli", "trailer_env.cli"])
+def test_console_script_bad_preset_no_traceback(module):
     proc = subprocess.run(
-        [sys.executable, "-m", "trailer_env.cli", "analyze", "--preset", "nope"],
+        [sys.executable, "-m", module, "analyze", "--preset", "nope"],
         capture_output=True,
         text=True,
         timeout=60,
@@ -185,7 +187,7 @@ def test_console_script_bad_preset_no_traceback():
 
 
 def test_register_subcommand(monkeypatch, capsys):
-    monkeypatch.setattr(cli, "SUBCOMMANDS", list(cli.SUBCOMMANDS))
+    monkeypatch.setattr(physics_cli, "SUBCOMMANDS", list(physics_cli.SUBCOMMANDS))
 
     def add_hello_parser(subparsers):
         p = subparsers.add_parser("hello")
@@ -193,17 +195,18 @@ def test_register_subcommand(monkeypatch, capsys):
         p.set_defaults(handler=lambda args: print("hi" * args.n) or 0)
         return p
 
-    cli.register_subcommand("hello", add_hello_parser)
-    assert cli.main(["hello", "--n", "2"]) == 0
-    assert capsys.readouterr().out.strip() == "hihi"
+    physics_cli.register_subcommand("hello", add_hello_parser)
+    for main in (cli.main, physics_cli.main):
+        assert main(["hello", "--n", "2"]) == 0
+        assert capsys.readouterr().out.strip() == "hihi"
     with pytest.raises(ValueError, match="already registered"):
-        cli.register_subcommand("analyze", add_hello_parser)
+        physics_cli.register_subcommand("analyze", add_hello_parser)
 
 
 def test_simulate_model_dispatch(monkeypatch, tmp_path):
     calls = []
-    real = cli.SIMULATORS["linear"]
-    monkeypatch.setitem(cli.SIMULATORS, "linear", lambda p, a: calls.append(a.model) or real(p, a))
+    real = physics_cli.SIMULATORS["linear"]
+    monkeypatch.setitem(physics_cli.SIMULATORS, "linear", lambda p, a: calls.append(a.model) or real(p, a))
     assert (
         cli.main(
             [
