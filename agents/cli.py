@@ -353,13 +353,8 @@ def _plots(
 # ---------------------------------------------------------------------------------------------
 # train
 # ---------------------------------------------------------------------------------------------
-def _train_script() -> Path:
-    """The repository's ``train.py`` (next to the package in a source checkout)."""
-    return Path(__file__).resolve().parents[1] / "train.py"
-
-
 def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """``train ...``: listed in the help; :func:`main` hands its arguments to ``train.py``."""
+    """``train ...``: listed in the help; :func:`main` hands its arguments to :func:`run_train`."""
     p = subparsers.add_parser(
         "train", help="train PPO (train.py; see trailer-env train --help)", add_help=False
     )
@@ -368,24 +363,16 @@ def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run_train(rest: Sequence[str]) -> int:
-    """``trailer-env train ARGS``: run ``train.py`` with its own argument parser."""
-    import runpy
+    """``trailer-env train ARGS``: ``train.py``'s arguments (:func:`agents.training.parse_args`).
 
-    script = _train_script()
-    if not script.exists():
-        print(
-            f"{physics_cli.PROG} train: error: {script} not found; train from a source checkout",
-            file=sys.stderr,
-        )
-        return 2
-    saved = sys.argv
-    sys.argv = [str(script), *rest]
+    :return: the exit code (argparse's for ``--help`` and bad flags, 130 on Ctrl-C, else 0)
+    """
+    from agents.training import parse_args, train
+
     try:
-        runpy.run_path(str(script), run_name="__main__")
+        train(parse_args(list(rest)))
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else 0
-    finally:
-        sys.argv = saved
     return 0
 
 
@@ -416,7 +403,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     :param argv: arguments without the program name (default: ``sys.argv[1:]``)
     """
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["train"]:  # train.py owns its arguments (one dataclass, see train.py --help)
+    if argv[:1] == ["train"]:  # train owns its arguments (one dataclass, see trailer-env train --help)
         return run_train(argv[1:])
     return physics_cli.main(argv, subcommands())
 

@@ -148,16 +148,16 @@ def ppo_env_share(steps: int) -> dict[str, float]:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    import train
+    from agents import training
     from agents.sb3_vec import make_sb3_vec_env
 
-    args = train.Args()
+    args = training.Args()
     torch.set_num_threads(1)
     venv = make_sb3_vec_env(
         args.env_id,
         num_envs=args.num_envs,
         trailer_offset_weight=args.trailer_offset_weight,
-        **train.training_env_kwargs(args.env_kwargs),
+        **training.training_env_kwargs(args.env_kwargs),
     )
     spent = [0.0]
     inner = venv.step_wait

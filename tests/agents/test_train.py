@@ -148,8 +148,7 @@ def test_pd_keeps_lane_linear_straight():
 
 
 def test_env_kwargs_parsed_and_checked():
-    sys.path.insert(0, str(ROOT))
-    import train
+    from agents import training as train
 
     assert train.training_env_kwargs("") == {}
     assert train.training_env_kwargs('{"speed_range": [16, 30], "mu_range": [0.2, 0.9]}') == {
@@ -168,10 +167,9 @@ def test_env_kwargs_parsed_and_checked():
 
 @pytest.mark.filterwarnings("ignore::tqdm.TqdmExperimentalWarning")  # SB3's rich progress bar
 def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
-    """train.py builds its training envs with the settings; eval.json uses the env's defaults."""
-    sys.path.insert(0, str(ROOT))
-    import train
+    """train() builds its training envs with the settings; eval.json uses the env's defaults."""
     from agents import sb3_vec
+    from agents import training as train
 
     made = []
     real = sb3_vec.make_sb3_vec_env
@@ -182,8 +180,18 @@ def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
         return venv
 
     monkeypatch.setattr(sb3_vec, "make_sb3_vec_env", spy)
-    ev = train.main(
-        [*TINY, "--out-dir", str(tmp_path), "--env-kwargs", '{"speed_range": [11, 12]}', "--residual", "none"]
+    ev = train.train(
+        train.parse_args(
+            [
+                *TINY,
+                "--out-dir",
+                str(tmp_path),
+                "--env-kwargs",
+                '{"speed_range": [11, 12]}',
+                "--residual",
+                "none",
+            ]
+        )
     )
     ((kw, venv),) = made
     assert kw == {"speed_range": (11, 12), "trailer_offset_weight": 0.0}
