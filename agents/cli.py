@@ -101,7 +101,9 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run_bench(args: argparse.Namespace) -> int:
     """Handler of ``bench``."""
-    from agents.benchmark import dumps, load_controller, run_benchmark, scenario_names
+    from agents.loading import load_controller
+    from agents.runner import dumps, run_benchmark
+    from agents.scenarios import scenario_names
 
     scen = args.scenarios
     if scen is not None and scen == ["all"]:
@@ -203,7 +205,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
     """Handler of ``evaluate``."""
     import gymnasium as gym
 
-    from agents.benchmark import SCENARIOS, atomic_write, dumps, load_controller, measure, run_episode
+    from agents.evaluation import run_episode
+    from agents.loading import load_controller
+    from agents.runner import atomic_write, dumps, measure
+    from agents.scenarios import SCENARIOS
 
     ctrl = load_controller(args.controller, args.env)
     env = gym.make(args.env)
@@ -297,7 +302,7 @@ def _plots(
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from agents.benchmark import atomic_write
+    from agents.runner import atomic_write
 
     obs = rec["obs"]
     t = np.arange(obs.shape[0]) * dt

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import trailer_env
-from agents import benchmark as B
+from agents import loading, scenarios
 from agents.cli import main
 from agents.metrics import aggregate, bootstrap_ci, episode_metrics, iqm, paired_comparison
 from trailer_env.envs.config import TrailerEnvConfig
@@ -136,29 +136,29 @@ def test_aggregate_keys_and_rates():
 def test_seeds_disjoint_and_scenarios_documented():
     from agents.evaluation import eval_seeds
 
-    test = set(B.test_seeds(LINEAR, 1000))
+    test = set(scenarios.test_seeds(LINEAR, 1000))
     assert not test & set(eval_seeds(1000)) and min(test) >= 20_000_000
     assert not test & {s * 1000 + i for s in range(100) for i in range(64)}
-    assert set(B.SCENARIOS) == {
+    assert set(scenarios.SCENARIOS) == {
         "iso-lane-change",
         "constant-radius-turn",
         "braking-in-curve-low-mu",
         "rear-loaded-sway",
         "side-wind-gust",
     }
-    assert "braking-in-curve-low-mu" not in B.scenario_names(LINEAR)
+    assert "braking-in-curve-low-mu" not in scenarios.scenario_names(LINEAR)
     cfg = TrailerEnvConfig()
-    for sc in B.SCENARIOS.values():
+    for sc in scenarios.SCENARIOS.values():
         assert sc.description and sc.source
         sc.options(cfg)
-    road = B.lane_change_road(cfg)
+    road = scenarios.lane_change_road(cfg)
     from trailer_env.physics.road import centreline
 
     _, y, heading = centreline(road, cfg.road_ds)
-    end = int(round((B.LC_START + B.LC_LENGTH) / cfg.road_ds)) + 1
-    assert y[end] == pytest.approx(B.LC_SHIFT, rel=0.01) and abs(heading[end]) < 1e-3
-    _, u_c, speed = B.rear_loaded(cfg)
-    assert speed > u_c and "22.05" in B.SCENARIOS["rear-loaded-sway"].description
+    end = int(round((scenarios.LC_START + scenarios.LC_LENGTH) / cfg.road_ds)) + 1
+    assert y[end] == pytest.approx(scenarios.LC_SHIFT, rel=0.01) and abs(heading[end]) < 1e-3
+    _, u_c, speed = scenarios.rear_loaded(cfg)
+    assert speed > u_c and "22.05" in scenarios.SCENARIOS["rear-loaded-sway"].description
     assert f"{u_c:.2f}" == "22.05"
 
 
@@ -239,14 +239,14 @@ def test_bad_controller_gives_clear_error(tmp_path, capsys):
     bad = tmp_path / "bad.zip"
     bad.write_bytes(b"not a zip file")
     with pytest.raises(ValueError, match="bad.zip"):
-        B.load_controller(str(bad), LINEAR)
+        loading.load_controller(str(bad), LINEAR)
     empty = tmp_path / "run"
     empty.mkdir()
     with pytest.raises(ValueError, match="no model.zip"):
-        B.load_controller(str(empty), LINEAR)
-    if not (B.SHIPPED_MODEL_DIR / "ppo_nonlinear.zip").exists():
+        loading.load_controller(str(empty), LINEAR)
+    if not (loading.SHIPPED_MODEL_DIR / "ppo_nonlinear.zip").exists():
         with pytest.raises(ValueError, match="no shipped PPO model"):
-            B.load_controller("ppo", NONLINEAR)
+            loading.load_controller("ppo", NONLINEAR)
 
 
 def test_evaluate_cli(tmp_path, capsys):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import trailer_env
-from agents.benchmark import load_controller
+from agents.loading import load_controller
 from agents.lqr import LQRController, controllability_rank, dlqr, nominal_vehicle, steady_state
 from trailer_env.physics.linear import LaneState
 from trailer_env.physics.payload import full_uniform_payload

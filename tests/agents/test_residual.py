@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import trailer_env
-from agents.benchmark import load_controller
+from agents.loading import load_controller
 from agents.lqr import LQRController
 from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
 from agents.sb3_vec import make_sb3_vec_env

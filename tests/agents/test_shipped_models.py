@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import trailer_env
-from agents.benchmark import SHIPPED_MODEL_DIR, load_controller
+from agents.loading import SHIPPED_MODEL_DIR, load_controller
 from agents.residual import ResidualPolicy
 
 

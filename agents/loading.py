@@ -1,0 +1,128 @@
+"""Controllers of the benchmark by name or path: ``zero``, ``pd``, ``lqr``, the shipped PPO models, runs.
+
+:func:`load_controller` gives a ``predict`` object; the shipped baselines are in
+:data:`SHIPPED_MODEL_DIR` (``agents/models/``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from agents.controllers import make_controller
+from trailer_env.envs.config import TrailerEnvConfig
+
+SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models"
+CONTROLLER_NAMES = ("zero", "pd", "lqr", "ppo", "ppo_linear")
+
+
+def _env_config(env_id: str) -> TrailerEnvConfig:
+    env = gym.make(env_id)
+    try:
+        return env.unwrapped.config
+    finally:
+        env.close()
+
+
+def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str) -> Any:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from agents.evaluation import NormalizedPolicy
+
+    try:
+        model = PPO.load(str(model_path), device="cpu")
+    except Exception as exc:  # zipfile, pickle, torch errors: all mean "not a usable model"
+        raise ValueError(f"cannot load PPO model {model_path}: {type(exc).__name__}: {exc}") from None
+    env = gym.make(env_id)
+    shape = env.observation_space.shape
+    if model.observation_space.shape != shape or model.action_space.shape != env.action_space.shape:
+        env.close()
+        raise ValueError(
+            f"PPO model {model_path} is incompatible with {env_id}: observation "
+            f"{model.observation_space.shape} / action {model.action_space.shape}, "
+            f"env has {shape} / {env.action_space.shape}"
+        )
+    vn = None
+    if vecnorm_path is not None and vecnorm_path.exists():
+        try:
+            vn = VecNormalize.load(str(vecnorm_path), DummyVecEnv([lambda: env]))
+        except Exception as exc:
+            raise ValueError(
+                f"cannot load VecNormalize statistics {vecnorm_path}: {type(exc).__name__}: {exc}"
+            ) from None
+        vn.training, vn.norm_reward = False, False
+    else:
+        env.close()
+    policy = NormalizedPolicy(model, vn)
+    meta = _residual_meta(model_path)
+    if meta is not None:
+        from agents.residual import ResidualPolicy, make_base
+
+        base_name, scale = meta
+        if base_name != "none":
+            policy = ResidualPolicy(policy, make_base(base_name, _env_config(env_id)), scale)
+    return policy
+
+
+def _residual_meta(model_path: Path) -> tuple[str, float] | None:
+    """``(base, scale)`` of a residual policy from the run's ``args.json`` or ``<stem>.json``."""
+    for cand in (model_path.with_suffix(".json"), model_path.with_name("args.json")):
+        if cand.exists():
+            try:
+                args = json.loads(cand.read_text()).get("args", {})
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"cannot read training arguments {cand}: {exc}") from None
+            return str(args.get("residual", "none")), float(args.get("residual_scale", 0.5))
+    return None
+
+
+#: shipped baselines: ``ppo`` is the main one (trained on the nonlinear variant)
+SHIPPED_MODELS = {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo_linear": "ppo_linear"}
+
+
+def load_controller(name_or_path: str, env_id: str) -> Any:
+    """A ``predict`` object: ``zero``, ``pd``, ``lqr``, ``ppo`` (shipped model) or a PPO path.
+
+    ``ppo`` (or ``ppo_nonlinear``) loads the main baseline ``agents/models/ppo_nonlinear.zip``,
+    ``ppo_linear`` the one trained on the linear variant, each with its sibling
+    ``<name>.vecnormalize.pkl`` and ``<name>.json`` (training arguments).  A path is a run
+    directory of ``train.py`` (``model.zip`` and ``vecnormalize.pkl``) or a model ``.zip`` (with
+    an optional sibling ``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl``).  Unusable files
+    raise ``ValueError`` naming the file.
+    """
+    key = str(name_or_path).strip()
+    cfg = _env_config(env_id)
+    if key.lower() in ("zero", "pd"):
+        return make_controller(key.lower(), cfg)
+    if key.lower() == "lqr":
+        from agents.lqr import LQRController
+
+        return LQRController(cfg)
+    if key.lower() in SHIPPED_MODELS:
+        stem = SHIPPED_MODELS[key.lower()]
+        zp = SHIPPED_MODEL_DIR / f"{stem}.zip"
+        if zp.exists():
+            return _load_ppo(zp, SHIPPED_MODEL_DIR / f"{stem}.vecnormalize.pkl", env_id)
+        raise ValueError(
+            f"no shipped PPO model: {zp} does not exist; train one with train.py "
+            "and pass its run directory or model .zip"
+        )
+    path = Path(key)
+    if path.is_dir():
+        zp = path / "model.zip"
+        if not zp.exists():
+            raise ValueError(f"run directory {path} has no model.zip")
+        return _load_ppo(zp, path / "vecnormalize.pkl", env_id)
+    if path.is_file():
+        vn = path.with_name(path.stem + ".vecnormalize.pkl")
+        if not vn.exists():
+            vn = path.with_name("vecnormalize.pkl")
+        return _load_ppo(path, vn if vn.exists() else None, env_id)
+    raise ValueError(
+        f"unknown controller {key!r}: neither one of {', '.join(CONTROLLER_NAMES)} nor "
+        "an existing run directory or model file"
+    )
