@@ -205,28 +205,29 @@ def run_evaluate(args: argparse.Namespace) -> int:
     """Handler of ``evaluate``."""
     import gymnasium as gym
 
-    from agents.evaluation import run_episode
+    from agents.evaluation import run_episode, unwrapped
     from agents.loading import load_controller
     from agents.runner import atomic_write, dumps, measure
     from agents.scenarios import SCENARIOS
 
     ctrl = load_controller(args.controller, args.env)
     env = gym.make(args.env)
+    u = unwrapped(env)
     options, seed = None, args.seed
     if args.scenario is not None:
         if args.scenario not in SCENARIOS:
             raise ValueError(f"unknown scenario {args.scenario!r}; choose from {', '.join(SCENARIOS)}")
         sc = SCENARIOS[args.scenario]
-        options = sc.options(env.unwrapped.config)
+        options = sc.options(u.config)
     rec = run_episode(env, ctrl, seed, options)
     metrics = measure(env, rec)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    lay = env.unwrapped.obs_index
-    dt = env.unwrapped.config.dt
+    lay = u.obs_index
+    dt = u.config.dt
     traj = trajectory(env, rec["infos"])
     # episode.csv
-    obs_names = sorted(lay, key=lay.get)
+    obs_names = sorted(lay, key=lay.__getitem__)
     cols = (
         ["t"]
         + obs_names

@@ -46,7 +46,10 @@ class Controller:
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[np.ndarray, Any]:
-        """SB3 protocol: actions of shape ``(1,)`` or ``(n, 1)``, float32 in [-1, 1]; ``state`` passes through."""
+        """SB3 protocol: actions of shape ``(1,)`` or ``(n, 1)``, float32 in [-1, 1].
+
+        ``state`` passes through.
+        """
         obs, single = _as_batch(observation)
         # nan -> 0, +-inf -> +-1, the rest clipped to [-1, 1] (np.clip(np.nan_to_num(.)), cheaper)
         a = np.minimum(np.maximum(self.act(obs), -1.0), 1.0)

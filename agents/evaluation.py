@@ -12,16 +12,24 @@ episodes.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import numpy as np
 
 import trailer_env  # noqa: F401  (registers the ids)
 
+if TYPE_CHECKING:
+    from trailer_env.envs.env import TractorTrailerEnv
+
 __all__ = ["EVAL_SEED_BASE", "eval_seeds", "evaluate", "NormalizedPolicy"]
 
 EVAL_SEED_BASE = 10_000_000
+
+
+def unwrapped(env: gym.Env) -> TractorTrailerEnv:
+    """``env.unwrapped`` typed as the trailer env (its ``config``, ``core``, ``obs_index``); no check."""
+    return cast("TractorTrailerEnv", env.unwrapped)
 
 
 def eval_seeds(n: int) -> list[int]:

@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
 from agents.controllers import make_controller
+from agents.evaluation import NormalizedPolicy, unwrapped
 from trailer_env.envs.config import TrailerEnvConfig
+
+if TYPE_CHECKING:
+    from agents.residual import ResidualPolicy
 
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models"
 CONTROLLER_NAMES = ("zero", "pd", "lqr", "ppo", "ppo_linear")
@@ -22,7 +26,7 @@ CONTROLLER_NAMES = ("zero", "pd", "lqr", "ppo", "ppo_linear")
 def _env_config(env_id: str) -> TrailerEnvConfig:
     env = gym.make(env_id)
     try:
-        return env.unwrapped.config
+        return unwrapped(env).config
     finally:
         env.close()
 
@@ -30,8 +34,6 @@ def _env_config(env_id: str) -> TrailerEnvConfig:
 def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str) -> Any:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from agents.evaluation import NormalizedPolicy
 
     try:
         model = PPO.load(str(model_path), device="cpu")
@@ -57,7 +59,7 @@ def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str) -> Any:
         vn.training, vn.norm_reward = False, False
     else:
         env.close()
-    policy = NormalizedPolicy(model, vn)
+    policy: NormalizedPolicy | ResidualPolicy = NormalizedPolicy(model, vn)
     meta = _residual_meta(model_path)
     if meta is not None:
         from agents.residual import ResidualPolicy, make_base

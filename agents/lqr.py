@@ -28,8 +28,8 @@ Cost
     the outputs that the task penalises: lateral offset (``ey_scale``), heading error,
     articulation and articulation rate ``r2 - r1`` (the sway mode), the linearised offset of
     the trailer axle (the env's lane-departure test also checks the trailer axle), and the
-    commanded road-wheel angle (``delta_scale``).  ``Q = C' diag(1/scale^2) C``; :func:`dlqr` solves the discrete
-    algebraic Riccati equation with :func:`scipy.linalg.solve_discrete_are`.
+    commanded road-wheel angle (``delta_scale``).  ``Q = C' diag(1/scale^2) C``; :func:`dlqr`
+    solves the discrete algebraic Riccati equation with :func:`scipy.linalg.solve_discrete_are`.
 
 State estimate (only the observation is used)
     ``ey``, ``epsi``, ``r1`` (yaw rate), ``delta`` (road-wheel angle) and ``psi`` are observed;

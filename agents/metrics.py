@@ -182,27 +182,27 @@ def episode_metrics(
     }
 
 
-def iqm(x: Sequence[float]) -> float:
+def iqm(x: Sequence[float] | np.ndarray) -> float:
     """Interquartile mean: the mean of the middle 50% (``scipy.stats.trim_mean(x, 0.25)``)."""
-    x = np.asarray(x, dtype=np.float64)
-    return float(stats.trim_mean(x, 0.25)) if x.size else math.nan
+    arr = np.asarray(x, dtype=np.float64)
+    return float(stats.trim_mean(arr, 0.25)) if arr.size else math.nan
 
 
 def bootstrap_ci(
-    x: Sequence[float],
-    statistic=np.mean,
+    x: Sequence[float] | np.ndarray,
+    statistic: Any = np.mean,
     resamples: int = BOOTSTRAP_RESAMPLES,
     seed: int = BOOTSTRAP_SEED,
     level: float = 0.95,
 ) -> list[float]:
     """Percentile bootstrap interval ``[lo, hi]`` of ``statistic`` (NaNs dropped; fixed seed)."""
-    x = np.asarray(x, dtype=np.float64)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
+    arr = np.asarray(x, dtype=np.float64)
+    arr = arr[np.isfinite(arr)]
+    if arr.size == 0:
         return [math.nan, math.nan]
     rng = np.random.default_rng(seed)
-    idx = rng.integers(0, x.size, size=(resamples, x.size))
-    samples = x[idx]
+    idx = rng.integers(0, arr.size, size=(resamples, arr.size))
+    samples = arr[idx]
     if statistic is np.mean:
         vals = samples.mean(axis=1)
     elif statistic is iqm:
@@ -214,7 +214,9 @@ def bootstrap_ci(
     return [float(lo), float(hi)]
 
 
-def paired_comparison(a: Sequence[float], b: Sequence[float], tol: float = 1e-9) -> dict[str, Any]:
+def paired_comparison(
+    a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray, tol: float = 1e-9
+) -> dict[str, Any]:
     """Controller ``a`` against ``b`` on the same episodes (same seeds: common random numbers).
 
     ``a[k]`` and ``b[k]`` are the returns of episode ``k``.  Returns the mean difference
@@ -223,10 +225,10 @@ def paired_comparison(a: Sequence[float], b: Sequence[float], tol: float = 1e-9)
     tol``) / worse, the win rate (better / all) and the two-sided exact sign-test p-value of
     wins against losses (ties dropped; ``scipy.stats.binomtest``).
     """
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    if a.shape != b.shape or a.ndim != 1:
-        raise ValueError(f"paired returns need equal 1-D shapes, got {a.shape} and {b.shape}")
-    d = a - b
+    xa, xb = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if xa.shape != xb.shape or xa.ndim != 1:
+        raise ValueError(f"paired returns need equal 1-D shapes, got {xa.shape} and {xb.shape}")
+    d = xa - xb
     wins, losses = int(np.sum(d > tol)), int(np.sum(d < -tol))
     ties = int(d.size - wins - losses)
     p = float(stats.binomtest(wins, wins + losses, 0.5).pvalue) if wins + losses else math.nan

@@ -9,7 +9,7 @@ the raw observation), and :class:`ResidualPolicy` reproduces the composition at 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
@@ -39,8 +39,9 @@ class ResidualVecEnv(VecEnvWrapper):
         self._obs: np.ndarray | None = None
 
     def reset(self) -> np.ndarray:
-        self._obs = self.venv.reset()
-        return self._obs
+        obs = cast(np.ndarray, self.venv.reset())  # a Box observation space: one array
+        self._obs = obs
+        return obs
 
     def step_async(self, actions: np.ndarray) -> None:
         base, _ = self.base.predict(self._obs)

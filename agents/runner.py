@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 import trailer_env
-from agents.evaluation import run_episode
+from agents.evaluation import run_episode, unwrapped
 from agents.metrics import aggregate, episode_metrics, paired_comparison
 from agents.report import episodes_csv, markdown, write_plots
 from agents.scenarios import (
@@ -37,7 +37,7 @@ from trailer_env._io import atomic_write as _atomic_write
 
 def measure(env: gym.Env, record: dict[str, Any]) -> dict[str, Any]:
     """:func:`agents.metrics.episode_metrics` of a recorded episode of ``env``."""
-    u = env.unwrapped
+    u = unwrapped(env)
     return episode_metrics(
         record["obs"],
         record["actions"],
@@ -108,7 +108,7 @@ def run_benchmark(
     from tqdm import tqdm
 
     env = gym.make(env_id)
-    cfg = env.unwrapped.config
+    cfg = unwrapped(env).config
     scen_opts = {n: SCENARIOS[n].options(cfg) for n in names}
     rows: list[dict[str, Any]] = []
     result: dict[str, Any] = {}
@@ -127,7 +127,7 @@ def run_benchmark(
                 test_rows.append(m)
                 rows.append({"controller": cname, "kind": "test", "scenario": "", "seed": s, **m})
                 bar.update(1)
-            entry = {
+            entry: dict[str, Any] = {
                 "env_id": env_id,
                 "test_seeds": {"first": seeds[0] if seeds else None, "count": len(seeds)},
             }

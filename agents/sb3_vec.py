@@ -29,7 +29,8 @@ __all__ = ["SB3VecEnvAdapter", "make_sb3_vec_env"]
 
 
 class SB3VecEnvAdapter(VecEnv):
-    """Wrap a Gymnasium ``VectorEnv`` with same-step autoreset (``TractorTrailerVectorEnv``) as an SB3 ``VecEnv``.
+    """Wrap a Gymnasium ``VectorEnv`` with same-step autoreset (``TractorTrailerVectorEnv``) as an
+    SB3 ``VecEnv``.
 
     :param venv: the batched env (``gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")``
         or a :class:`~trailer_env.envs.env.TractorTrailerVectorEnv`).
@@ -55,7 +56,8 @@ class SB3VecEnvAdapter(VecEnv):
     def reset(self) -> VecEnvObs:
         seeds = self._seeds if all(s is not None for s in self._seeds) else None
         options = self._options[0] if self._options and self._options[0] else None
-        obs, infos = self.venv.reset(seed=seeds, options=options)
+        # one seed per sub-env: TractorTrailerVectorEnv.reset takes a list (gymnasium's stub: an int)
+        obs, infos = self.venv.reset(seed=seeds, options=options)  # type: ignore[arg-type]
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._ep_ret[:] = 0.0
         self._ep_len[:] = 0

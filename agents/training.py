@@ -31,10 +31,15 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from stable_baselines3.common.callbacks import CheckpointCallback
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from trailer_env.envs.env import TractorTrailerVectorEnv
 
 #: ``--help`` description and program name (``trailer-env train --help`` prints the same)
 DESCRIPTION = "Train PPO (stable-baselines3) on the tractor-semitrailer env, CleanRL style: one ``Args``."
@@ -361,7 +366,7 @@ def train(args: Args) -> dict[str, Any]:
 
     import trailer_env  # noqa: F401
     from agents.controllers import make_controller
-    from agents.evaluation import NormalizedPolicy, eval_seeds, evaluate
+    from agents.evaluation import NormalizedPolicy, eval_seeds, evaluate, unwrapped
     from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
     from agents.sb3_vec import make_sb3_vec_env  # looked up now: tests replace it
 
@@ -376,13 +381,13 @@ def train(args: Args) -> dict[str, Any]:
     tb_dir = run_dir / "tb"
 
     env_kwargs = training_env_kwargs(args.env_kwargs)
-    venv = make_sb3_vec_env(
+    adapter = make_sb3_vec_env(
         args.env_id, num_envs=args.num_envs, trailer_offset_weight=args.trailer_offset_weight, **env_kwargs
     )
-    cfg = gym.make(args.env_id).unwrapped.config  # the env's defaults: evaluation
-    base = make_base(args.residual, venv.venv.unwrapped.config)  # the training envs' settings
-    if base is not None:
-        venv = ResidualVecEnv(venv, base, args.residual_scale)
+    cfg = unwrapped(gym.make(args.env_id)).config  # the env's defaults: evaluation
+    train_cfg = cast("TractorTrailerVectorEnv", adapter.venv.unwrapped).config  # the training envs'
+    base = make_base(args.residual, train_cfg)
+    venv: VecEnv = adapter if base is None else ResidualVecEnv(adapter, base, args.residual_scale)
     if args.resume:
         steps, model_path, vn_path = latest_checkpoint(ckpt_dir)
         env = VecNormalize.load(str(vn_path), venv) if vn_path is not None else venv
@@ -461,7 +466,7 @@ def train(args: Args) -> dict[str, Any]:
     if vecnorm is not None:
         vecnorm.training, vecnorm.norm_reward = False, False
     seeds = eval_seeds(args.eval_episodes)
-    policy = NormalizedPolicy(model, vecnorm)
+    policy: NormalizedPolicy | ResidualPolicy = NormalizedPolicy(model, vecnorm)
     if base is not None:
         policy = ResidualPolicy(policy, base, args.residual_scale)
     controllers = {

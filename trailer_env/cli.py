@@ -195,7 +195,7 @@ def run_analyze(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------------
 # simulate
 # ---------------------------------------------------------------------------------------------
-def _profile_kwargs(args: argparse.Namespace) -> dict[str, float]:
+def _profile_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """Steer-profile options given on the command line (validated by the profile)."""
     return {k: getattr(args, k) for k in ("t0", "period", "ramp") if getattr(args, k, None) is not None}
 

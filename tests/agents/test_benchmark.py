@@ -38,7 +38,7 @@ def _synthetic(termination: str = "none"):
     obs[:, lay["psi_rate"]] = np.radians([0.0, 10.0, -20.0, 5.0, 0.0])
     r1 = [0.0, 0.01, 0.02, 0.01, 0.0]
     r2 = [0.0, 0.01, 0.03, 0.02, 0.0]
-    states = [{"v": 0.0, "u": 20.0, "r1": a, "r2": b, "psi": 0.0} for a, b in zip(r1, r2)]
+    states = [{"v": 0.0, "u": 20.0, "r1": a, "r2": b, "psi": 0.0} for a, b in zip(r1, r2, strict=True)]
     infos = [{"state": states[0], "episode": {"trailer_e": 0.0}}]
     toff = [0.5, -0.2, 0.4, 0.0]
     for k in range(T):
@@ -210,7 +210,7 @@ def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
         v = data[c]["vs_lqr"]
         assert v["wins"] + v["ties"] + v["losses"] == 2
         assert v["mean_diff"] == pytest.approx(data[c]["return_mean"] - data["lqr"]["return_mean"], abs=1e-9)
-        assert v["wins"] == sum(x > y for x, y in zip(ret[c], ret["lqr"]))  # CSV: 6 digits
+        assert v["wins"] == sum(x > y for x, y in zip(ret[c], ret["lqr"], strict=True))  # CSV: 6 digits
     assert "Paired against `lqr`" in (out / "aggregate.md").read_text()
     assert not list(out.glob(".*tmp*"))  # no temporary files left
     code, out2 = _bench(tmp_path, "b", "--no-plots")

@@ -173,5 +173,5 @@ def test_lqr_schedule_equals_np_interp_bitwise():
     ctl = LQRController()
     rng = np.random.default_rng(0)
     u = np.concatenate([rng.uniform(0.0, 50.0, 500), ctl.speeds, [ctl.speeds[0] - 1, ctl.speeds[-1] + 1]])
-    for fast, ref in zip(ctl._schedule(u), ctl._schedule_reference(u)):
+    for fast, ref in zip(ctl._schedule(u), ctl._schedule_reference(u), strict=True):
         assert np.array_equal(fast, ref)

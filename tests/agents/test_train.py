@@ -104,7 +104,7 @@ def test_sb3_adapter_episode_info():
     for _ in range(301):
         obs, rew, dones, infos = venv.step(np.ones((3, 1), dtype=np.float32))
         assert rew.shape == (3,) and dones.shape == (3,) and len(infos) == 3
-        finished += [i for d, i in zip(dones, infos) if d]
+        finished += [i for d, i in zip(dones, infos, strict=True) if d]
     assert finished
     for info in finished:
         assert {"terminal_observation", "TimeLimit.truncated", "episode"} <= set(info)
