@@ -352,6 +352,31 @@ class RolloutCheckpoint(CheckpointCallback):
 
 
 # ------------------------------------------------------------------------------- train
+def make_model(args: Args, env: Any, **overrides: Any) -> Any:
+    """A new PPO learner with the hyperparameters of ``args`` on ``env``.
+
+    :param overrides: other or replaced ``PPO`` keyword arguments (e.g. ``tensorboard_log``)
+    """
+    from stable_baselines3 import PPO
+
+    arch = [int(x) for x in args.net_arch.split(",") if x.strip()]
+    kwargs: dict[str, Any] = {
+        "learning_rate": args.learning_rate,
+        "n_steps": args.n_steps,
+        "batch_size": args.batch_size,
+        "n_epochs": args.n_epochs,
+        "gamma": args.gamma,
+        "gae_lambda": args.gae_lambda,
+        "clip_range": args.clip_range,
+        "ent_coef": args.ent_coef,
+        "policy_kwargs": {"net_arch": {"pi": arch, "vf": arch}, "log_std_init": args.log_std_init},
+        "device": args.device,
+        "seed": args.seed,
+        "verbose": 0,
+    }
+    return PPO("MlpPolicy", env, **{**kwargs, **overrides})
+
+
 def train(args: Args) -> dict[str, Any]:
     """One whole training run: seed, make the run directory, learn, save, evaluate.
 
@@ -402,24 +427,7 @@ def train(args: Args) -> dict[str, Any]:
             if args.vec_normalize
             else venv
         )
-        arch = [int(x) for x in args.net_arch.split(",") if x.strip()]
-        model = PPO(
-            "MlpPolicy",
-            env,
-            learning_rate=args.learning_rate,
-            n_steps=args.n_steps,
-            batch_size=args.batch_size,
-            n_epochs=args.n_epochs,
-            gamma=args.gamma,
-            gae_lambda=args.gae_lambda,
-            clip_range=args.clip_range,
-            ent_coef=args.ent_coef,
-            policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": args.log_std_init},
-            tensorboard_log=str(tb_dir),
-            device=args.device,
-            seed=args.seed,
-            verbose=0,
-        )
+        model = make_model(args, env, tensorboard_log=str(tb_dir))
     env.seed(train_seed)  # after PPO's own set_random_seed (which would seed seed + i)
     vecnorm = env if isinstance(env, VecNormalize) else None
 

@@ -145,7 +145,6 @@ def vector_peak_memory(env_id: str, n: int) -> float:
 def ppo_env_share(steps: int) -> dict[str, float]:
     """Share of wall time spent in the env during a default-configuration PPO run."""
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents import training
@@ -186,23 +185,7 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         base.predict = timed_predict
         inner_env = ResidualVecEnv(venv, base, args.residual_scale)
     env = VecNormalize(inner_env, gamma=args.gamma)
-    arch = [int(x) for x in args.net_arch.split(",")]
-    model = PPO(
-        "MlpPolicy",
-        env,
-        learning_rate=args.learning_rate,
-        n_steps=args.n_steps,
-        batch_size=args.batch_size,
-        n_epochs=args.n_epochs,
-        gamma=args.gamma,
-        gae_lambda=args.gae_lambda,
-        clip_range=args.clip_range,
-        ent_coef=args.ent_coef,
-        policy_kwargs={"net_arch": arch, "log_std_init": args.log_std_init},
-        seed=0,
-        device="cpu",
-        verbose=0,
-    )
+    model = training.make_model(args, env, seed=0, device="cpu")
     t0 = time.perf_counter()
     model.learn(steps)
     wall = time.perf_counter() - t0
