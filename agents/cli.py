@@ -1,8 +1,9 @@
-"""``trailer-env bench`` and ``trailer-env evaluate``: the fixed benchmark and one-episode reports.
+"""The ``trailer-env`` console script (:func:`main`).
 
-Registered in :mod:`trailer_env.cli` with ``register_subcommand``.  The controllers and the
-suite live in :mod:`agents.benchmark` (imported lazily, so the rest of the CLI does not need
-the agents' dependencies).
+Its subcommands: the physics ones of :mod:`trailer_env.cli` (analyze, simulate, figures,
+inertia) and those of this module: ``bench`` (the fixed benchmark), ``evaluate`` (one-episode
+reports) and ``train`` (PPO training, ``train.py``'s arguments).  The controllers and the
+suite are imported lazily, so the physics subcommands do not need the agents' dependencies.
 """
 
 from __future__ import annotations
@@ -11,18 +12,14 @@ import argparse
 import io
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import trailer_env
-
-
-def register(register_subcommand: Any) -> None:
-    """Add ``bench`` and ``evaluate`` through :func:`trailer_env.cli.register_subcommand`."""
-    register_subcommand("bench", add_bench_parser)
-    register_subcommand("evaluate", add_evaluate_parser)
+from trailer_env import cli as physics_cli
 
 
 def _env_id(text: str) -> str:
@@ -69,7 +66,10 @@ def _seed(text: str) -> int:
 # bench
 # ---------------------------------------------------------------------------------------------
 def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """``bench --env ID --controllers zero,pd,lqr[,ppo] --episodes N [--scenarios ...] --out DIR [--json]``."""
+    """``bench --env ID --controllers zero,pd,lqr[,ppo] --episodes N [--scenarios ...] --out DIR``.
+
+    Also ``--json``, ``--no-plots``, ``--no-progress``.
+    """
     p = subparsers.add_parser(
         "bench",
         help="run the fixed benchmark (held-out test seeds + scripted scenarios)",
@@ -101,7 +101,9 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run_bench(args: argparse.Namespace) -> int:
     """Handler of ``bench``."""
-    from agents.benchmark import dumps, load_controller, run_benchmark, scenario_names
+    from agents.loading import load_controller
+    from agents.runner import dumps, run_benchmark
+    from agents.scenarios import scenario_names
 
     scen = args.scenarios
     if scen is not None and scen == ["all"]:
@@ -203,25 +205,29 @@ def run_evaluate(args: argparse.Namespace) -> int:
     """Handler of ``evaluate``."""
     import gymnasium as gym
 
-    from agents.benchmark import SCENARIOS, atomic_write, dumps, load_controller, measure, run_episode
+    from agents.evaluation import run_episode, unwrapped
+    from agents.loading import load_controller
+    from agents.runner import atomic_write, dumps, measure
+    from agents.scenarios import SCENARIOS
 
     ctrl = load_controller(args.controller, args.env)
     env = gym.make(args.env)
+    u = unwrapped(env)
     options, seed = None, args.seed
     if args.scenario is not None:
         if args.scenario not in SCENARIOS:
             raise ValueError(f"unknown scenario {args.scenario!r}; choose from {', '.join(SCENARIOS)}")
         sc = SCENARIOS[args.scenario]
-        options = sc.options(env.unwrapped.config)
+        options = sc.options(u.config)
     rec = run_episode(env, ctrl, seed, options)
     metrics = measure(env, rec)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    lay = env.unwrapped.obs_index
-    dt = env.unwrapped.config.dt
+    lay = u.obs_index
+    dt = u.config.dt
     traj = trajectory(env, rec["infos"])
     # episode.csv
-    obs_names = sorted(lay, key=lay.get)
+    obs_names = sorted(lay, key=lay.__getitem__)
     cols = (
         ["t"]
         + obs_names
@@ -297,7 +303,7 @@ def _plots(
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from agents.benchmark import atomic_write
+    from agents.runner import atomic_write
 
     obs = rec["obs"]
     t = np.arange(obs.shape[0]) * dt
@@ -348,3 +354,65 @@ def _plots(
     fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
     plt.close(fig)
     atomic_write(out / "trajectory.png", buf.getvalue())
+
+
+# ---------------------------------------------------------------------------------------------
+# train
+# ---------------------------------------------------------------------------------------------
+def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``train ...``: listed in the help; :func:`main` hands its arguments to :func:`run_train`."""
+    p = subparsers.add_parser(
+        "train", help="train PPO (train.py; see trailer-env train --help)", add_help=False
+    )
+    p.set_defaults(handler=lambda args: run_train([]))
+    return p
+
+
+def run_train(rest: Sequence[str]) -> int:
+    """``trailer-env train ARGS``: ``train.py``'s arguments (:func:`agents.training.parse_args`).
+
+    :return: the exit code (argparse's for ``--help`` and bad flags, 130 on Ctrl-C, else 0)
+    """
+    from agents.training import parse_args, train
+
+    try:
+        train(parse_args(list(rest)))
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 0
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# main
+# ---------------------------------------------------------------------------------------------
+#: the subcommands of this module, after the physics ones of :data:`trailer_env.cli.SUBCOMMANDS`
+SUBCOMMANDS: list[tuple[str, physics_cli.AddParser]] = [
+    ("bench", add_bench_parser),
+    ("evaluate", add_evaluate_parser),
+    ("train", add_train_parser),
+]
+
+
+def subcommands() -> list[tuple[str, physics_cli.AddParser]]:
+    """Every subcommand of ``trailer-env``: the physics ones (as registered now), then these."""
+    return [*physics_cli.SUBCOMMANDS, *SUBCOMMANDS]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``trailer-env`` parser with every subcommand."""
+    return physics_cli.build_parser(subcommands())
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``trailer-env``; return the exit code (2 for bad input, 1 if output cannot be written).
+
+    :param argv: arguments without the program name (default: ``sys.argv[1:]``)
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["train"]:  # train owns its arguments (one dataclass, see trailer-env train --help)
+        return run_train(argv[1:])
+    return physics_cli.main(argv, subcommands())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import trailer_env
-from agents import benchmark as B
+from agents import loading, scenarios
+from agents.cli import main
 from agents.metrics import aggregate, bootstrap_ci, episode_metrics, iqm, paired_comparison
-from trailer_env.cli import main
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import obs_layout
 
@@ -38,7 +38,7 @@ def _synthetic(termination: str = "none"):
     obs[:, lay["psi_rate"]] = np.radians([0.0, 10.0, -20.0, 5.0, 0.0])
     r1 = [0.0, 0.01, 0.02, 0.01, 0.0]
     r2 = [0.0, 0.01, 0.03, 0.02, 0.0]
-    states = [{"v": 0.0, "u": 20.0, "r1": a, "r2": b, "psi": 0.0} for a, b in zip(r1, r2)]
+    states = [{"v": 0.0, "u": 20.0, "r1": a, "r2": b, "psi": 0.0} for a, b in zip(r1, r2, strict=True)]
     infos = [{"state": states[0], "episode_draw": {"trailer_e": 0.0}}]
     toff = [0.5, -0.2, 0.4, 0.0]
     for k in range(T):
@@ -136,29 +136,29 @@ def test_aggregate_keys_and_rates():
 def test_seeds_disjoint_and_scenarios_documented():
     from agents.evaluation import eval_seeds
 
-    test = set(B.test_seeds(LINEAR, 1000))
+    test = set(scenarios.test_seeds(LINEAR, 1000))
     assert not test & set(eval_seeds(1000)) and min(test) >= 20_000_000
     assert not test & {s * 1000 + i for s in range(100) for i in range(64)}
-    assert set(B.SCENARIOS) == {
+    assert set(scenarios.SCENARIOS) == {
         "iso-lane-change",
         "constant-radius-turn",
         "braking-in-curve-low-mu",
         "rear-loaded-sway",
         "side-wind-gust",
     }
-    assert "braking-in-curve-low-mu" not in B.scenario_names(LINEAR)
+    assert "braking-in-curve-low-mu" not in scenarios.scenario_names(LINEAR)
     cfg = TrailerEnvConfig()
-    for sc in B.SCENARIOS.values():
+    for sc in scenarios.SCENARIOS.values():
         assert sc.description and sc.source
         sc.options(cfg)
-    road = B.lane_change_road(cfg)
+    road = scenarios.lane_change_road(cfg)
     from trailer_env.physics.road import centreline
 
     _, y, heading = centreline(road, cfg.road_ds)
-    end = int(round((B.LC_START + B.LC_LENGTH) / cfg.road_ds)) + 1
-    assert y[end] == pytest.approx(B.LC_SHIFT, rel=0.01) and abs(heading[end]) < 1e-3
-    _, u_c, speed = B.rear_loaded(cfg)
-    assert speed > u_c and "22.05" in B.SCENARIOS["rear-loaded-sway"].description
+    end = int(round((scenarios.LC_START + scenarios.LC_LENGTH) / cfg.road_ds)) + 1
+    assert y[end] == pytest.approx(scenarios.LC_SHIFT, rel=0.01) and abs(heading[end]) < 1e-3
+    _, u_c, speed = scenarios.rear_loaded(cfg)
+    assert speed > u_c and "22.05" in scenarios.SCENARIOS["rear-loaded-sway"].description
     assert f"{u_c:.2f}" == "22.05"
 
 
@@ -210,7 +210,7 @@ def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
         v = data[c]["vs_lqr"]
         assert v["wins"] + v["ties"] + v["losses"] == 2
         assert v["mean_diff"] == pytest.approx(data[c]["return_mean"] - data["lqr"]["return_mean"], abs=1e-9)
-        assert v["wins"] == sum(x > y for x, y in zip(ret[c], ret["lqr"]))  # CSV: 6 digits
+        assert v["wins"] == sum(x > y for x, y in zip(ret[c], ret["lqr"], strict=True))  # CSV: 6 digits
     assert "Paired against `lqr`" in (out / "aggregate.md").read_text()
     assert not list(out.glob(".*tmp*"))  # no temporary files left
     code, out2 = _bench(tmp_path, "b", "--no-plots")
@@ -239,14 +239,14 @@ def test_bad_controller_gives_clear_error(tmp_path, capsys):
     bad = tmp_path / "bad.zip"
     bad.write_bytes(b"not a zip file")
     with pytest.raises(ValueError, match="bad.zip"):
-        B.load_controller(str(bad), LINEAR)
+        loading.load_controller(str(bad), LINEAR)
     empty = tmp_path / "run"
     empty.mkdir()
     with pytest.raises(ValueError, match="no model.zip"):
-        B.load_controller(str(empty), LINEAR)
-    if not (B.SHIPPED_MODEL_DIR / "ppo_nonlinear.zip").exists():
+        loading.load_controller(str(empty), LINEAR)
+    if not (loading.SHIPPED_MODEL_DIR / "ppo_nonlinear.zip").exists():
         with pytest.raises(ValueError, match="no shipped PPO model"):
-            B.load_controller("ppo", NONLINEAR)
+            loading.load_controller("ppo", NONLINEAR)
 
 
 def test_evaluate_cli(tmp_path, capsys):

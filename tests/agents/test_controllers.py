@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import trailer_env
-from agents.benchmark import load_controller
+from agents.loading import load_controller
 from agents.lqr import LQRController, controllability_rank, dlqr, nominal_vehicle, steady_state
 from trailer_env.physics.linear import LaneState
 from trailer_env.physics.payload import full_uniform_payload
@@ -173,5 +173,5 @@ def test_lqr_schedule_equals_np_interp_bitwise():
     ctl = LQRController()
     rng = np.random.default_rng(0)
     u = np.concatenate([rng.uniform(0.0, 50.0, 500), ctl.speeds, [ctl.speeds[0] - 1, ctl.speeds[-1] + 1]])
-    for fast, ref in zip(ctl._schedule(u), ctl._schedule_reference(u)):
+    for fast, ref in zip(ctl._schedule(u), ctl._schedule_reference(u), strict=True):
         assert np.array_equal(fast, ref)
