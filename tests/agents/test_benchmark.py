@@ -14,7 +14,7 @@ from agents import benchmark as B
 from agents.metrics import aggregate, bootstrap_ci, episode_metrics, iqm, paired_comparison
 from trailer_env.cli import main
 from trailer_env.envs.config import TrailerEnvConfig
-from trailer_env.envs.core import obs_layout
+from trailer_env.envs.layout import obs_layout
 
 LINEAR, NONLINEAR = trailer_env.ENV_IDS
 REQUIRED = (

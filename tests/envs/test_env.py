@@ -15,8 +15,8 @@ import pytest
 
 import trailer_env
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
-from trailer_env.envs.core import TERMINATION_NAMES, Obs
 from trailer_env.envs.env import TractorTrailerEnv, TractorTrailerVectorEnv
+from trailer_env.envs.layout import TERMINATION_NAMES, obs_layout
 from trailer_env.physics import jackknife as jk
 from trailer_env.physics.params import G
 from trailer_env.physics.payload import (
@@ -27,6 +27,8 @@ from trailer_env.physics.payload import (
     trailer_with_payload,
 )
 from trailer_env.physics.presets import THESIS_MACK
+
+IDX = obs_layout(TrailerEnvConfig())  #: observation indices of the default configuration
 
 IDS = trailer_env.ENV_IDS
 LINEAR_ID, NONLINEAR_ID = IDS
@@ -174,17 +176,17 @@ def test_observation_is_after_the_physics_step(env_id):
     env = gym.make(env_id)
     opts = {"speed": U, "ey0": 0.0, "epsi0": epsi0, "psi0": 0.0, "curvature": 0.0, **QUIET}
     obs0, _ = env.reset(seed=0, options=opts)
-    assert obs0[Obs.EY] == 0.0 and obs0[Obs.EPSI] == pytest.approx(epsi0)
+    assert obs0[IDX["ey"]] == 0.0 and obs0[IDX["epsi"]] == pytest.approx(epsi0)
     obs1, *_ = env.step(np.zeros(1, np.float32))
     assert not np.array_equal(obs0, obs1)
     dt = env.unwrapped.config.dt
     # a positive heading error carries the vehicle to the left: e_y grows by about U epsi dt
-    dey = float(obs1[Obs.EY] - obs0[Obs.EY])
+    dey = float(obs1[IDX["ey"]] - obs0[IDX["ey"]])
     assert dey > 0
     assert dey == pytest.approx(U * epsi0 * dt, rel=0.3)
     obs0, _ = env.reset(seed=0, options=dict(opts, epsi0=-epsi0))
     obs1, *_ = env.step(np.zeros(1, np.float32))
-    assert float(obs1[Obs.EY]) == pytest.approx(-dey, rel=1e-3)
+    assert float(obs1[IDX["ey"]]) == pytest.approx(-dey, rel=1e-3)
 
 
 # ------------------------------------------------------------------------------ vector env
@@ -507,7 +509,7 @@ def test_info_contents(env_id):
         assert info["reward_articulation"] <= 0.0 and info["reward_steer"] <= 0.0
         assert info["termination"] in TERMINATION_NAMES
         assert info["jackknife_class"] in jk.EVENT_NAMES.values()
-        assert info["state"]["ey"] == pytest.approx(float(obs[Obs.EY]), abs=1e-5)
+        assert info["state"]["ey"] == pytest.approx(float(obs[IDX["ey"]]), abs=1e-5)
         assert info["episode"]["speed"] == 22.0
         if te or tr:
             break

@@ -9,80 +9,74 @@ discretisation of :func:`trailer_env.physics.linear.lane_model` (linear).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from trailer_env.envs import kernels as task
+from trailer_env.envs import kernels
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
+from trailer_env.envs.layout import (
+    HISTORY,
+    LIN_STATE,
+    N_C,
+    N_LIN,
+    N_NL,
+    N_R,
+    NL_STATE,
+    STEP_INFO,
+    TERMINATION_NAMES,
+    C,
+    Lin,
+    Nl,
+    R,
+    Termination,
+    obs_bounds,
+    obs_offsets,
+)
 from trailer_env.physics import jackknife as jk
-from trailer_env.physics import sim
 from trailer_env.physics._jitable import HAVE_NUMBA
-from trailer_env.physics.linear import LaneState, discretize, lane_model
-from trailer_env.physics.nonlinear import PIdx, PlantConfig, plant_vector
+from trailer_env.physics.linear import discretize, lane_model
+from trailer_env.physics.nonlinear import NLInput, PIdx, PlantConfig, plant_vector
 from trailer_env.physics.params import G, VehicleParams
 from trailer_env.physics.payload import Payload, max_payload, trailer_with_payload
 from trailer_env.physics.presets import get_preset
 from trailer_env.physics.road import constant_curvature, random_curvature
 from trailer_env.physics.tyres import tyre_model
 
-
-class Obs:
-    """Indices of the observation vector (see ``docs/env.md`` for the table with units)."""
-
-    EY = 0  #: lateral offset to the lane centre [m]
-    EPSI = 1  #: heading error [rad]
-    YAW_RATE = 2  #: tractor yaw rate [rad/s]
-    AY = 3  #: tractor lateral acceleration [m/s^2]
-    SPEED = 4  #: forward speed [m/s]
-    KAPPA = 5  #: first of the curvature preview samples [1/m]
-
-
-TERMINATION_NAMES = ("none", "jackknife", "spin_out", "lane_departure", "stopped")
-HISTORY = task.HISTORY
 ROAD_MARGIN = 150.0  #: [m] road beyond the longest episode (preview and braking)
-
-
-def obs_layout(cfg: TrailerEnvConfig) -> dict[str, int]:
-    """Index of every named observation entry for a configuration."""
-    n_prev = len(cfg.preview_times)
-    lay = {"ey": 0, "epsi": 1, "yaw_rate": 2, "ay": 3, "speed": 4}
-    for k in range(n_prev):
-        lay[f"kappa_{k}"] = 5 + k
-    lay["delta"] = 5 + n_prev
-    lay["psi"] = 6 + n_prev
-    lay["psi_rate"] = 7 + n_prev
-    return lay
-
-
-def obs_bounds(cfg: TrailerEnvConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Finite observation bounds (sensor ranges)."""
-    n_prev = len(cfg.preview_times)
-    hi = np.array([10.0, math.pi, 5.0, 50.0, 50.0] + [0.05] * n_prev + [0.7, math.pi, 10.0], dtype=np.float32)
-    lo = -hi.copy()
-    lo[Obs.SPEED] = 0.0
-    return lo, hi
-
-
-assert [r.name for r in task.R] == [
-    "R_LANE",
-    "R_ART",
-    "R_STEER",
-    "R_TERM",
-    "REASON",
-    "TRAILER_OFFSET",
-    "ART_ERR",
-    "CMD",
-    "WIND",
-    "BRAKING",
-    "REWARD",
-]  # info_one unpacks
-_REASON, _REWARD = int(task.R.REASON), int(task.R.REWARD)
 _EVENT_NAMES = {int(e): name for e, name in jk.EVENT_NAMES.items()}  #: by integer code
+_BRAKE_AXLES = {"front": NLInput.BRAKE_FRONT, "drive": NLInput.BRAKE_DRIVE, "trailer": NLInput.BRAKE_TRAILER}
+
+
+@dataclass
+class EpisodeDraw:
+    """The random quantities of one episode (drawn by :meth:`BatchCore.draw`, then overridden
+    by the reset options)."""
+
+    speed: float
+    mass: float
+    length: float
+    front: float
+    params: VehicleParams
+    mu: float
+    road_seed: int
+    ey0: float
+    epsi0: float
+    psi0: float
+    gust_on: bool
+    gust: tuple[float, float, float]
+    brake_on: bool
+    brake: tuple[float, float, str, float]
 
 
 class BatchCore:
-    """N episodes of the lane-keeping task, advanced together."""
+    """N episodes of the lane-keeping task, advanced together.
+
+    Each model's state has its own array with named columns: :attr:`lin` (N, :class:`Lin`) on
+    the linear model, :attr:`nl` (N, :class:`Nl`) on the nonlinear one (the other is (N, 0));
+    :attr:`z` is the active one.  All arrays the compiled step uses are in :attr:`arrays`.
+    """
 
     def __init__(self, cfg: TrailerEnvConfig, num_envs: int, max_steps: int | None = None):
         self.cfg = cfg
@@ -102,33 +96,17 @@ class BatchCore:
         horizon = (max_steps or 300) * cfg.dt
         length = cfg.speed_range[1] * horizon + ROAD_MARGIN + cfg.speed_range[1] * max(cfg.preview_times)
         self.n_grid = int(math.ceil(length / cfg.road_ds)) + 2
-        n, g = self.n, self.n_grid
-        self.K = np.zeros((n, g))
-        self.P = np.zeros((n, len(PIdx)))
-        self.Zs = np.zeros((n, len(sim.Z)))  # nonlinear state, or linear state in 0..6 + s in 9
-        self.Ad = np.zeros((n, 7, 7))
-        self.Bd = np.zeros((n, 7, 3))
-        self.Arow = np.zeros((n, 7))  # V1 row of the continuous model, for the accelerometer
-        self.Brow = np.zeros((n, 3))
-        self.ay = np.zeros(n)
-        self.speed0 = np.zeros(n)
-        self.t = np.zeros(n, dtype=np.int64)
-        self.prev_action = np.zeros(n)
-        self.prev_art_err = np.zeros(n)
+        n = self.n
+        self.lin = np.zeros((n, N_LIN if self.linear else 0))
+        self.nl = np.zeros((n, 0 if self.linear else N_NL))
+        self.z = self.lin if self.linear else self.nl  #: the active model's state array
+        self.obs_lo, self.obs_hi = obs_bounds(cfg)
+        self.lo64, self.hi64 = self.obs_lo.astype(np.float64), self.obs_hi.astype(np.float64)
         self.episode: list[dict[str, Any]] = [{} for _ in range(n)]
         self.params: list[VehicleParams | None] = [None] * n
-        self.gust = np.zeros((n, 3))  # start, duration, force
-        self.brake = np.zeros((n, 4))  # start, duration, axle index (1..3), demand
-        self.hist = np.zeros((n, HISTORY, 3))  # psi_err, tractor heading err, trailer heading err
-        self.hist_len = np.zeros(n, dtype=np.int64)
         self.l_eff = self.full.e + self.full.h + self.full.d - self.full.b  # psi_ss = -l_eff kappa
         self.l_rear = self.full.d + self.full.e + self.full.h
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
-        self.last_obs = np.zeros((n, obs_bounds(cfg)[0].size), dtype=np.float32)
-        self.obs_lo, self.obs_hi = obs_bounds(cfg)
-        self.lo64, self.hi64 = self.obs_lo.astype(np.float64), self.obs_hi.astype(np.float64)
-        self.prev_t = np.asarray(cfg.preview_times, dtype=np.float64)
-        self.res = np.zeros((n, task.N_R))
         #: per-env episode quantities as arrays (vector-env infos); NaN where not applicable
         self.episode_arrays = {
             k: np.full(n, np.nan) for k in ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e")
@@ -136,59 +114,142 @@ class BatchCore:
         self.cls = np.zeros(n, dtype=np.int64)
         self._zero_noise = np.zeros((n, 2))
         self._all = np.arange(n)
-        crit = jk.JackknifeCriteria()
-        c = np.zeros(task.N_C)
-        c[[task.C.DT, task.C.NSUB, task.C.STEER_CMD_MAX, task.C.STEER_MAX]] = (
-            cfg.dt,
-            cfg.n_substeps,
-            cfg.steer_cmd_max,
-            self.plant_cfg.steer_max,
+        self.arrays = kernels.Arrays(
+            lin=self.lin,
+            nl=self.nl,
+            act=np.zeros(n),
+            prev_a=np.zeros(n),
+            prev_art=np.zeros(n),
+            t=np.zeros(n, dtype=np.int64),
+            ay=np.zeros(n),
+            gust=np.zeros((n, 3)),
+            brake=np.zeros((n, 4)),
+            P=np.zeros((n, len(PIdx))),
+            K=np.zeros((n, self.n_grid)),
+            Ad=np.zeros((n, 7, 7)),
+            Bd=np.zeros((n, 7, 3)),
+            Arow=np.zeros((n, 7)),
+            Brow=np.zeros((n, 3)),
+            speed0=np.zeros(n),
+            hist=np.zeros((n, HISTORY, 3)),
+            hist_len=np.zeros(n, dtype=np.int64),
+            noise=self._zero_noise,
+            c=self._constants(),
+            prev_t=np.asarray(cfg.preview_times, dtype=np.float64),
+            at=obs_offsets(cfg),
+            lo=self.lo64,
+            hi=self.hi64,
+            obs=np.zeros((n, self.obs_lo.size), dtype=np.float32),
+            res=np.zeros((n, N_R)),
         )
-        c[[task.C.LANE_LIMIT, task.C.W_LANE, task.C.W_ART, task.C.W_STEER, task.C.W_RATE]] = (
-            cfg.lane_limit,
-            cfg.w_lane,
-            cfg.w_articulation,
-            cfg.w_steer,
-            cfg.w_steer_rate,
-        )
-        c[[task.C.JK_PEN, task.C.DEP_PEN, task.C.STOP_SPEED]] = (
-            cfg.jackknife_penalty,
-            cfg.departure_penalty,
-            cfg.stop_speed,
-        )
-        c[[task.C.ERR_LIMIT, task.C.ABS_LIMIT, task.C.SPIN_TAN]] = (
-            crit.error_limit,
-            crit.absolute_limit,
-            math.tan(crit.spin_slip_limit),
-        )
-        c[[task.C.L_EFF, task.C.D, task.C.L_T, task.C.L_REAR]] = (
-            self.l_eff,
-            self.full.d,
-            self.full.e + self.full.h,
-            self.l_rear,
-        )
-        c[[task.C.BIAS, task.C.DS, task.C.LINEAR, task.C.TYRE]] = (
-            cfg.articulation_bias,
-            cfg.road_ds,
-            1.0 if self.linear else 0.0,
-            self.tyre,
-        )
-        self.consts = c
+        a = self.arrays
+        self.K, self.P, self.speed0, self.t, self.ay = a.K, a.P, a.speed0, a.t, a.ay
+        self.gust, self.brake, self.hist, self.hist_len = a.gust, a.brake, a.hist, a.hist_len
+        self.last_obs, self.res, self.consts = a.obs, a.res, a.c
         self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
         self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
-        self._act = np.zeros(n)  #: actions of the step being taken (kernel input)
-        self._args = self._kernel_args(self._zero_noise)
-        self._kern = task.batch_kernel(n, self.use_numba)
+        self._kern = kernels.batch_kernel(n, self.use_numba)
+        #: (info name, state column, or -1 for the constant speed) of the active model
+        self._state_cols = (
+            tuple((k, v) for k, v in LIN_STATE.items() if k != "s") + (("u", -1), ("s", int(Lin.S)))
+            if self.linear
+            else tuple(NL_STATE.items())
+        )
+
+    def _constants(self) -> np.ndarray:
+        """The packed task constants (:class:`~trailer_env.envs.layout.C`)."""
+        cfg, full, crit = self.cfg, self.full, jk.JackknifeCriteria()
+        values = {
+            C.DT: cfg.dt,
+            C.NSUB: cfg.n_substeps,
+            C.STEER_CMD_MAX: cfg.steer_cmd_max,
+            C.STEER_MAX: self.plant_cfg.steer_max,
+            C.LANE_LIMIT: cfg.lane_limit,
+            C.W_LANE: cfg.w_lane,
+            C.W_ART: cfg.w_articulation,
+            C.W_STEER: cfg.w_steer,
+            C.W_RATE: cfg.w_steer_rate,
+            C.JK_PEN: cfg.jackknife_penalty,
+            C.DEP_PEN: cfg.departure_penalty,
+            C.STOP_SPEED: cfg.stop_speed,
+            C.ERR_LIMIT: crit.error_limit,
+            C.ABS_LIMIT: crit.absolute_limit,
+            C.SPIN_TAN: math.tan(crit.spin_slip_limit),
+            C.L_EFF: self.l_eff,
+            C.D: full.d,
+            C.L_T: full.e + full.h,
+            C.L_REAR: self.l_rear,
+            C.BIAS: cfg.articulation_bias,
+            C.DS: cfg.road_ds,
+            C.LINEAR: 1.0 if self.linear else 0.0,
+            C.TYRE: self.tyre,
+        }
+        assert set(values) == set(C)
+        c = np.zeros(N_C)
+        for key, v in values.items():
+            c[key] = v
+        return c
 
     # ------------------------------------------------------------------------------ reset
     def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:
-        """Draw a new episode for env ``i`` from ``self.rngs[i]`` (all draws always made)."""
-        cfg, rng = self.cfg, self.rngs[i]
+        """Draw a new episode for env ``i`` from ``self.rngs[i]`` and set its initial state.
+
+        Stages: :meth:`draw` (the random stream), :meth:`_override` (reset options and their
+        checks), :meth:`_road`, :meth:`_init_state`, the episode record, the first observation.
+        The published numbers of v0 depend on the exact draws from ``self.rngs[i]``, in this
+        order (every draw is made whatever the options, so options never shift the stream):
+
+        1. speed: ``uniform(speed_range)``;
+        2. payload, repeated (at most 100 times) while the cg is less than
+           ``min_cg_ahead_of_axle`` ahead of the trailer axle: mass fraction
+           ``uniform(payload_fraction_range)``, length fraction
+           ``uniform(payload_length_fraction_range)``, front position ``random()``;
+        3. friction: ``uniform(mu_range)`` (drawn on the linear model too);
+        4. road seed: ``integers(2**63 - 1)`` (the road is drawn from its own generator);
+        5. ``ey0``, ``epsi0``, ``psi0``: ``uniform`` of their ranges, in this order;
+        6. gust: on with ``random() < gust_probability``, then start ``uniform(event_window)``,
+           duration ``uniform(gust_duration_range)``, force ``(2 random() - 1) gust_force_max``;
+        7. braking, nonlinear model only (no draw at all on the linear model): on with
+           ``random() < brake_probability``;
+        8. brake axle: ``random() < brake_trailer_share`` (trailer, else drive), start
+           ``uniform(event_window)``, duration ``uniform(brake_duration_range)``, demand
+           ``uniform(brake_demand_range)``;
+        9. sensor noise of the first observation, if noisy: articulation, then articulation
+           rate, one ``standard_normal()`` each.
+
+        ``uniform(lo, hi)`` is ``lo + (hi - lo) * random()``, bit for bit ``rng.uniform``.
+        """
         opts = dict(options or {})
         unknown = sorted(set(opts) - set(OPTION_KEYS))
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
-        L = self.full.trailer_length
+        d = self._override(self.draw(self.rngs[i]), opts)
+        self.K[i] = self._road(d, opts)
+        self.params[i] = d.params
+        self._init_state(i, d)
+        self.episode[i] = {
+            "speed": d.speed,
+            "mu": d.mu if not self.linear else None,
+            "payload_mass": d.mass,
+            "payload_front": d.front,
+            "payload_length": d.length,
+            "trailer_mass": d.params.m2,
+            "trailer_e": d.params.e,
+            "trailer_h": d.params.h,
+            "trailer_I2": d.params.I2,
+            "gust": tuple(self.gust[i]) if d.gust_on else None,
+            "brake": d.brake if d.brake_on else None,
+        }
+        for key, arr in self.episode_arrays.items():
+            val = self.episode[i][key]
+            arr[i] = np.nan if val is None else val
+        k = self.arrays._replace(noise=self._noise(np.array([i])))
+        self.arrays.prev_art[i] = kernels.observe(k, i, self.use_numba)
+
+    def draw(self, rng: np.random.Generator) -> EpisodeDraw:
+        """Every random quantity of an episode, in the order of :meth:`reset_one` (steps 1-8)."""
+        cfg, full = self.cfg, self.full
+        L = full.trailer_length
         rand = rng.random
 
         def uniform(lo_hi: tuple[float, float]) -> float:
@@ -196,12 +257,12 @@ class BatchCore:
             return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * rand()
 
         speed = uniform(cfg.speed_range)
-        mmax = max_payload(self.full)
+        mmax = max_payload(full)
         for _ in range(100):  # loads that would put the cg too near the axle are redrawn
             mass = uniform(cfg.payload_fraction_range) * mmax
             length = uniform(cfg.payload_length_fraction_range) * L
             front = rand() * (L - length)
-            p = trailer_with_payload(self.full, Payload(mass, front, length))
+            p = trailer_with_payload(full, Payload(mass, front, length))
             if p.h >= cfg.min_cg_ahead_of_axle:
                 break
         mu = uniform(cfg.mu_range)
@@ -221,28 +282,39 @@ class BatchCore:
             brake_axle,
             uniform(cfg.brake_demand_range),
         )
-        # scripted overrides
-        speed = float(opts.get("speed", speed))
+        return EpisodeDraw(
+            speed, mass, length, front, p, mu, road_seed, ey0, epsi0, psi0, gust_on, gust, brake_on, brake
+        )
+
+    def _override(self, d: EpisodeDraw, opts: dict[str, Any]) -> EpisodeDraw:
+        """``d`` with the scripted reset options applied (and checked)."""
+        d.speed = float(opts.get("speed", d.speed))
         if any(k in opts for k in ("payload_mass", "payload_front", "payload_length")):
-            mass = float(opts.get("payload_mass", mass))
-            length = float(opts.get("payload_length", length))
-            front = float(opts.get("payload_front", front))
-            p = trailer_with_payload(self.full, Payload(mass, front, length))
-        mu = float(opts.get("mu", mu))
-        ey0, epsi0, psi0 = (
-            float(opts.get("ey0", ey0)),
-            float(opts.get("epsi0", epsi0)),
-            float(opts.get("psi0", psi0)),
+            d.mass = float(opts.get("payload_mass", d.mass))
+            d.length = float(opts.get("payload_length", d.length))
+            d.front = float(opts.get("payload_front", d.front))
+            d.params = trailer_with_payload(self.full, Payload(d.mass, d.front, d.length))
+        d.mu = float(opts.get("mu", d.mu))
+        d.ey0, d.epsi0, d.psi0 = (
+            float(opts.get("ey0", d.ey0)),
+            float(opts.get("epsi0", d.epsi0)),
+            float(opts.get("psi0", d.psi0)),
         )
         if "gust" in opts:
-            gust_on, gust = opts["gust"] is not None, opts["gust"] or (0.0, 1.0, 0.0)
+            d.gust_on, d.gust = opts["gust"] is not None, opts["gust"] or (0.0, 1.0, 0.0)
         if "brake" in opts:
-            brake_on, brake = opts["brake"] is not None, opts["brake"] or (0.0, 1.0, "drive", 0.0)
-        if not (math.isfinite(speed) and 1.0 <= speed <= 45.0):
-            raise ValueError(f"option speed={speed!r} m/s must be in [1, 45]")
-        if not (0.05 <= mu <= 1.5):
-            raise ValueError(f"option mu={mu!r} must be in [0.05, 1.5]")
-        # road
+            d.brake_on, d.brake = opts["brake"] is not None, opts["brake"] or (0.0, 1.0, "drive", 0.0)
+        if not (math.isfinite(d.speed) and 1.0 <= d.speed <= 45.0):
+            raise ValueError(f"option speed={d.speed!r} m/s must be in [1, 45]")
+        if not (0.05 <= d.mu <= 1.5):
+            raise ValueError(f"option mu={d.mu!r} must be in [0.05, 1.5]")
+        if d.brake_on and d.brake[2] not in _BRAKE_AXLES:
+            raise ValueError(f"brake axle {d.brake[2]!r}; choose one of {sorted(_BRAKE_AXLES)}")
+        return d
+
+    def _road(self, d: EpisodeDraw, opts: dict[str, Any]) -> np.ndarray:
+        """The curvature grid of the episode: option ``road`` or ``curvature``, else random."""
+        cfg = self.cfg
         if "road" in opts:
             road = np.asarray(opts["road"], dtype=float)
             if road.ndim != 1 or road.size < 2 or not np.all(np.isfinite(road)):
@@ -253,65 +325,36 @@ class BatchCore:
             K = constant_curvature(self.n_grid * cfg.road_ds, cfg.road_ds, float(opts["curvature"]), 30.0)
         else:
             kmax = float(
-                opts.get("kappa_max", min(cfg.kappa_max, cfg.lateral_accel_fraction * mu * G / speed**2))
+                opts.get("kappa_max", min(cfg.kappa_max, cfg.lateral_accel_fraction * d.mu * G / d.speed**2))
             )
             K = random_curvature(
-                np.random.default_rng(road_seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax
+                np.random.default_rng(d.road_seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax
             )
-        self.K[i] = K[: self.n_grid]
-        self.params[i] = p
-        self.gust[i] = gust if gust_on else (0.0, 1.0, 0.0)
-        axle_idx = {"front": 1, "drive": 2, "trailer": 3}
-        if brake_on and brake[2] not in axle_idx:
-            raise ValueError(f"brake axle {brake[2]!r}; choose one of {sorted(axle_idx)}")
-        self.brake[i] = (brake[0], brake[1], axle_idx[brake[2]], brake[3]) if brake_on else (0, 0, 0, 0)
-        self.Zs[i] = 0.0
+        return K[: self.n_grid]
+
+    def _init_state(self, i: int, d: EpisodeDraw) -> None:
+        """Env ``i``'s model (plant vector, ZOH matrices), disturbances and initial state."""
+        cfg, p, a = self.cfg, d.params, self.arrays
+        a.gust[i] = d.gust if d.gust_on else (0.0, 1.0, 0.0)
+        b = d.brake
+        a.brake[i] = (b[0], b[1], _BRAKE_AXLES[b[2]], b[3]) if d.brake_on else (0, 0, 0, 0)
+        self.z[i] = 0.0
         if self.linear:
-            A, B = lane_model(p, speed, cfg.steer_tau)
-            self.Ad[i], self.Bd[i] = discretize(A, B, cfg.dt)
-            self.Arow[i], self.Brow[i] = A[LaneState.V1], B[LaneState.V1]
-            self.Zs[i, [LaneState.EY, LaneState.EPSI, LaneState.PSI]] = (ey0, epsi0, psi0)
-            self.P[i] = plant_vector(p, self.plant_cfg.replace(tyre="linear"), mu)
+            A, B = lane_model(p, d.speed, cfg.steer_tau)
+            a.Ad[i], a.Bd[i] = discretize(A, B, cfg.dt)
+            a.Arow[i], a.Brow[i] = A[Lin.V1], B[Lin.V1]
+            self.lin[i, [Lin.EY, Lin.EPSI, Lin.PSI]] = (d.ey0, d.epsi0, d.psi0)
+            a.P[i] = plant_vector(p, self.plant_cfg.replace(tyre="linear"), d.mu)
         else:
-            self.P[i] = plant_vector(p, self.plant_cfg, mu)
-            z = self.Zs[i]
-            z[sim.Z.Y], z[sim.Z.THETA1], z[sim.Z.PSI], z[sim.Z.U] = ey0, epsi0, psi0, speed
-            z[sim.Z.EY], z[sim.Z.EPSI] = ey0, epsi0
-        self.speed0[i] = speed
-        self.t[i] = 0
-        self.prev_action[i] = 0.0
-        self.ay[i] = 0.0
-        self.hist_len[i] = 0
-        self.episode[i] = {
-            "speed": speed,
-            "mu": mu if not self.linear else None,
-            "payload_mass": mass,
-            "payload_front": front,
-            "payload_length": length,
-            "trailer_mass": p.m2,
-            "trailer_e": p.e,
-            "trailer_h": p.h,
-            "trailer_I2": p.I2,
-            "gust": tuple(self.gust[i]) if gust_on else None,
-            "brake": brake if brake_on else None,
-        }
-        for key, arr in self.episode_arrays.items():
-            val = self.episode[i][key]
-            arr[i] = np.nan if val is None else val
-        self.prev_art_err[i] = task.observe(
-            i,
-            self.Zs,
-            self.ay,
-            self.speed0,
-            self.K,
-            self._noise(np.array([i])),
-            self.consts,
-            self.prev_t,
-            self.lo64,
-            self.hi64,
-            self.last_obs,
-            self.use_numba,
-        )
+            a.P[i] = plant_vector(p, self.plant_cfg, d.mu)
+            z = self.nl[i]
+            z[Nl.Y], z[Nl.THETA1], z[Nl.PSI], z[Nl.U] = d.ey0, d.epsi0, d.psi0, d.speed
+            z[Nl.EY], z[Nl.EPSI] = d.ey0, d.epsi0
+        a.speed0[i] = d.speed
+        a.t[i] = 0
+        a.prev_a[i] = 0.0
+        a.ay[i] = 0.0
+        a.hist_len[i] = 0
 
     # ------------------------------------------------------------------------------ helpers
     def _noise(self, idx: np.ndarray) -> np.ndarray:
@@ -327,121 +370,61 @@ class BatchCore:
 
     def true_state(self, idx: np.ndarray) -> dict[str, np.ndarray]:
         """Named true state of envs ``idx`` (road frame and bodies); fresh arrays."""
-        return self.true_state_of(self.Zs[idx], self.speed0[idx])
+        return self.true_state_of(self.z[idx], self.speed0[idx])
 
     def true_state_of(self, z: np.ndarray, speed0: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """Named columns of state rows ``z`` (views into ``z``); ``speed0`` (default: all envs')
-        is the linear model's speed."""
+        """Named columns of rows ``z`` of the active model's state array (views into ``z``);
+        ``speed0`` (default: all envs') is the linear model's speed."""
+        out = {name: z[:, col] for name, col in self._state_cols if col >= 0}
         if self.linear:
-            u = (self.speed0 if speed0 is None else speed0).copy()
-            return {
-                "ey": z[:, LaneState.EY],
-                "epsi": z[:, LaneState.EPSI],
-                "v": z[:, LaneState.V1],
-                "r1": z[:, LaneState.R1],
-                "r2": z[:, LaneState.R2],
-                "psi": z[:, LaneState.PSI],
-                "delta": z[:, LaneState.DELTA],
-                "u": u,
-                "s": z[:, sim.Z.S],
-            }
-        return {
-            "ey": z[:, sim.Z.EY],
-            "epsi": z[:, sim.Z.EPSI],
-            "v": z[:, sim.Z.V],
-            "r1": z[:, sim.Z.R1],
-            "r2": z[:, sim.Z.R2],
-            "psi": z[:, sim.Z.PSI],
-            "delta": z[:, sim.Z.DELTA],
-            "u": z[:, sim.Z.U],
-            "s": z[:, sim.Z.S],
-            "x": z[:, sim.Z.X],
-            "y": z[:, sim.Z.Y],
-            "theta1": z[:, sim.Z.THETA1],
-        }
+            out["u"] = (self.speed0 if speed0 is None else speed0).copy()
+        return out
 
     # ------------------------------------------------------------------------------ step
-    def _kernel_args(self, noise: np.ndarray) -> tuple:
-        """The arrays of :func:`trailer_env.envs.kernels.task_row` (persistent; updated in place)."""
-        return (
-            self.Zs,
-            self._act,
-            self.prev_action,
-            self.prev_art_err,
-            self.t,
-            self.ay,
-            self.gust,
-            self.brake,
-            self.P,
-            self.K,
-            self.Ad,
-            self.Bd,
-            self.Arow,
-            self.Brow,
-            self.speed0,
-            self.hist,
-            self.hist_len,
-            noise,
-            self.consts,
-            self.prev_t,
-            self.lo64,
-            self.hi64,
-            self.last_obs,
-            self.res,
-        )
-
     def _run(self) -> None:
         if self._noisy:
-            self._kern(*self._kernel_args(self._noise(self._all)))
+            self._kern(*self.arrays._replace(noise=self._noise(self._all)))
         else:
-            self._kern(*self._args)
+            self._kern(*self.arrays)
 
     def step(self, actions: np.ndarray):
-        """Advance every env one control step (:func:`trailer_env.envs.kernels.task_row`).
+        """Advance every env one control step (:func:`trailer_env.envs.kernels.step_row`).
 
-        Returns ``obs, reward, terminated, info`` (arrays over the batch).
+        Returns ``obs, reward, terminated`` (arrays over the batch).
         """
-        self._act[:] = actions
+        self.arrays.act[:] = actions
         self._run()
         res = self.res
-        reason = res[:, task.R.REASON].astype(np.int64)
+        reason = res[:, R.TERMINATION].astype(np.int64)
         terminated = reason > 0
         self.cls[:] = 0
         for i in np.nonzero(terminated)[0]:
             self.cls[i] = self._end_class(i, int(reason[i]))
-        return self.last_obs, res[:, task.R.REWARD], terminated
+        return self.last_obs, res[:, R.REWARD], terminated
 
     def step_one(self, action: float) -> tuple[float, bool]:
         """:meth:`step` for a batch of one (the single env): ``(reward, terminated)``."""
-        self._act[0] = action
+        self.arrays.act[0] = action
         self._run()
         r = self.res[0]
-        reason = int(r[_REASON])
+        reason = int(r[_TERMINATION])
         self.cls[0] = self._end_class(0, reason)
         return float(r[_REWARD]), reason > 0
 
     def _end_class(self, i: int, reason: int) -> int:
         """Event class of env ``i``'s termination code: classified jackknife, spin-out, or none."""
-        if reason == 1:
+        if reason == Termination.JACKKNIFE:
             return int(self.classify(i))
-        return int(jk.Event.SPIN_OUT) if reason == 2 else int(jk.Event.NONE)
+        return int(jk.Event.SPIN_OUT) if reason == Termination.SPIN_OUT else int(jk.Event.NONE)
 
     def step_info(self) -> dict[str, np.ndarray]:
         """Per-step info arrays of the last :meth:`step` (vector env convention)."""
         res = self.res
-        return {
-            "reward_lane": res[:, task.R.R_LANE].copy(),
-            "reward_articulation": res[:, task.R.R_ART].copy(),
-            "reward_steer": res[:, task.R.R_STEER].copy(),
-            "reward_terminal": res[:, task.R.R_TERM].copy(),
-            "termination": res[:, task.R.REASON].astype(np.int64),
-            "jackknife_class": self.cls.copy(),
-            "trailer_offset": res[:, task.R.TRAILER_OFFSET].copy(),
-            "articulation_error": res[:, task.R.ART_ERR].copy(),
-            "steer_command": res[:, task.R.CMD].copy(),
-            "wind_force": res[:, task.R.WIND].copy(),
-            "braking": res[:, task.R.BRAKING] > 0.5,
-        }
+        info = {key: res[:, slot].copy() for key, slot in STEP_INFO.items()}
+        info["termination"] = res[:, R.TERMINATION].astype(np.int64)
+        info["braking"] = res[:, R.BRAKING] > 0.5
+        info["jackknife_class"] = self.cls.copy()
+        return info
 
     def classify(self, i: int) -> jk.Event:
         """Classify env ``i``'s articulation event from its recorded history."""
@@ -450,39 +433,25 @@ class BatchCore:
         h = self.hist[i, order]
         return jk.classify(h[:, 0], h[:, 1], h[:, 2])
 
-    _STATE_KEYS_LIN = ("ey", "epsi", "v", "r1", "r2", "psi", "delta")
-    _STATE_KEYS_NL = ("x", "y", "theta1", "psi", "u", "v", "r1", "r2", "delta", "s", "ey", "epsi")
-
     def info_one(self, i: int, stepped: bool) -> dict[str, Any]:
         """The info dict of env ``i`` (single env convention), after reset or after a step."""
-        z = self.Zs[i].tolist()
-        if self.linear:
-            st = dict(zip(self._STATE_KEYS_LIN, z[:7]))
-            st["u"] = float(self.speed0[i])
-            st["s"] = z[9]
-        else:
-            st = dict(zip(self._STATE_KEYS_NL, z))
+        z = self.z[i].tolist()
+        speed = float(self.speed0[i])
+        st = {name: (z[col] if col >= 0 else speed) for name, col in self._state_cols}
         info: dict[str, Any] = {
             "state": st,
             "episode": dict(self.episode[i]),
             "t": float(self.t[i]) * self.cfg.dt,
         }
         if stepped:
-            # unpacked in task.R order (checked at import); attribute look-ups cost more than the dict
-            lane, art, steer, term, reason, toff, art_err, cmd, wind, braking, _ = self.res[i].tolist()
-            info.update(
-                {
-                    "reward_lane": lane,
-                    "reward_articulation": art,
-                    "reward_steer": steer,
-                    "reward_terminal": term,
-                    "termination": TERMINATION_NAMES[int(reason)],
-                    "jackknife_class": _EVENT_NAMES[int(self.cls[i])],
-                    "trailer_offset": toff,
-                    "articulation_error": art_err,
-                    "steer_command": cmd,
-                    "wind_force": wind,
-                    "braking": braking > 0.5,
-                }
-            )
+            res = self.res[i].tolist()  # a list: index look-ups cost less than array ones
+            for key, slot in _STEP_INFO:
+                info[key] = res[slot]
+            info["termination"] = TERMINATION_NAMES[int(res[_TERMINATION])]
+            info["braking"] = res[_BRAKING] > 0.5
+            info["jackknife_class"] = _EVENT_NAMES[int(self.cls[i])]
         return info
+
+
+_TERMINATION, _BRAKING, _REWARD = int(R.TERMINATION), int(R.BRAKING), int(R.REWARD)
+_STEP_INFO = tuple(STEP_INFO.items())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from typing import Any
 
 import gymnasium as gym
@@ -11,7 +12,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from trailer_env.envs.config import TrailerEnvConfig
-from trailer_env.envs.core import TERMINATION_NAMES, BatchCore, obs_bounds, obs_layout
+from trailer_env.envs.core import BatchCore
+from trailer_env.envs.layout import TERMINATION_NAMES, obs_bounds, obs_layout, observation_table
 
 
 def _make_config(config: TrailerEnvConfig | None, kwargs: dict[str, Any]) -> TrailerEnvConfig:
@@ -59,19 +61,10 @@ class TractorTrailerEnv(gym.Env):
     road-wheel angle at +-1, through the plant's steering actuator (lag, rate limit, lock).
 
     ## Observation Space
-    ``Box(float32)`` with finite bounds, physical units (see ``docs/env.md``):
+    ``Box(float32)`` with finite bounds, physical units (see ``docs/env.md``; generated from
+    :data:`trailer_env.envs.layout.OBSERVATION`, K = ``len(preview_times)``):
 
-    | index | observation | unit |
-    |---|---|---|
-    | 0 | lateral offset of the tractor cg to the lane centre (+ left) | m |
-    | 1 | heading error to the lane | rad |
-    | 2 | tractor yaw rate | rad/s |
-    | 3 | tractor lateral acceleration | m/s^2 |
-    | 4 | forward speed | m/s |
-    | 5..5+K-1 | lane curvature at 0, 0.5, 1, 2 s ahead | 1/m |
-    | 5+K | road-wheel angle | rad |
-    | 6+K | articulation angle, hitch-angle sensor (noise, bias configurable) | rad |
-    | 7+K | articulation rate, hitch-angle sensor | rad/s |
+    {observation_table}
 
     ## Rewards
     Per step: ``w_lane (1 - min((e_y / lane_limit)^2, 1))`` minus ``w_articulation`` per degree
@@ -162,6 +155,12 @@ class TractorTrailerEnv(gym.Env):
             self._renderer = None
 
 
+if TractorTrailerEnv.__doc__:  # the observation table, generated from the one definition
+    TractorTrailerEnv.__doc__ = TractorTrailerEnv.__doc__.replace(
+        "    {observation_table}", textwrap.indent(observation_table(), "    ")
+    )
+
+
 class TractorTrailerVectorEnv(VectorEnv):
     """Native batched version of :class:`TractorTrailerEnv` (numpy arrays over ``num_envs``).
 
@@ -248,7 +247,7 @@ class TractorTrailerVectorEnv(VectorEnv):
             out.update(info)  # fresh arrays from BatchCore.step_info
         for key, arr in self.core.episode_arrays.items():
             out[key] = arr.copy()
-        z = self.core.Zs.copy()  # one copy; the named states are its columns
+        z = self.core.z.copy()  # one copy; the named states are its columns
         for k, v in self.core.true_state_of(z).items():
             out[f"state_{k}"] = v
         return out

@@ -1,236 +1,265 @@
 """The task of one control step for one vehicle, written once (compiled batch kernel or Python).
 
-:func:`task_row` does everything a step of the environment does for env ``r``: the inputs of
-the plant (steering command, gust, braking), the physics (exact ZOH for the linear model, RK4 of
-:mod:`trailer_env.physics.sim` for the nonlinear one), the observation, the reward terms, the
-termination code and the articulation history.  With numba it runs inside one compiled loop
-over the batch (:func:`batch_kernel`); without, the same function runs in a Python loop, with
+:func:`step_row` does everything a step of the environment does for env ``r``, one stage
+function each, in this order: :func:`plant_inputs` (steering command, gust, braking), the physics
+(:func:`advance_linear`: exact ZOH; :func:`advance_nonlinear`: RK4 of
+:mod:`trailer_env.physics.sim`), :func:`observe_row`, :func:`reward_row`, :func:`terminate_row`,
+:func:`history_row`, and the result slots (:class:`~trailer_env.envs.layout.R`).  Every stage
+reads and writes the batch's arrays through one :class:`Arrays` structure, with the named
+indices of :mod:`trailer_env.envs.layout`.  With numba it runs inside one compiled loop over the
+batch (:func:`batch_kernel`); without, the same functions run in a Python loop, with
 bit-identical results.
 """
 
 from __future__ import annotations
 
-from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
+from trailer_env.envs.layout import HISTORY, N_C, N_LANE, N_R, C, Lin, Nl, ObsEntry, R, Termination
 from trailer_env.physics._jitable import HAVE_NUMBA, jitable
 from trailer_env.physics.jackknife import articulation_limit_exceeded, slip_limit_exceeded
+from trailer_env.physics.nonlinear import NLInput
 from trailer_env.physics.sim import curvature_row, rk4_row
 
-
-class C(IntEnum):
-    """Indices of the packed task constants."""
-
-    DT = 0
-    NSUB = 1
-    STEER_CMD_MAX = 2
-    STEER_MAX = 3
-    LANE_LIMIT = 4
-    W_LANE = 5
-    W_ART = 6
-    W_STEER = 7
-    W_RATE = 8
-    JK_PEN = 9
-    DEP_PEN = 10
-    STOP_SPEED = 11
-    ERR_LIMIT = 12
-    ABS_LIMIT = 13
-    SPIN_TAN = 14
-    L_EFF = 15
-    D = 16
-    L_T = 17
-    L_REAR = 18
-    BIAS = 19
-    DS = 20
-    LINEAR = 21
-    TYRE = 22
+__all__ = ["Arrays", "C", "R", "N_C", "N_R", "HISTORY", "step_row", "batch_kernel", "observe"]
 
 
-N_C = len(C)
+class Arrays(NamedTuple):
+    """The arrays of a batch of N envs that the step reads and writes (persistent, in place)."""
+
+    lin: np.ndarray  #: (N, N_LIN) linear model state (:class:`Lin`); (N, 0) on the nonlinear model
+    nl: np.ndarray  #: (N, N_NL) nonlinear augmented state (:class:`Nl`); (N, 0) on the linear model
+    act: np.ndarray  #: (N,) actions of the step
+    prev_a: np.ndarray  #: (N,) previous actions
+    prev_art: np.ndarray  #: (N,) previous observed articulation error [rad]
+    t: np.ndarray  #: (N,) int64 step counters
+    ay: np.ndarray  #: (N,) tractor lateral acceleration [m/s^2]
+    gust: np.ndarray  #: (N, 3) start, duration, force
+    brake: np.ndarray  #: (N, 4) start, duration, axle input index (1..3, 0: none), demand
+    P: np.ndarray  #: (N, N_PARAM) plant vectors
+    K: np.ndarray  #: (N, G) road curvature grids
+    Ad: np.ndarray  #: (N, 7, 7) linear ZOH transition
+    Bd: np.ndarray  #: (N, 7, 3) linear ZOH input matrix
+    Arow: np.ndarray  #: (N, 7) V1 row of the continuous linear model (accelerometer)
+    Brow: np.ndarray  #: (N, 3)
+    speed0: np.ndarray  #: (N,) episode speed [m/s]
+    hist: np.ndarray  #: (N, HISTORY, 3) psi_err, tractor and trailer heading errors
+    hist_len: np.ndarray  #: (N,) int64
+    noise: np.ndarray  #: (N, 2) sensor noise of this step (articulation, articulation rate)
+    c: np.ndarray  #: (N_C,) task constants (:class:`C`)
+    prev_t: np.ndarray  #: (K,) preview times [s]
+    at: np.ndarray  #: (N_OBS_ENTRIES,) int64 observation index of each entry (``obs_offsets``)
+    lo: np.ndarray  #: (n_obs,) float64 lower observation bounds
+    hi: np.ndarray  #: (n_obs,) float64 upper observation bounds
+    obs: np.ndarray  #: (N, n_obs) float32 observations
+    res: np.ndarray  #: (N, N_R) per-step results (:class:`R`)
 
 
-class R(IntEnum):
-    """Indices of the per-step results of :func:`task_row`."""
-
-    R_LANE = 0
-    R_ART = 1
-    R_STEER = 2
-    R_TERM = 3
-    REASON = 4
-    TRAILER_OFFSET = 5
-    ART_ERR = 6
-    CMD = 7
-    WIND = 8
-    BRAKING = 9
-    REWARD = 10
-
-
-N_R = len(R)
-HISTORY = 200  #: steps of articulation history kept for the classification
+# ------------------------------------------------------------------------------ stages
+@jitable
+def true_row(k, r):
+    """``(ey, epsi, v, r1, r2, psi, delta, u, s)`` of env ``r``'s state (either model)."""
+    if k.c[C.LINEAR] > 0.5:
+        z = k.lin[r]
+        return (
+            z[Lin.EY],
+            z[Lin.EPSI],
+            z[Lin.V1],
+            z[Lin.R1],
+            z[Lin.R2],
+            z[Lin.PSI],
+            z[Lin.DELTA],
+            k.speed0[r],
+            z[Lin.S],
+        )
+    z = k.nl[r]
+    return z[Nl.EY], z[Nl.EPSI], z[Nl.V], z[Nl.R1], z[Nl.R2], z[Nl.PSI], z[Nl.DELTA], z[Nl.U], z[Nl.S]
 
 
 @jitable
-def true_row(z, linear, speed0):
-    """``(ey, epsi, v, r1, r2, psi, delta, u, s)`` of one env's state row."""
-    if linear > 0.5:
-        return z[0], z[1], z[2], z[3], z[4], z[5], z[6], speed0, z[9]
-    return z[10], z[11], z[5], z[6], z[7], z[3], z[8], z[4], z[9]
-
-
-@jitable
-def observe_row(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs):
-    """Write env ``r``'s observation into ``obs[r]`` (float32, clipped to the sensor ranges);
-    returns the observed articulation error ``|psi_obs - psi_ss(kappa_obs)|`` [rad]."""
-    ey, epsi, v, r1, r2, psi, delta, u, s = true_row(Zs[r], c[21], speed0[r])
-    n_prev = prev_t.shape[0]
-    vals = np.empty(8 + n_prev)
-    vals[0] = ey
-    vals[1] = epsi
-    vals[2] = r1
-    vals[3] = ay[r]
-    vals[4] = u
-    for k in range(n_prev):
-        vals[5 + k] = curvature_row(K[r], s + u * prev_t[k], c[20])
-    vals[5 + n_prev] = delta
-    vals[6 + n_prev] = psi + c[19] + noise[r, 0]
-    vals[7 + n_prev] = (r2 - r1) + noise[r, 1]
-    for k in range(vals.shape[0]):
-        obs[r, k] = np.minimum(np.maximum(vals[k], lo[k]), hi[k])
-    psi_ss = -c[15] * np.float64(obs[r, 5])
-    return np.abs(np.float64(obs[r, 6 + n_prev]) - psi_ss)
-
-
-@jitable
-def task_row(
-    r,
-    Zs,
-    A,
-    prev_a,
-    prev_art,
-    t,
-    ay,
-    gust,
-    brake,
-    P,
-    K,
-    Ad,
-    Bd,
-    Arow,
-    Brow,
-    speed0,
-    hist,
-    hist_len,
-    noise,
-    c,
-    prev_t,
-    lo,
-    hi,
-    obs,
-    res,
-    work,
-):
-    """One control step of env ``r`` (see module docstring); updates the arrays in place."""
-    z = Zs[r]
-    a = A[r]
-    cmd = np.minimum(np.maximum(a, -1.0), 1.0) * c[2]
-    time = t[r] * c[0]
-    g0, gd, gf = gust[r, 0], gust[r, 1], gust[r, 2]
+def plant_inputs(k, r, a):
+    """``(cmd, wind, braking)``: steering command [rad], gust force [N], braking flag at step ``t[r]``."""
+    c = k.c
+    cmd = np.minimum(np.maximum(a, -1.0), 1.0) * c[C.STEER_CMD_MAX]
+    time = k.t[r] * c[C.DT]
+    g0, gd, gf = k.gust[r, 0], k.gust[r, 1], k.gust[r, 2]
     wind = 0.0
     if time >= g0 and time < g0 + gd:
         wind = gf * 0.5 * (1.0 - np.cos(2 * np.pi * (time - g0) / gd))  # 1-cos gust
-    b0, bd, ba, bv = brake[r, 0], brake[r, 1], brake[r, 2], brake[r, 3]
+    b0, bd, ba = k.brake[r, 0], k.brake[r, 1], k.brake[r, 2]
     braking = ba > 0 and time >= b0 and time < b0 + bd
-    if c[21] > 0.5:  # linear: exact zero-order hold, order-fixed products
-        cmd_sat = np.minimum(np.maximum(cmd, -c[3]), c[3])
-        uu = work[0, :3]
-        uu[0] = cmd_sat
-        uu[1] = curvature_row(K[r], z[9], c[20])
-        uu[2] = wind
-        old = work[1, :7]
-        for j in range(7):
-            old[j] = z[j]
-        for i in range(7):
-            acc = 0.0
-            for j in range(7):
-                acc += Ad[r, i, j] * old[j]
-            for j in range(3):
-                acc += Bd[r, i, j] * uu[j]
-            z[i] = acc
+    return cmd, wind, braking
+
+
+@jitable
+def advance_linear(k, r, cmd, wind, work):
+    """Exact zero-order hold of the linear model (order-fixed products); sets ``ay[r]``."""
+    c, z = k.c, k.lin[r]
+    cmd_sat = np.minimum(np.maximum(cmd, -c[C.STEER_MAX]), c[C.STEER_MAX])
+    uu = work[0, :3]
+    uu[0] = cmd_sat
+    uu[1] = curvature_row(k.K[r], z[Lin.S], c[C.DS])
+    uu[2] = wind
+    old = work[1, :N_LANE]
+    for j in range(N_LANE):
+        old[j] = z[j]
+    for i in range(N_LANE):
         acc = 0.0
-        for j in range(7):
-            acc += Arow[r, j] * z[j]
+        for j in range(N_LANE):
+            acc += k.Ad[r, i, j] * old[j]
         for j in range(3):
-            acc += Brow[r, j] * uu[j]
-        ay[r] = acc + speed0[r] * z[3]
-        z[9] += speed0[r] * c[0]
-    else:
-        uin = work[5, :6]
-        uin[0] = cmd
-        for k in range(1, 4):
-            uin[k] = 0.0
-        if braking:
-            uin[int(ba)] = bv
-        uin[4] = wind
-        uin[5] = 0.0 if braking else 1.0
-        ay[r] = rk4_row(z, uin, P[r], K[r], c[20], c[0], int(c[1]), int(c[22]), work[:5])
-    t[r] += 1
-    art_obs = observe_row(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs)
-    ey, epsi, v, r1, r2, psi, delta, u, s = true_row(z, c[21], speed0[r])
-    kappa = curvature_row(K[r], s, c[20])
-    # reward terms from the observation
-    growth = np.maximum(art_obs - prev_art[r], 0.0)
-    ey_obs = np.float64(obs[r, 0])
-    r_lane = c[5] * (1.0 - np.minimum((ey_obs / c[4]) ** 2, 1.0))
-    r_art = -c[6] * (growth * (180.0 / np.pi))
-    r_steer = -c[7] * a * a - c[8] * (a - prev_a[r]) ** 2
-    # termination from the true state
-    psi_ss = -c[15] * kappa
+            acc += k.Bd[r, i, j] * uu[j]
+        z[i] = acc
+    acc = 0.0
+    for j in range(N_LANE):
+        acc += k.Arow[r, j] * z[j]
+    for j in range(3):
+        acc += k.Brow[r, j] * uu[j]
+    k.ay[r] = acc + k.speed0[r] * z[Lin.R1]
+    z[Lin.S] += k.speed0[r] * c[C.DT]
+
+
+@jitable
+def advance_nonlinear(k, r, cmd, wind, braking, work):
+    """RK4 sub-steps of the nonlinear model, inputs held; sets ``ay[r]``."""
+    c = k.c
+    uin = work[5, :6]
+    uin[NLInput.DELTA_CMD] = cmd
+    for j in range(NLInput.BRAKE_FRONT, NLInput.BRAKE_TRAILER + 1):
+        uin[j] = 0.0
+    if braking:
+        uin[int(k.brake[r, 2])] = k.brake[r, 3]
+    uin[NLInput.WIND] = wind
+    uin[NLInput.HOLD] = 0.0 if braking else 1.0
+    k.ay[r] = rk4_row(
+        k.nl[r], uin, k.P[r], k.K[r], c[C.DS], c[C.DT], int(c[C.NSUB]), int(c[C.TYRE]), work[:5]
+    )
+
+
+@jitable
+def observe_row(k, r):
+    """Write env ``r``'s observation into ``obs[r]`` (float32, clipped to the sensor ranges);
+    returns the observed articulation error ``|psi_obs - psi_ss(kappa_obs)|`` [rad]."""
+    c, at, obs = k.c, k.at, k.obs
+    ey, epsi, v, r1, r2, psi, delta, u, s = true_row(k, r)
+    vals = np.empty(obs.shape[1])
+    vals[at[ObsEntry.EY]] = ey
+    vals[at[ObsEntry.EPSI]] = epsi
+    vals[at[ObsEntry.YAW_RATE]] = r1
+    vals[at[ObsEntry.AY]] = k.ay[r]
+    vals[at[ObsEntry.SPEED]] = u
+    for j in range(k.prev_t.shape[0]):
+        vals[at[ObsEntry.KAPPA] + j] = curvature_row(k.K[r], s + u * k.prev_t[j], c[C.DS])
+    vals[at[ObsEntry.DELTA]] = delta
+    vals[at[ObsEntry.PSI]] = psi + c[C.BIAS] + k.noise[r, 0]
+    vals[at[ObsEntry.PSI_RATE]] = (r2 - r1) + k.noise[r, 1]
+    for j in range(vals.shape[0]):
+        obs[r, j] = np.minimum(np.maximum(vals[j], k.lo[j]), k.hi[j])
+    psi_ss = -c[C.L_EFF] * np.float64(obs[r, at[ObsEntry.KAPPA]])
+    return np.abs(np.float64(obs[r, at[ObsEntry.PSI]]) - psi_ss)
+
+
+@jitable
+def reward_row(k, r, a, art_obs):
+    """``(r_lane, r_art, r_steer)``: the per-step reward terms, from the observation."""
+    c = k.c
+    growth = np.maximum(art_obs - k.prev_art[r], 0.0)
+    ey_obs = np.float64(k.obs[r, k.at[ObsEntry.EY]])
+    r_lane = c[C.W_LANE] * (1.0 - np.minimum((ey_obs / c[C.LANE_LIMIT]) ** 2, 1.0))
+    r_art = -c[C.W_ART] * (growth * (180.0 / np.pi))
+    r_steer = -c[C.W_STEER] * a * a - c[C.W_RATE] * (a - k.prev_a[r]) ** 2
+    return r_lane, r_art, r_steer
+
+
+@jitable
+def trailer_offset(c, ey, epsi, psi, kappa):
+    """Lateral offset of the trailer axle from the lane centre [m] (small-curvature geometry)."""
+    return (
+        ey - c[C.D] * np.sin(epsi) - c[C.L_T] * np.sin(epsi + psi) - 0.5 * kappa * c[C.L_REAR] * c[C.L_REAR]
+    )
+
+
+@jitable
+def terminate_row(k, r, ey, epsi, v, psi, u, kappa):
+    """``(reason, r_term, toff, art_err)`` from the true state: the :class:`Termination` code
+    (the most severe applies), its terminal reward, the trailer offset and ``psi - psi_ss``."""
+    c = k.c
+    psi_ss = -c[C.L_EFF] * kappa
     art_err = psi - psi_ss
-    jack = articulation_limit_exceeded(psi, psi_ss, c[12], c[13])
-    spin = c[21] < 0.5 and slip_limit_exceeded(u, v, c[14])
-    toff = ey - c[16] * np.sin(epsi) - c[17] * np.sin(epsi + psi) - 0.5 * kappa * c[18] * c[18]
-    depart = np.abs(ey) > c[4] or np.abs(toff) > c[4]
+    jack = articulation_limit_exceeded(psi, psi_ss, c[C.ERR_LIMIT], c[C.ABS_LIMIT])
+    spin = c[C.LINEAR] < 0.5 and slip_limit_exceeded(u, v, c[C.SPIN_TAN])
+    toff = trailer_offset(c, ey, epsi, psi, kappa)
+    depart = np.abs(ey) > c[C.LANE_LIMIT] or np.abs(toff) > c[C.LANE_LIMIT]
+    z = k.lin[r] if c[C.LINEAR] > 0.5 else k.nl[r]
     finite = True
     for j in range(z.shape[0]):
         if not np.isfinite(z[j]):
             finite = False
-    reason = 0
-    if u < c[11]:
-        reason = 4
+    reason = Termination.NONE.value
+    if u < c[C.STOP_SPEED]:
+        reason = Termination.STOPPED.value
     if depart:
-        reason = 3
+        reason = Termination.LANE_DEPARTURE.value
     if spin:
-        reason = 2
+        reason = Termination.SPIN_OUT.value
     if jack or not finite:
-        reason = 1
+        reason = Termination.JACKKNIFE.value
     r_term = 0.0
-    if reason == 3:
-        r_term = -c[10]
-    if reason == 1 or reason == 2:
-        r_term = -c[9]
-    slot = hist_len[r] % HISTORY
-    hist[r, slot, 0] = art_err
-    hist[r, slot, 1] = epsi
-    hist[r, slot, 2] = epsi + psi
-    hist_len[r] += 1
-    prev_a[r] = a
-    prev_art[r] = art_obs
-    res[r, 0] = r_lane
-    res[r, 1] = r_art
-    res[r, 2] = r_steer
-    res[r, 3] = r_term
-    res[r, 4] = reason
-    res[r, 5] = toff
-    res[r, 6] = art_err
-    res[r, 7] = cmd
-    res[r, 8] = wind
-    res[r, 9] = 1.0 if braking else 0.0
-    res[r, 10] = r_lane + r_art + r_steer + r_term
+    if reason == Termination.LANE_DEPARTURE:
+        r_term = -c[C.DEP_PEN]
+    if reason == Termination.JACKKNIFE or reason == Termination.SPIN_OUT:
+        r_term = -c[C.JK_PEN]
+    return reason, r_term, toff, art_err
 
 
+@jitable
+def history_row(k, r, art_err, epsi, psi):
+    """Append ``(psi - psi_ss, tractor heading error, trailer heading error)`` to the ring buffer."""
+    slot = k.hist_len[r] % HISTORY
+    k.hist[r, slot, 0] = art_err
+    k.hist[r, slot, 1] = epsi
+    k.hist[r, slot, 2] = epsi + psi
+    k.hist_len[r] += 1
+
+
+@jitable
+def step_row(k, r, work):
+    """One control step of env ``r`` (see module docstring); updates ``k``'s arrays in place."""
+    a = k.act[r]
+    cmd, wind, braking = plant_inputs(k, r, a)
+    if k.c[C.LINEAR] > 0.5:
+        advance_linear(k, r, cmd, wind, work)
+    else:
+        advance_nonlinear(k, r, cmd, wind, braking, work)
+    k.t[r] += 1
+    art_obs = observe_row(k, r)
+    ey, epsi, v, r1, r2, psi, delta, u, s = true_row(k, r)
+    kappa = curvature_row(k.K[r], s, k.c[C.DS])
+    r_lane, r_art, r_steer = reward_row(k, r, a, art_obs)
+    reason, r_term, toff, art_err = terminate_row(k, r, ey, epsi, v, psi, u, kappa)
+    history_row(k, r, art_err, epsi, psi)
+    k.prev_a[r] = a
+    k.prev_art[r] = art_obs
+    res = k.res
+    res[r, R.REWARD_LANE] = r_lane
+    res[r, R.REWARD_ARTICULATION] = r_art
+    res[r, R.REWARD_STEER] = r_steer
+    res[r, R.REWARD_TERMINAL] = r_term
+    res[r, R.TERMINATION] = reason
+    res[r, R.TRAILER_OFFSET] = toff
+    res[r, R.ARTICULATION_ERROR] = art_err
+    res[r, R.STEER_COMMAND] = cmd
+    res[r, R.WIND_FORCE] = wind
+    res[r, R.BRAKING] = 1.0 if braking else 0.0
+    res[r, R.REWARD] = r_lane + r_art + r_steer + r_term
+
+
+# ------------------------------------------------------------------------------ kernels
 _KERNELS: dict = {}
 PARALLEL_MIN_BATCH = 512  #: batches at least this large use the multi-threaded kernel
+WORK_SHAPE = (6, 12)  #: per-env scratch: RK4 stages (5 rows) and the plant input
 
 
 def _build():  # pragma: no cover - compiled code is exercised through batch_kernel()
@@ -239,69 +268,26 @@ def _build():  # pragma: no cover - compiled code is exercised through batch_ker
     def make(parallel):
         rng = numba.prange if parallel else range
 
+        # The parameters are the fields of Arrays, in order (positional arguments are the
+        # dispatcher's fast path; the structure is rebuilt inside, for free).
         @numba.njit(cache=True, parallel=parallel)
         def kernel(
-            Zs,
-            A,
-            prev_a,
-            prev_art,
-            t,
-            ay,
-            gust,
-            brake,
-            P,
-            K,
-            Ad,
-            Bd,
-            Arow,
-            Brow,
-            speed0,
-            hist,
-            hist_len,
-            noise,
-            c,
-            prev_t,
-            lo,
-            hi,
-            obs,
-            res,
-        ):
-            for r in rng(Zs.shape[0]):
-                work = np.empty((6, 12))
-                task_row(
-                    r,
-                    Zs,
-                    A,
-                    prev_a,
-                    prev_art,
-                    t,
-                    ay,
-                    gust,
-                    brake,
-                    P,
-                    K,
-                    Ad,
-                    Bd,
-                    Arow,
-                    Brow,
-                    speed0,
-                    hist,
-                    hist_len,
-                    noise,
-                    c,
-                    prev_t,
-                    lo,
-                    hi,
-                    obs,
-                    res,
-                    work,
-                )
+            lin, nl, act, prev_a, prev_art, t, ay, gust, brake, P, K, Ad, Bd, Arow, Brow,
+            speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
+        ):  # fmt: skip
+            k = Arrays(
+                lin, nl, act, prev_a, prev_art, t, ay, gust, brake, P, K, Ad, Bd, Arow, Brow,
+                speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
+            )  # fmt: skip
+            for r in rng(act.shape[0]):
+                work = np.empty(WORK_SHAPE)
+                step_row(k, r, work)
 
         return kernel
 
     _KERNELS["serial"] = make(False)
     _KERNELS["parallel"] = make(True)
-    _KERNELS["observe"] = numba.njit(cache=True)(observe_row)
+    _KERNELS["observe"] = numba.njit(cache=True)(observe_row)  # once per reset: takes Arrays
 
 
 def _compiled() -> dict:
@@ -313,21 +299,23 @@ def _compiled() -> dict:
     return _KERNELS
 
 
-def observe(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs, use_numba: bool) -> float:
+def observe(k: Arrays, r: int, use_numba: bool) -> float:
     """:func:`observe_row` for env ``r`` (compiled with numba, else in Python; identical results)."""
-    fn = _compiled()["observe"] if use_numba else observe_row
-    return fn(r, Zs, ay, speed0, K, noise, c, prev_t, lo, hi, obs)
+    if use_numba:
+        return _compiled()["observe"](k, r)
+    return observe_row(k, r)
 
 
 def batch_kernel(n: int, use_numba: bool):
-    """The function that runs :func:`task_row` for every env of a batch of ``n``: called with the
-    arrays of :func:`task_row`'s signature (without ``r`` and ``work``)."""
+    """The function that runs :func:`step_row` for every env of a batch of ``n``, called as
+    ``fn(*arrays)`` with an :class:`Arrays`."""
     if use_numba:
         return _compiled()["parallel" if n >= PARALLEL_MIN_BATCH else "serial"]
     return _python_batch
 
 
-def _python_batch(*arrays) -> None:
-    work = np.empty((6, 12))
-    for r in range(arrays[0].shape[0]):
-        task_row(r, *arrays, work)
+def _python_batch(*arrays: np.ndarray) -> None:
+    k = Arrays(*arrays)
+    work = np.empty(WORK_SHAPE)
+    for r in range(k.act.shape[0]):
+        step_row(k, r, work)

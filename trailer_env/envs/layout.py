@@ -1,0 +1,280 @@
+"""The contracts of the environments, each defined once; everything else is generated from here.
+
+* :data:`OBSERVATION`: the observation entries (name, unit, bounds, description), from which
+  :func:`obs_layout`, :func:`obs_bounds`, :func:`obs_offsets`, the :class:`ObsEntry` numbers and
+  the observation tables of ``docs/env.md`` and of the env docstring are generated;
+* :class:`Lin` and :class:`~trailer_env.physics.sim.Z` (re-exported as :data:`Nl`): the columns
+  of each model's state array, with the named decodings :data:`LIN_STATE` and :data:`NL_STATE`;
+* :class:`C` and :class:`R`: the packed task constants and the per-step result slots of the
+  compiled step (:mod:`trailer_env.envs.kernels`); :data:`STEP_INFO` maps result slots to info keys;
+* :class:`Termination`: the termination codes, with :data:`TERMINATION_NAMES` derived.
+
+``python -m trailer_env.envs.layout --markdown`` rewrites the generated tables of ``docs/env.md``
+(between ``<!-- generated: NAME -->`` and ``<!-- end generated -->``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import re
+from enum import IntEnum
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from trailer_env.envs.config import TrailerEnvConfig
+from trailer_env.physics.linear import LaneState
+from trailer_env.physics.sim import Z
+
+
+# ------------------------------------------------------------------------------ observation
+class ObsSpec(NamedTuple):
+    """One observation entry; ``preview`` entries expand to ``name_k`` per preview time."""
+
+    name: str
+    unit: str
+    low: float
+    high: float
+    description: str
+    preview: bool = False
+
+
+#: The observation entries, in order (bounds are float32 sensor ranges; values are clipped).
+OBSERVATION: tuple[ObsSpec, ...] = (
+    ObsSpec("ey", "m", -10.0, 10.0, "lateral offset of the tractor cg to the lane centre (+ left)"),
+    ObsSpec("epsi", "rad", -math.pi, math.pi, "tractor heading error to the lane"),
+    ObsSpec("yaw_rate", "rad/s", -5.0, 5.0, "tractor yaw rate"),
+    ObsSpec("ay", "m/s²", -50.0, 50.0, "tractor lateral acceleration"),
+    ObsSpec("speed", "m/s", 0.0, 50.0, "forward speed"),
+    ObsSpec(
+        "kappa", "1/m", -0.05, 0.05, "lane curvature at each of `preview_times` ahead (distance `U t`)", True
+    ),
+    ObsSpec("delta", "rad", -0.7, 0.7, "road-wheel angle"),
+    ObsSpec(
+        "psi",
+        "rad",
+        -math.pi,
+        math.pi,
+        "articulation (hitch) angle, sensor with `articulation_noise`/`articulation_bias`",
+    ),
+    ObsSpec("psi_rate", "rad/s", -10.0, 10.0, "articulation rate, sensor with `articulation_rate_noise`"),
+)
+
+#: Entry numbers (rows of :data:`OBSERVATION`); an entry's index in the observation vector is
+#: ``obs_offsets(n_preview)[entry]`` (the first one for a preview entry).
+ObsEntry = IntEnum("ObsEntry", [(e.name.upper(), k) for k, e in enumerate(OBSERVATION)])  # type: ignore[misc]
+N_OBS_ENTRIES = len(OBSERVATION)
+
+
+def _n_preview(cfg: TrailerEnvConfig | int) -> int:
+    return cfg if isinstance(cfg, int) else len(cfg.preview_times)
+
+
+def obs_offsets(cfg: TrailerEnvConfig | int) -> np.ndarray:
+    """Index of each entry of :data:`OBSERVATION` in the observation vector (int64)."""
+    n_prev, pos, out = _n_preview(cfg), 0, []
+    for e in OBSERVATION:
+        out.append(pos)
+        pos += n_prev if e.preview else 1
+    return np.array(out, dtype=np.int64)
+
+
+def _expanded(cfg: TrailerEnvConfig | int) -> list[tuple[str, ObsSpec]]:
+    n_prev = _n_preview(cfg)
+    out: list[tuple[str, ObsSpec]] = []
+    for e in OBSERVATION:
+        out += [(f"{e.name}_{k}", e) for k in range(n_prev)] if e.preview else [(e.name, e)]
+    return out
+
+
+def obs_layout(cfg: TrailerEnvConfig | int) -> dict[str, int]:
+    """Index of every named observation entry for a configuration (or a preview count)."""
+    return {name: k for k, (name, _) in enumerate(_expanded(cfg))}
+
+
+def obs_bounds(cfg: TrailerEnvConfig | int) -> tuple[np.ndarray, np.ndarray]:
+    """Finite observation bounds (sensor ranges), float32."""
+    ent = [e for _, e in _expanded(cfg)]
+    return np.array([e.low for e in ent], dtype=np.float32), np.array([e.high for e in ent], dtype=np.float32)
+
+
+# ------------------------------------------------------------------------------ model states
+class Lin(IntEnum):
+    """Columns of the linear model's state array: the :class:`LaneState` row, then arc length."""
+
+    EY = LaneState.EY
+    EPSI = LaneState.EPSI
+    V1 = LaneState.V1
+    R1 = LaneState.R1
+    R2 = LaneState.R2
+    PSI = LaneState.PSI
+    DELTA = LaneState.DELTA
+    S = len(LaneState)  #: arc length along the lane centre [m] (at the constant speed)
+
+
+N_LANE = len(LaneState)  #: columns advanced by the zero-order hold
+N_LIN = len(Lin)
+Nl = Z  #: columns of the nonlinear model's (augmented) state array
+N_NL = len(Z)
+
+#: True-state names of the linear model's columns (``u`` is the episode's constant speed).
+LIN_STATE: dict[str, int] = {
+    "ey": Lin.EY,
+    "epsi": Lin.EPSI,
+    "v": Lin.V1,
+    "r1": Lin.R1,
+    "r2": Lin.R2,
+    "psi": Lin.PSI,
+    "delta": Lin.DELTA,
+    "s": Lin.S,
+}
+#: True-state names of the nonlinear model's columns (state order).
+NL_STATE: dict[str, int] = {m.name.lower(): int(m) for m in Z}
+assert set(LIN_STATE) | {"u"} <= set(NL_STATE)
+
+
+# ------------------------------------------------------------------------------ task
+class C(IntEnum):
+    """Indices of the packed task constants."""
+
+    DT = 0
+    NSUB = 1
+    STEER_CMD_MAX = 2
+    STEER_MAX = 3
+    LANE_LIMIT = 4
+    W_LANE = 5
+    W_ART = 6
+    W_STEER = 7
+    W_RATE = 8
+    JK_PEN = 9
+    DEP_PEN = 10
+    STOP_SPEED = 11
+    ERR_LIMIT = 12
+    ABS_LIMIT = 13
+    SPIN_TAN = 14
+    L_EFF = 15
+    D = 16
+    L_T = 17
+    L_REAR = 18
+    BIAS = 19
+    DS = 20
+    LINEAR = 21
+    TYRE = 22
+
+
+N_C = len(C)
+
+
+class Termination(IntEnum):
+    """Termination codes of a step (``info["termination"]``: the code, or its name)."""
+
+    NONE = 0
+    JACKKNIFE = 1  #: articulation limit exceeded, or a non-finite state
+    SPIN_OUT = 2  #: tractor body slip limit exceeded (nonlinear model)
+    LANE_DEPARTURE = 3  #: tractor cg or trailer axle beyond ``lane_limit``
+    STOPPED = 4  #: braking brought the truck below ``stop_speed`` (no penalty)
+
+
+TERMINATION_NAMES = tuple(t.name.lower() for t in Termination)
+
+
+class R(IntEnum):
+    """Slots of the per-step results of the compiled step (one row per env)."""
+
+    REWARD_LANE = 0
+    REWARD_ARTICULATION = 1
+    REWARD_STEER = 2
+    REWARD_TERMINAL = 3
+    TERMINATION = 4  #: a :class:`Termination` code
+    TRAILER_OFFSET = 5
+    ARTICULATION_ERROR = 6
+    STEER_COMMAND = 7
+    WIND_FORCE = 8
+    BRAKING = 9  #: 1.0 while a braking event acts
+    REWARD = 10
+
+
+N_R = len(R)
+#: Step info keys and their result slots (``termination`` is decoded by :class:`Termination`,
+#: ``braking`` is a flag); every slot but the total reward.
+STEP_INFO: dict[str, int] = {m.name.lower(): int(m) for m in R if m is not R.REWARD}
+HISTORY = 200  #: steps of articulation history kept for the classification
+
+
+# ------------------------------------------------------------------------------ generated docs
+def _fmt_bound(x: float) -> str:
+    return "π" if x == math.pi else f"{x:g}"
+
+
+def _bounds_text(e: ObsSpec) -> str:
+    if e.low == -e.high:
+        return f"±{_fmt_bound(e.high)}"
+    return f"[{_fmt_bound(e.low)}, {_fmt_bound(e.high)}]"
+
+
+def observation_table(cfg: TrailerEnvConfig | None = None) -> str:
+    """Markdown table of the observation entries (indices for ``cfg``, default config)."""
+    cfg = cfg or TrailerEnvConfig()
+    n_prev, off = len(cfg.preview_times), obs_offsets(cfg)
+    rows = [f"| index (K = {n_prev}) | name | quantity | unit | bounds |", "|---|---|---|---|---|"]
+    for e, k in zip(OBSERVATION, off, strict=True):
+        idx, name = (
+            (f"{k}..{k + n_prev - 1}", f"`{e.name}_0..{e.name}_{n_prev - 1}`")
+            if e.preview
+            else (
+                f"{k}",
+                f"`{e.name}`",
+            )
+        )
+        rows.append(f"| {idx} | {name} | {e.description} | {e.unit} | {_bounds_text(e)} |")
+    return "\n".join(rows)
+
+
+def config_table() -> str:
+    """Markdown table of every :class:`TrailerEnvConfig` field (metadata ``unit``, ``range``,
+    ``choices``, ``doc``)."""
+    rows = ["| field | default | unit | range | meaning |", "|---|---|---|---|---|"]
+    for f in dataclasses.fields(TrailerEnvConfig):
+        md = f.metadata
+        if "range" in md:
+            rng = f"[{md['range'][0]:g}, {md['range'][1]:g}]"
+        elif "choices" in md:
+            rng = ", ".join(f"`{c}`" for c in md["choices"])
+        else:
+            rng = md.get("range_text", "-")
+        doc = md.get("doc", "").replace("|", "\\|")
+        rows.append(f"| `{f.name}` | `{f.default!r}` | {md.get('unit', '-')} | {rng} | {doc} |")
+    return "\n".join(rows)
+
+
+GENERATED = {"observation": observation_table, "config": config_table}
+DOC = Path(__file__).resolve().parents[2] / "docs" / "env.md"
+_BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n).*?(<!-- end generated -->)", re.S)
+
+
+def render_markdown(text: str) -> str:
+    """``text`` with every generated block replaced by its current content."""
+
+    def sub(m: re.Match[str]) -> str:
+        return m.group(1) + GENERATED[m.group(2)]() + "\n" + m.group(3)
+
+    return _BLOCK.sub(sub, text)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--markdown", action="store_true", help=f"rewrite the generated tables of {DOC.name}")
+    ap.add_argument("--doc", type=Path, default=DOC)
+    args = ap.parse_args(argv)
+    if args.markdown:
+        args.doc.write_text(render_markdown(args.doc.read_text()))
+    else:
+        for name, fn in GENERATED.items():
+            print(f"{name}:\n{fn()}\n")
+
+
+if __name__ == "__main__":
+    main()
