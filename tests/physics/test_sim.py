@@ -4,6 +4,7 @@ import math
 
 import gymnasium as gym
 import numpy as np
+import oracle_numpy
 import pytest
 
 import trailer_env
@@ -48,9 +49,16 @@ def test_sim_numba_equals_numpy_bitwise(tyre):
     za, zb = Zs, Zs
     for _ in range(40):
         za, aya = sim.step(za, U, P, K, 2.0, 0.1, 5, tyre, backend="numba")
-        zb, ayb = sim.step(zb, U, P, K, 2.0, 0.1, 5, tyre, backend="numpy")
+        zb, ayb = oracle_numpy.step(zb, U, P, K, 2.0, 0.1, 5, tyre)
     assert np.array_equal(za, zb) and np.array_equal(aya, ayb)
     assert np.isfinite(za).all()
+
+
+def test_sim_python_rows_equal_numpy_oracle_bitwise():
+    Zs, U, P, K = _batch(n=4)
+    za, aya = sim.step(Zs, U, P, K, 2.0, 0.1, 5, 1, backend="python")
+    zb, ayb = oracle_numpy.step(Zs, U, P, K, 2.0, 0.1, 5, 1)
+    assert np.array_equal(za, zb) and np.array_equal(aya, ayb)
 
 
 @needs_numba

@@ -10,9 +10,11 @@ cg: arc length ``s``, lateral offset ``e_y`` (+ left of the lane centre) and hea
     e_psidot =  r1 - kappa sdot
 
 ``kappa`` is linear between the samples of a per-vehicle grid of spacing ``ds`` (clothoid
-transitions).  Two backends compute the same arithmetic: numpy over the batch, and a numba
-kernel (one loop over vehicles, optionally parallel) that calls the very same
-:func:`trailer_env.physics.nonlinear.plant_rhs`; they agree bit for bit (``tests/test_sim.py``).
+transitions).  The row functions (one vehicle: :func:`rhs_row`, :func:`rk4_row`) run in a
+numba kernel (one loop over vehicles, optionally parallel) or in a Python loop; they call the
+very same :func:`trailer_env.physics.nonlinear.plant_rhs`.  An independent numpy evaluation over
+the batch (``tests/physics/oracle_numpy.py``) agrees with them bit for bit
+(``tests/physics/test_sim.py``).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from enum import IntEnum
 import numpy as np
 
 from trailer_env.physics._jitable import HAVE_NUMBA, jitable
-from trailer_env.physics.nonlinear import N_INPUT, N_PARAM, N_STATE, plant_rhs
+from trailer_env.physics.nonlinear import N_STATE, NLInput, PIdx, plant_rhs
 from trailer_env.physics.tyres import TyreModel
 
 
@@ -54,61 +56,12 @@ def lane_rhs(U, v, r1, ey, epsi, kappa):
     return sdot, U * se + v * ce, r1 - kappa * sdot
 
 
-def curvature_at(K: np.ndarray, s: np.ndarray, ds: float) -> np.ndarray:
-    """Curvature of each row of the grid ``K`` (N, G) at arc length ``s`` (N,), linear in between."""
-    g = K.shape[-1]
-    q = np.maximum(s, 0.0) / ds
-    i = np.minimum(np.floor(q), g - 2.0)
-    f = q - i
-    ii = i.astype(np.int64)
-    rows = np.arange(K.shape[0])
-    return K[rows, ii] * (1.0 - f) + K[rows, ii + 1] * f
-
-
-def aug_derivatives(
-    Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float, tyre: int
-) -> np.ndarray:
-    """Derivative of the augmented state, numpy over the batch (N, 12)."""
-    kappa = curvature_at(K, Zs[:, Z.S], ds)
-    args = (
-        tuple(Zs[:, k] for k in range(Z.THETA1, N_STATE))
-        + tuple(Uin[:, k] for k in range(N_INPUT))
-        + tuple(P[:, k] for k in range(N_PARAM))
-    )
-    d = plant_rhs(*args, tyre)
-    ln = lane_rhs(Zs[:, Z.U], Zs[:, Z.V], Zs[:, Z.R1], Zs[:, Z.EY], Zs[:, Z.EPSI], kappa)
-    return np.stack(np.broadcast_arrays(*d, *ln), axis=-1)
-
-
-def step_numpy(
-    Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float, dt: float, n_sub: int, tyre: int
-) -> np.ndarray:
-    """One control step of ``n_sub`` RK4 sub-steps, inputs held; returns the new (N, 12) state."""
-    h = dt / n_sub
-    x = Zs
-    for _ in range(n_sub):
-        k1 = aug_derivatives(x, Uin, P, K, ds, tyre)
-        k2 = aug_derivatives(x + (0.5 * h) * k1, Uin, P, K, ds, tyre)
-        k3 = aug_derivatives(x + (0.5 * h) * k2, Uin, P, K, ds, tyre)
-        k4 = aug_derivatives(x + h * k3, Uin, P, K, ds, tyre)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
-
-
-def lateral_acceleration(
-    Zs: np.ndarray, Uin: np.ndarray, P: np.ndarray, K: np.ndarray, ds: float, tyre: int
-) -> np.ndarray:
-    """Tractor cg lateral acceleration ``vdot + u r1`` [m/s^2] (an accelerometer's reading)."""
-    d = aug_derivatives(Zs, Uin, P, K, ds, tyre)
-    return d[:, Z.V] + Zs[:, Z.U] * Zs[:, Z.R1]
-
-
 # ---------------------------------------------------------------------------------------------
 # Row functions: one vehicle, written once for the compiled kernels and the pure-Python path
 # ---------------------------------------------------------------------------------------------
 @jitable
 def curvature_row(krow, s, ds):
-    """Curvature of one grid row at arc length ``s`` (same arithmetic as :func:`curvature_at`)."""
+    """Curvature of one grid row at arc length ``s``, linear between the samples."""
     g = krow.shape[0]
     q = np.maximum(s, 0.0) / ds
     i = np.minimum(np.floor(q), g - 2.0)
@@ -119,55 +72,55 @@ def curvature_row(krow, s, ds):
 
 @jitable
 def rhs_row(z, u, p, krow, ds, tyre, out):
-    """Augmented derivative of one vehicle into ``out`` (12,)."""
-    kappa = curvature_row(krow, z[9], ds)
+    """Augmented derivative of one vehicle into ``out`` (:class:`Z` order)."""
+    kappa = curvature_row(krow, z[Z.S], ds)
     d = plant_rhs(
-        z[2],
-        z[3],
-        z[4],
-        z[5],
-        z[6],
-        z[7],
-        z[8],
-        u[0],
-        u[1],
-        u[2],
-        u[3],
-        u[4],
-        u[5],
-        p[0],
-        p[1],
-        p[2],
-        p[3],
-        p[4],
-        p[5],
-        p[6],
-        p[7],
-        p[8],
-        p[9],
-        p[10],
-        p[11],
-        p[12],
-        p[13],
-        p[14],
-        p[15],
-        p[16],
-        p[17],
-        p[18],
-        p[19],
+        z[Z.THETA1],
+        z[Z.PSI],
+        z[Z.U],
+        z[Z.V],
+        z[Z.R1],
+        z[Z.R2],
+        z[Z.DELTA],
+        u[NLInput.DELTA_CMD],
+        u[NLInput.BRAKE_FRONT],
+        u[NLInput.BRAKE_DRIVE],
+        u[NLInput.BRAKE_TRAILER],
+        u[NLInput.WIND],
+        u[NLInput.HOLD],
+        p[PIdx.M1],
+        p[PIdx.I1],
+        p[PIdx.A],
+        p[PIdx.B],
+        p[PIdx.D],
+        p[PIdx.M2],
+        p[PIdx.I2],
+        p[PIdx.E],
+        p[PIdx.H],
+        p[PIdx.CF],
+        p[PIdx.CR],
+        p[PIdx.CT],
+        p[PIdx.FZF],
+        p[PIdx.FZR],
+        p[PIdx.FZT],
+        p[PIdx.MU],
+        p[PIdx.XW],
+        p[PIdx.STEER_MAX],
+        p[PIdx.STEER_RATE],
+        p[PIdx.STEER_TAU],
         tyre,
     )
-    for j in range(9):
+    for j in range(N_STATE):
         out[j] = d[j]
-    ln = lane_rhs(z[4], z[5], z[6], z[10], z[11], kappa)
-    out[9] = ln[0]
-    out[10] = ln[1]
-    out[11] = ln[2]
+    ln = lane_rhs(z[Z.U], z[Z.V], z[Z.R1], z[Z.EY], z[Z.EPSI], kappa)
+    out[Z.S] = ln[0]
+    out[Z.EY] = ln[1]
+    out[Z.EPSI] = ln[2]
 
 
 @jitable
 def rk4_row(x, u, p, krow, ds, dt, n_sub, tyre, work):
-    """``n_sub`` RK4 sub-steps of one vehicle, in place on ``x``; ``work`` is (5, 12) scratch.
+    """``n_sub`` RK4 sub-steps of one vehicle, in place on ``x``; ``work`` is (5, N_Z) scratch.
 
     Returns the lateral acceleration ``vdot + u r1`` at the new state.
     """
@@ -175,19 +128,19 @@ def rk4_row(x, u, p, krow, ds, dt, n_sub, tyre, work):
     xt, k1, k2, k3, k4 = work[0], work[1], work[2], work[3], work[4]
     for _ in range(n_sub):
         rhs_row(x, u, p, krow, ds, tyre, k1)
-        for j in range(12):
+        for j in range(N_Z):
             xt[j] = x[j] + (0.5 * h) * k1[j]
         rhs_row(xt, u, p, krow, ds, tyre, k2)
-        for j in range(12):
+        for j in range(N_Z):
             xt[j] = x[j] + (0.5 * h) * k2[j]
         rhs_row(xt, u, p, krow, ds, tyre, k3)
-        for j in range(12):
+        for j in range(N_Z):
             xt[j] = x[j] + h * k3[j]
         rhs_row(xt, u, p, krow, ds, tyre, k4)
-        for j in range(12):
+        for j in range(N_Z):
             x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
     rhs_row(x, u, p, krow, ds, tyre, k1)
-    return k1[5] + x[4] * x[6]
+    return k1[Z.V] + x[Z.U] * x[Z.R1]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -208,7 +161,7 @@ def _build_kernels():  # pragma: no cover - compiled code is exercised through s
                 x = Zs[r].copy()
                 work = np.empty((5, 12))
                 ay[r] = rk4_row(x, Uin[r], P[r], K[r], ds, dt, n_sub, tyre, work)
-                for j in range(12):
+                for j in range(N_Z):
                     out[r, j] = x[j]
 
         return kernel
@@ -233,21 +186,25 @@ def step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Advance the batch one control step; returns ``(new_state, lateral_acceleration)``.
 
-    :param backend: ``"numba"``, ``"numpy"`` or ``"auto"`` (numba when installed).
+    :param backend: ``"numba"`` (compiled), ``"python"`` (the same row functions in a Python
+        loop) or ``"auto"`` (numba when installed); the results are identical.
     """
     tyre = int(tyre)
+    if backend not in ("auto", "numba", "python"):
+        raise ValueError(f"backend={backend!r}; choose 'auto', 'numba' or 'python'")
     use_numba = backend == "numba" or (backend == "auto" and HAVE_NUMBA)
-    if backend not in ("auto", "numba", "numpy"):
-        raise ValueError(f"backend={backend!r}; choose 'auto', 'numba' or 'numpy'")
+    out = np.empty_like(Zs)
+    ay = np.empty(Zs.shape[0])
     if use_numba:
         if not HAVE_NUMBA:
             raise ImportError("backend='numba' needs numba: pip install 'trailer-env[fast]'")
         if not _KERNELS:
             _build_kernels()
-        out = np.empty_like(Zs)
-        ay = np.empty(Zs.shape[0])
         kern = _KERNELS["parallel" if Zs.shape[0] >= PARALLEL_MIN_BATCH else "serial"]
         kern(Zs, Uin, P, K, float(ds), float(dt), int(n_sub), tyre, out, ay)
         return out, ay
-    new = step_numpy(Zs, Uin, P, K, ds, dt, n_sub, tyre)
-    return new, lateral_acceleration(new, Uin, P, K, ds, tyre)
+    work = np.empty((5, N_Z))
+    for r in range(Zs.shape[0]):
+        out[r] = Zs[r]
+        ay[r] = rk4_row(out[r], Uin[r], P[r], K[r], ds, dt, n_sub, tyre, work)
+    return out, ay
