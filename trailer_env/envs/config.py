@@ -29,6 +29,14 @@ def _f(default: Any, unit: str, lo: float, hi: float, doc: str) -> Any:
     return field(default=default, metadata={"unit": unit, "range": (lo, hi), "doc": doc})
 
 
+def _choice(default: str, choices: tuple[str, ...], doc: str) -> Any:
+    return field(default=default, metadata={"choices": choices, "doc": doc})
+
+
+def _other(default: Any, unit: str, range_text: str, doc: str) -> Any:
+    return field(default=default, metadata={"unit": unit, "range_text": range_text, "doc": doc})
+
+
 @dataclass(frozen=True)
 class TrailerEnvConfig:
     """Every setting of the environment; unknown names or out-of-range values raise ``ValueError``.
@@ -37,9 +45,15 @@ class TrailerEnvConfig:
     uniform ranges sampled per episode from the environment's ``np_random``.
     """
 
-    model: str = "nonlinear"  #: "linear" (thesis model, exact ZOH) or "nonlinear" (RK4)
-    preset: str = "thesis-mack"
-    tyre: str = "fiala"  #: nonlinear model only: "linear", "fiala", "magic"
+    model: str = _choice(
+        "nonlinear",
+        ("linear", "nonlinear"),
+        "thesis model, exact ZOH, or RK4 of the nonlinear one; set by the id",
+    )
+    preset: str = _other(
+        "thesis-mack", "-", "a key of `trailer_env.physics.presets.PRESETS`", "fully loaded reference vehicle"
+    )
+    tyre: str = _choice("fiala", ("linear", "fiala", "magic"), "nonlinear model only: tyre law")
     dt: float = _f(0.1, "s", 0.01, 1.0, "control period (render_fps = 1/dt)")
     n_substeps: int = _f(
         5, "-", 1, 100, "RK4 sub-steps per control step (nonlinear; 5 at dt=0.1: see docs/nonlinear.md)"
@@ -57,14 +71,16 @@ class TrailerEnvConfig:
     min_cg_ahead_of_axle: float = _f(
         0.5, "m", 0.0, 5.0, "loads putting the cg closer to the trailer axle are redrawn"
     )
-    load_dependent_stiffness: bool = True  #: nonlinear model: C(Fz) law of tyres.py
+    load_dependent_stiffness: bool = _other(True, "-", "bool", "nonlinear model: C(Fz) law of tyres.py")
     mu_range: tuple[float, float] = _f((0.15, 1.0), "-", 0.05, 1.5, "road friction (nonlinear)")
     kappa_max: float = _f(1.0 / 400.0, "1/m", 0.0, 0.02, "largest road curvature")
     lateral_accel_fraction: float = _f(
         0.35, "-", 0.05, 1.0, "bends limited to this share of mu g at the episode speed"
     )
     road_ds: float = _f(2.0, "m", 0.5, 20.0, "road curvature sample spacing")
-    preview_times: tuple[float, ...] = (0.0, 0.5, 1.0, 2.0)  #: [s] curvature preview ahead
+    preview_times: tuple[float, ...] = _other(
+        (0.0, 0.5, 1.0, 2.0), "s", "non-empty, each in [0, 10]", "curvature preview ahead"
+    )
     ey0_range: tuple[float, float] = _f((-0.3, 0.3), "m", -2.0, 2.0, "initial lateral offset")
     epsi0_range: tuple[float, float] = _f((-0.02, 0.02), "rad", -0.5, 0.5, "initial heading error")
     psi0_range: tuple[float, float] = _f((-0.035, 0.035), "rad", -0.5, 0.5, "initial articulation")
@@ -95,7 +111,7 @@ class TrailerEnvConfig:
     w_steer_rate: float = _f(1.0, "-", 0.0, 100.0, "penalty on (action change)^2")
     jackknife_penalty: float = _f(100.0, "-", 0.0, 1e4, "terminal penalty: jackknife or spin-out")
     departure_penalty: float = _f(50.0, "-", 0.0, 1e4, "terminal penalty: lane departure")
-    backend: str = "auto"  #: nonlinear kernels: "auto", "numba", "numpy"
+    backend: str = _choice("auto", ("auto", "numba", "numpy"), "step kernels: compiled, or the Python path")
 
     def __post_init__(self) -> None:
         if self.model not in ("linear", "nonlinear"):
