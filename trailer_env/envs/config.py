@@ -149,5 +149,5 @@ class TrailerEnvConfig:
         unknown = sorted(set(kwargs) - names)
         if unknown:
             raise ValueError(f"unknown setting(s) {unknown}; valid settings: {sorted(names)}")
-        conv = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
+        conv: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
         return cls(**conv)

@@ -399,7 +399,7 @@ class BatchCore:
         terminated = reason > 0
         self.cls[:] = 0
         for i in np.nonzero(terminated)[0]:
-            self.cls[i] = self._end_class(i, int(reason[i]))
+            self.cls[i] = self._end_class(int(i), int(reason[i]))
         return self.last_obs, res[:, R.REWARD], terminated
 
     def step_one(self, action: float) -> tuple[float, bool]:
