@@ -149,6 +149,8 @@ class BatchCore:
         self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
         self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
         self._kern = kernels.batch_kernel(n, self.use_numba)
+        self._args = tuple(self.arrays)  #: the kernel's arguments (a plain tuple unpacks fastest)
+        self._act = a.act
         #: (info name, state column, or -1 for the constant speed) of the active model
         self._state_cols = (
             tuple((k, v) for k, v in LIN_STATE.items() if k != "s") + (("u", -1), ("s", int(Lin.S)))
@@ -385,14 +387,14 @@ class BatchCore:
         if self._noisy:
             self._kern(*self.arrays._replace(noise=self._noise(self._all)))
         else:
-            self._kern(*self.arrays)
+            self._kern(*self._args)
 
     def step(self, actions: np.ndarray):
         """Advance every env one control step (:func:`trailer_env.envs.kernels.step_row`).
 
         Returns ``obs, reward, terminated`` (arrays over the batch).
         """
-        self.arrays.act[:] = actions
+        self._act[:] = actions
         self._run()
         res = self.res
         reason = res[:, R.TERMINATION].astype(np.int64)
@@ -404,7 +406,7 @@ class BatchCore:
 
     def step_one(self, action: float) -> tuple[float, bool]:
         """:meth:`step` for a batch of one (the single env): ``(reward, terminated)``."""
-        self.arrays.act[0] = action
+        self._act[0] = action
         self._run()
         r = self.res[0]
         reason = int(r[_TERMINATION])

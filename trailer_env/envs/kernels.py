@@ -17,11 +17,23 @@ from typing import NamedTuple
 
 import numpy as np
 
-from trailer_env.envs.layout import HISTORY, N_C, N_LANE, N_R, C, Lin, Nl, ObsEntry, R, Termination
+from trailer_env.envs.layout import HISTORY, N_C, N_LANE, N_NL, N_R, C, Lin, Nl, ObsEntry, R, Termination
 from trailer_env.physics._jitable import HAVE_NUMBA, jitable
 from trailer_env.physics.jackknife import articulation_limit_exceeded, slip_limit_exceeded
 from trailer_env.physics.nonlinear import NLInput
 from trailer_env.physics.sim import curvature_row, rk4_row
+
+
+def stage(fn):
+    """A stage of the step: :func:`jitable`, compiled without reference counting (passing the
+    Arrays structure would otherwise count references to each of its arrays at every stage).
+    A stage allocates nothing: its scratch is the caller's ``work`` (:func:`work_buffer`)."""
+    if not HAVE_NUMBA:  # pragma: no cover
+        return fn
+    from numba.extending import register_jitable
+
+    return register_jitable(_nrt=False)(fn)
+
 
 __all__ = ["Arrays", "C", "R", "N_C", "N_R", "HISTORY", "step_row", "batch_kernel", "observe"]
 
@@ -58,7 +70,7 @@ class Arrays(NamedTuple):
 
 
 # ------------------------------------------------------------------------------ stages
-@jitable
+@stage
 def true_row(k, r):
     """``(ey, epsi, v, r1, r2, psi, delta, u, s)`` of env ``r``'s state (either model)."""
     if k.c[C.LINEAR] > 0.5:
@@ -78,7 +90,7 @@ def true_row(k, r):
     return z[Nl.EY], z[Nl.EPSI], z[Nl.V], z[Nl.R1], z[Nl.R2], z[Nl.PSI], z[Nl.DELTA], z[Nl.U], z[Nl.S]
 
 
-@jitable
+@stage
 def plant_inputs(k, r, a):
     """``(cmd, wind, braking)``: steering command [rad], gust force [N], braking flag at step ``t[r]``."""
     c = k.c
@@ -93,10 +105,10 @@ def plant_inputs(k, r, a):
     return cmd, wind, braking
 
 
-@jitable
+@stage
 def advance_linear(k, r, cmd, wind, work):
     """Exact zero-order hold of the linear model (order-fixed products); sets ``ay[r]``."""
-    c, z = k.c, k.lin[r]
+    c, z, Ad, Bd, Arow, Brow = k.c, k.lin[r], k.Ad, k.Bd, k.Arow, k.Brow  # locals: no per-use unpacking
     cmd_sat = np.minimum(np.maximum(cmd, -c[C.STEER_MAX]), c[C.STEER_MAX])
     uu = work[0, :3]
     uu[0] = cmd_sat
@@ -108,20 +120,20 @@ def advance_linear(k, r, cmd, wind, work):
     for i in range(N_LANE):
         acc = 0.0
         for j in range(N_LANE):
-            acc += k.Ad[r, i, j] * old[j]
+            acc += Ad[r, i, j] * old[j]
         for j in range(3):
-            acc += k.Bd[r, i, j] * uu[j]
+            acc += Bd[r, i, j] * uu[j]
         z[i] = acc
     acc = 0.0
     for j in range(N_LANE):
-        acc += k.Arow[r, j] * z[j]
+        acc += Arow[r, j] * z[j]
     for j in range(3):
-        acc += k.Brow[r, j] * uu[j]
+        acc += Brow[r, j] * uu[j]
     k.ay[r] = acc + k.speed0[r] * z[Lin.R1]
     z[Lin.S] += k.speed0[r] * c[C.DT]
 
 
-@jitable
+@stage
 def advance_nonlinear(k, r, cmd, wind, braking, work):
     """RK4 sub-steps of the nonlinear model, inputs held; sets ``ay[r]``."""
     c = k.c
@@ -138,30 +150,30 @@ def advance_nonlinear(k, r, cmd, wind, braking, work):
     )
 
 
-@jitable
-def observe_row(k, r):
+@stage
+def observe_row(k, r, work):
     """Write env ``r``'s observation into ``obs[r]`` (float32, clipped to the sensor ranges);
     returns the observed articulation error ``|psi_obs - psi_ss(kappa_obs)|`` [rad]."""
-    c, at, obs = k.c, k.at, k.obs
+    c, at, obs, krow, prev_t, lo, hi = k.c, k.at, k.obs, k.K[r], k.prev_t, k.lo, k.hi
     ey, epsi, v, r1, r2, psi, delta, u, s = true_row(k, r)
-    vals = np.empty(obs.shape[1])
+    vals = work[6, : obs.shape[1]]
     vals[at[ObsEntry.EY]] = ey
     vals[at[ObsEntry.EPSI]] = epsi
     vals[at[ObsEntry.YAW_RATE]] = r1
     vals[at[ObsEntry.AY]] = k.ay[r]
     vals[at[ObsEntry.SPEED]] = u
-    for j in range(k.prev_t.shape[0]):
-        vals[at[ObsEntry.KAPPA] + j] = curvature_row(k.K[r], s + u * k.prev_t[j], c[C.DS])
+    for j in range(prev_t.shape[0]):
+        vals[at[ObsEntry.KAPPA] + j] = curvature_row(krow, s + u * prev_t[j], c[C.DS])
     vals[at[ObsEntry.DELTA]] = delta
     vals[at[ObsEntry.PSI]] = psi + c[C.BIAS] + k.noise[r, 0]
     vals[at[ObsEntry.PSI_RATE]] = (r2 - r1) + k.noise[r, 1]
     for j in range(vals.shape[0]):
-        obs[r, j] = np.minimum(np.maximum(vals[j], k.lo[j]), k.hi[j])
+        obs[r, j] = np.minimum(np.maximum(vals[j], lo[j]), hi[j])
     psi_ss = -c[C.L_EFF] * np.float64(obs[r, at[ObsEntry.KAPPA]])
     return np.abs(np.float64(obs[r, at[ObsEntry.PSI]]) - psi_ss)
 
 
-@jitable
+@stage
 def reward_row(k, r, a, art_obs):
     """``(r_lane, r_art, r_steer)``: the per-step reward terms, from the observation."""
     c = k.c
@@ -181,7 +193,7 @@ def trailer_offset(c, ey, epsi, psi, kappa):
     )
 
 
-@jitable
+@stage
 def terminate_row(k, r, ey, epsi, v, psi, u, kappa):
     """``(reason, r_term, toff, art_err)`` from the true state: the :class:`Termination` code
     (the most severe applies), its terminal reward, the trailer offset and ``psi - psi_ss``."""
@@ -214,7 +226,7 @@ def terminate_row(k, r, ey, epsi, v, psi, u, kappa):
     return reason, r_term, toff, art_err
 
 
-@jitable
+@stage
 def history_row(k, r, art_err, epsi, psi):
     """Append ``(psi - psi_ss, tractor heading error, trailer heading error)`` to the ring buffer."""
     slot = k.hist_len[r] % HISTORY
@@ -224,7 +236,7 @@ def history_row(k, r, art_err, epsi, psi):
     k.hist_len[r] += 1
 
 
-@jitable
+@stage
 def step_row(k, r, work):
     """One control step of env ``r`` (see module docstring); updates ``k``'s arrays in place."""
     a = k.act[r]
@@ -234,7 +246,7 @@ def step_row(k, r, work):
     else:
         advance_nonlinear(k, r, cmd, wind, braking, work)
     k.t[r] += 1
-    art_obs = observe_row(k, r)
+    art_obs = observe_row(k, r, work)
     ey, epsi, v, r1, r2, psi, delta, u, s = true_row(k, r)
     kappa = curvature_row(k.K[r], s, k.c[C.DS])
     r_lane, r_art, r_steer = reward_row(k, r, a, art_obs)
@@ -259,7 +271,13 @@ def step_row(k, r, work):
 # ------------------------------------------------------------------------------ kernels
 _KERNELS: dict = {}
 PARALLEL_MIN_BATCH = 512  #: batches at least this large use the multi-threaded kernel
-WORK_SHAPE = (6, 12)  #: per-env scratch: RK4 stages (5 rows) and the plant input
+
+
+@jitable
+def work_buffer(n_obs):
+    """Scratch of one env's step: rows 0-4 the RK4 stages (rows 0-1 the linear model's input
+    and old state), row 5 the plant input, row 6 the observation before clipping."""
+    return np.empty((7, max(N_NL, n_obs)))
 
 
 def _build():  # pragma: no cover - compiled code is exercised through batch_kernel()
@@ -280,14 +298,20 @@ def _build():  # pragma: no cover - compiled code is exercised through batch_ker
                 speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
             )  # fmt: skip
             for r in rng(act.shape[0]):
-                work = np.empty(WORK_SHAPE)
+                work = work_buffer(obs.shape[1])
                 step_row(k, r, work)
 
         return kernel
 
     _KERNELS["serial"] = make(False)
     _KERNELS["parallel"] = make(True)
-    _KERNELS["observe"] = numba.njit(cache=True)(observe_row)  # once per reset: takes Arrays
+
+    @numba.njit(cache=True)
+    def observe_kernel(r, *arrays):  # star arguments: cheaper to dispatch than the NamedTuple
+        k = Arrays(*arrays)
+        return observe_row(k, r, work_buffer(k.obs.shape[1]))
+
+    _KERNELS["observe"] = observe_kernel
 
 
 def _compiled() -> dict:
@@ -302,8 +326,8 @@ def _compiled() -> dict:
 def observe(k: Arrays, r: int, use_numba: bool) -> float:
     """:func:`observe_row` for env ``r`` (compiled with numba, else in Python; identical results)."""
     if use_numba:
-        return _compiled()["observe"](k, r)
-    return observe_row(k, r)
+        return _compiled()["observe"](r, *k)
+    return observe_row(k, r, work_buffer(k.obs.shape[1]))
 
 
 def batch_kernel(n: int, use_numba: bool):
@@ -316,6 +340,6 @@ def batch_kernel(n: int, use_numba: bool):
 
 def _python_batch(*arrays: np.ndarray) -> None:
     k = Arrays(*arrays)
-    work = np.empty(WORK_SHAPE)
+    work = work_buffer(k.obs.shape[1])
     for r in range(k.act.shape[0]):
         step_row(k, r, work)
