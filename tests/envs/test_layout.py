@@ -52,7 +52,8 @@ def test_layout_and_bounds_match_the_env_spaces(preview):
     for env_id in IDS:
         env = gym.make(env_id, preview_times=preview)
         assert env.unwrapped.obs_index == lay
-        assert np.array_equal(env.observation_space.low, lo) and np.array_equal(env.observation_space.high, hi)
+        space = env.observation_space
+        assert np.array_equal(space.low, lo) and np.array_equal(space.high, hi)
         venv = TractorTrailerVectorEnv(2, config=env.unwrapped.config)
         assert venv.obs_index == lay and np.array_equal(venv.single_observation_space.low, lo)
 
