@@ -100,7 +100,7 @@ def test_single_and_vector_env_report_the_same_termination(env_id):
             break
     assert term and info["termination"] == "lane_departure"
     assert vinfo["termination"][0] == layout.Termination.LANE_DEPARTURE
-    assert set(info) - {"state", "episode", "t"} == set(layout.STEP_INFO) | {"jackknife_class"}
+    assert set(info) - {"state", "episode_draw", "t"} == set(layout.STEP_INFO) | {"jackknife_class"}
     assert set(layout.STEP_INFO) | {"jackknife_class"} <= set(vinfo)
 
 
