@@ -36,7 +36,7 @@ class ResidualVecEnv(VecEnvWrapper):
         if not (np.isfinite(scale) and 0.0 < scale <= 2.0):
             raise ValueError(f"residual scale {scale!r} must be in (0, 2]")
         self.base, self.scale = base, float(scale)
-        self._obs: np.ndarray | None = None
+        self._obs: Any = None  # the wrapped VecEnv's observation (an array for our Box space)
 
     def reset(self) -> np.ndarray:
         obs = cast(np.ndarray, self.venv.reset())  # a Box observation space: one array

@@ -81,25 +81,25 @@ def single_episode(env_id: str, policy: str, seed: int) -> dict[str, Any]:
     ctrl = _lqr(env_id) if policy == "lqr" else None
     acts = random_actions(300, (1,))
     obs, info = env.reset(seed=seed)
-    O, Rw, F, I = [obs], [], [], [info]
+    obs_log, Rw, F, info_log = [obs], [], [], [info]
     for t in range(300):
         a = ctrl.predict(obs, deterministic=True)[0] if ctrl is not None else acts[t]
         obs, r, term, trunc, info = env.step(a)
-        O.append(obs)
+        obs_log.append(obs)
         Rw.append(r)
         F.append((term, trunc))
-        I.append(info)
+        info_log.append(info)
         if term or trunc:
             break
     env.close()
     return {
         "length": len(Rw),
         "return": repr(math.fsum(Rw)),
-        "end": I[-1].get("termination"),
-        "obs": digest(np.array(O)),
+        "end": info_log[-1].get("termination"),
+        "obs": digest(np.array(obs_log)),
         "rewards": digest(Rw),
         "flags": digest(F),
-        "infos": digest(I),
+        "infos": digest(info_log),
     }
 
 
@@ -110,21 +110,21 @@ def vector_run(env_id: str, policy: str) -> dict[str, Any]:
     ctrl = _lqr(env_id) if policy == "lqr" else None
     acts = random_actions(VECTOR_STEPS, (n, 1))
     obs, info = venv.reset(seed=SEEDS[0])
-    O, Rw, F, I = [obs], [], [], [info]
+    obs_log, Rw, F, info_log = [obs], [], [], [info]
     for t in range(VECTOR_STEPS):
         a = ctrl.predict(obs, deterministic=True)[0] if ctrl is not None else acts[t]
         obs, r, term, trunc, info = venv.step(a)
-        O.append(obs)
+        obs_log.append(obs)
         Rw.append(r)
         F.append((term, trunc))
-        I.append(info)
+        info_log.append(info)
     venv.close()
     return {
         "return": repr(float(np.sum(Rw))),
-        "obs": digest(np.array(O)),
+        "obs": digest(np.array(obs_log)),
         "rewards": digest(Rw),
         "flags": digest(F),
-        "infos": digest(I),
+        "infos": digest(info_log),
     }
 
 

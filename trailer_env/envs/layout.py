@@ -21,7 +21,7 @@ import math
 import re
 from enum import IntEnum
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
@@ -65,7 +65,8 @@ OBSERVATION: tuple[ObsSpec, ...] = (
 
 #: Entry numbers (rows of :data:`OBSERVATION`); an entry's index in the observation vector is
 #: ``obs_offsets(n_preview)[entry]`` (the first one for a preview entry).
-ObsEntry = IntEnum("ObsEntry", [(e.name.upper(), k) for k, e in enumerate(OBSERVATION)])  # type: ignore[misc]
+#: (a functional IntEnum: its members are generated, so type checkers see it as Any)
+ObsEntry: Any = cast(Any, IntEnum)("ObsEntry", [(e.name.upper(), k) for k, e in enumerate(OBSERVATION)])
 N_OBS_ENTRIES = len(OBSERVATION)
 
 
