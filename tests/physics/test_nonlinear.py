@@ -718,3 +718,22 @@ def test_lock_triggered_events_are_labelled_by_the_locked_axle():
     assert jk.classify(err, tractor, trailer, locked_axle="trailer") is Event.TRAILER_SWING
     assert jk.classify(err, trailer, tractor, locked_axle="drive") is Event.TRACTOR_JACKKNIFE
     assert jk.classify(err, trailer, tractor) is Event.TRAILER_SWING
+
+
+def test_yaw_moment_input_linearises_to_the_linear_models_column():
+    """Finite-difference input Jacobian of the nonlinear plant w.r.t. the tractor yaw moment
+    equals the linear model's yaw-moment column (straight running, any tyre: a pure moment
+    does not depend on the slip)."""
+    from trailer_env.physics import linear
+
+    for tyre in (TyreModel.LINEAR, TyreModel.FIALA):
+        P = nl.plant_vector(THESIS_MACK, nl.PlantConfig(tyre=tyre.name.lower()))
+        x = nl.straight_state(20.0)
+        h = 1e3  # N m: the response is linear in the moment
+        up, um = nl.make_input(yaw_moment=h), nl.make_input(yaw_moment=-h)
+        col = (nl.derivatives(x, up, P, tyre) - nl.derivatives(x, um, P, tyre)) / (2 * h)
+        idx = [NLState.V, NLState.R1, NLState.R2, NLState.PSI]
+        _, B = linear.lane_model(THESIS_MACK, 20.0, 0.05, yaw_moment=True)
+        want = B[2:6, linear.LaneInput.YAW_MOMENT]
+        np.testing.assert_allclose(col[idx], want, rtol=1e-9, atol=1e-15)
+        assert col[NLState.U] == 0.0  # speed held: no longitudinal effect of a pure moment

@@ -20,7 +20,7 @@ import numpy as np
 from trailer_env.envs.layout import HISTORY, N_C, N_LANE, N_NL, N_R, C, Lin, Nl, ObsEntry, R, Termination
 from trailer_env.physics._jitable import HAVE_NUMBA, jitable
 from trailer_env.physics.jackknife import articulation_limit_exceeded, slip_limit_exceeded
-from trailer_env.physics.nonlinear import NLInput
+from trailer_env.physics.nonlinear import N_INPUT, NLInput
 from trailer_env.physics.sim import curvature_row, rk4_row
 
 
@@ -137,7 +137,7 @@ def advance_linear(k, r, cmd, wind, work):
 def advance_nonlinear(k, r, cmd, wind, braking, work):
     """RK4 sub-steps of the nonlinear model, inputs held; sets ``ay[r]``."""
     c = k.c
-    uin = work[5, :6]
+    uin = work[5, :N_INPUT]
     uin[NLInput.DELTA_CMD] = cmd
     for j in range(NLInput.BRAKE_FRONT, NLInput.BRAKE_TRAILER + 1):
         uin[j] = 0.0
@@ -145,6 +145,7 @@ def advance_nonlinear(k, r, cmd, wind, braking, work):
         uin[int(k.brake[r, 2])] = k.brake[r, 3]
     uin[NLInput.WIND] = wind
     uin[NLInput.HOLD] = 0.0 if braking else 1.0
+    uin[NLInput.YAW_MOMENT] = 0.0
     k.ay[r] = rk4_row(
         k.nl[r], uin, k.P[r], k.K[r], c[C.DS], c[C.DT], int(c[C.NSUB]), int(c[C.TYRE]), work[:5]
     )

@@ -21,7 +21,7 @@ and ``udot = 0``; with ``hold = 0`` the speed is a state decelerated by the tyre
 See ``docs/nonlinear.md`` for the derivation, the assumptions and the sources.
 
 State (:class:`NLState`) ``[X, Y, theta1, psi, u, v, r1, r2, delta]``; input (:class:`NLInput`)
-``[delta_cmd, brake_front, brake_drive, brake_trailer, wind_force, hold]``.  Per-vehicle
+``[delta_cmd, brake_front, brake_drive, brake_trailer, wind_force, hold, yaw_moment]``.  Per-vehicle
 constants are packed into a flat vector (:class:`PIdx`, :func:`plant_vector`) so that one
 vectorised right-hand side serves a single vehicle and a batch of differently loaded ones.
 """
@@ -64,6 +64,7 @@ class NLInput(IntEnum):
     BRAKE_TRAILER = 3  #: same, trailer axle
     WIND = 4  #: lateral force on the trailer at its centre of pressure, trailer axes [N]
     HOLD = 5  #: 1: ideal propulsion holds the speed; 0: speed free (coasting/braking)
+    YAW_MOMENT = 6  #: yaw moment on the tractor [N m] (differential braking), + counter-clockwise
 
 
 N_STATE = len(NLState)
@@ -252,6 +253,7 @@ def _accelerations(
     bt,
     fw,
     hold,
+    mz,
     m1,
     I1,
     a,
@@ -273,6 +275,9 @@ def _accelerations(
 ):
     """``(udot, vdot, r1dot, r2dot)`` from Kane's equations ``M(psi) wdot = Q``.
 
+    ``mz`` is a yaw moment on the tractor (differential braking, :mod:`trailer_env.physics.brakes`):
+    a pure moment, it adds to the generalised force of ``r1`` only.
+
     The symmetric 3x3 system for ``(vdot, r1dot, r2dot)`` is solved by cofactors after the
     ``u`` row is eliminated (Schur complement); with ``hold = 1`` that row is dropped.
     """
@@ -287,7 +292,7 @@ def _accelerations(
     Bs = s * b2x + c * b2y
     Qu = F1x + c * F2x - s * F2y + m1 * v * r1 - m2 * (c * b2x - s * b2y)
     Qv = F1y + Fs - m1 * U * r1 - m2 * Bs
-    Qr1 = N1 - d * Fs + m2 * d * Bs
+    Qr1 = (N1 + mz) - d * Fs + m2 * d * Bs  # (N1 + 0.0 == N1: no yaw moment, same bits)
     Qr2 = N2 - e * F2y + m2 * e * b2y
     free = 1.0 - hold
     mt = m1 + m2
@@ -325,6 +330,7 @@ def plant_rhs(
     bt,
     fw,
     hold,
+    mz,
     m1,
     I1,
     a,
@@ -363,6 +369,7 @@ def plant_rhs(
         bt,
         fw,
         hold,
+        mz,
         m1,
         I1,
         a,
@@ -463,9 +470,9 @@ def straight_state(speed: float | np.ndarray, batch: tuple[int, ...] = ()) -> np
     return x
 
 
-def make_input(delta_cmd=0.0, brakes=(0.0, 0.0, 0.0), wind=0.0, hold=1.0) -> np.ndarray:
+def make_input(delta_cmd=0.0, brakes=(0.0, 0.0, 0.0), wind=0.0, hold=1.0, yaw_moment=0.0) -> np.ndarray:
     """Input vector (:class:`NLInput` order)."""
-    return np.array([delta_cmd, brakes[0], brakes[1], brakes[2], wind, hold], dtype=float)
+    return np.array([delta_cmd, brakes[0], brakes[1], brakes[2], wind, hold, yaw_moment], dtype=float)
 
 
 @dataclass(frozen=True)

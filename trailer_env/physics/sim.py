@@ -88,6 +88,7 @@ def rhs_row(z, u, p, krow, ds, tyre, out):
         u[NLInput.BRAKE_TRAILER],
         u[NLInput.WIND],
         u[NLInput.HOLD],
+        u[NLInput.YAW_MOMENT],
         p[PIdx.M1],
         p[PIdx.I1],
         p[PIdx.A],
