@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from trailer_env.envs.config import TrailerEnvConfig
-from trailer_env.envs.layout import obs_layout
+from trailer_env.envs.layout import action_index, neutral_action, obs_layout
 from trailer_env.physics.presets import get_preset
 
 __all__ = ["Controller", "ZeroController", "PDController", "make_controller", "CONTROLLERS"]
@@ -34,11 +34,19 @@ def _as_batch(observation: Any) -> tuple[np.ndarray, bool]:
 
 
 class Controller:
-    """Base class: subclasses implement :meth:`act` on a batch ``(n, n_obs)`` -> ``(n,)``."""
+    """Base class: subclasses implement :meth:`act` on a batch ``(n, n_obs)`` -> ``(n,)`` (the
+    steering channel) or ``(n, n_act)`` (every channel of the env's action space).
+
+    On ids with brake channels (v1) a steering controller leaves them at their neutral values
+    (:func:`trailer_env.envs.layout.neutral_action`: no yaw moment, no trailer braking, the
+    driver's pressure let through).
+    """
 
     def __init__(self, env_config: TrailerEnvConfig | None = None):
         self.config = env_config if env_config is not None else TrailerEnvConfig()
         self.idx = obs_layout(self.config)
+        self.action_index = action_index(self.config)
+        self.neutral = neutral_action(self.config).astype(np.float64)
 
     def act(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -46,15 +54,20 @@ class Controller:
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[np.ndarray, Any]:
-        """SB3 protocol: actions of shape ``(1,)`` or ``(n, 1)``, float32 in [-1, 1].
+        """SB3 protocol: actions of shape ``(n_act,)`` or ``(n, n_act)``, float32 in [-1, 1].
 
         ``state`` passes through.
         """
         obs, single = _as_batch(observation)
+        raw = self.act(obs)
+        if raw.ndim == 1:  # steering only: the other channels neutral
+            full = np.tile(self.neutral, (raw.shape[0], 1))
+            full[:, 0] = raw
+            raw = full
         # nan -> 0, +-inf -> +-1, the rest clipped to [-1, 1] (np.clip(np.nan_to_num(.)), cheaper)
-        a = np.minimum(np.maximum(self.act(obs), -1.0), 1.0)
+        a = np.minimum(np.maximum(raw, -1.0), 1.0)
         a[np.isnan(a)] = 0.0
-        a = a.astype(np.float32)[:, None]
+        a = a.astype(np.float32)
         return (a[0] if single else a), state
 
 

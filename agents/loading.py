@@ -23,8 +23,8 @@ SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models"
 CONTROLLER_NAMES = ("zero", "pd", "lqr", "ppo", "ppo_linear")
 
 
-def _env_config(env_id: str) -> TrailerEnvConfig:
-    env = gym.make(env_id)
+def _env_config(env_id: str, env_kwargs: dict[str, Any] | None = None) -> TrailerEnvConfig:
+    env = gym.make(env_id, **(env_kwargs or {}))
     try:
         return unwrapped(env).config
     finally:
@@ -86,7 +86,7 @@ def _residual_meta(model_path: Path) -> tuple[str, float] | None:
 SHIPPED_MODELS = {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo_linear": "ppo_linear"}
 
 
-def load_controller(name_or_path: str, env_id: str) -> Any:
+def load_controller(name_or_path: str, env_id: str, env_kwargs: dict[str, Any] | None = None) -> Any:
     """A ``predict`` object: ``zero``, ``pd``, ``lqr``, ``ppo`` (shipped model) or a PPO path.
 
     ``ppo`` (or ``ppo_nonlinear``) loads the main baseline ``agents/models/ppo_nonlinear.zip``,
@@ -94,10 +94,11 @@ def load_controller(name_or_path: str, env_id: str) -> Any:
     ``<name>.vecnormalize.pkl`` and ``<name>.json`` (training arguments).  A path is a run
     directory of ``train.py`` (``model.zip`` and ``vecnormalize.pkl``) or a model ``.zip`` (with
     an optional sibling ``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl``).  Unusable files
-    raise ``ValueError`` naming the file.
+    raise ``ValueError`` naming the file.  ``env_kwargs``: settings of the env the controller
+    will drive (e.g. ``actuation="steer"`` on a v1 id), as passed to ``gym.make``.
     """
     key = str(name_or_path).strip()
-    cfg = _env_config(env_id)
+    cfg = _env_config(env_id, env_kwargs)
     if key.lower() in ("zero", "pd"):
         return make_controller(key.lower(), cfg)
     if key.lower() == "lqr":

@@ -80,7 +80,12 @@ N_X = len(LaneState)
 
 
 def nominal_vehicle(preset: str = "thesis-mack") -> VehicleParams:
-    """The design vehicle: the preset with its maximum payload spread over the whole deck."""
+    """The design vehicle: a thesis preset with its maximum payload spread over the whole deck,
+    or a truck (v1) at its nominal load (:func:`trailer_env.physics.truck.nominal`)."""
+    from trailer_env.physics import truck as trk
+
+    if preset in trk.TRUCKS:
+        return trk.nominal(trk.TRUCKS[preset])
     full = get_preset(preset)
     return trailer_with_payload(full, full_uniform_payload(full))
 

@@ -38,8 +38,9 @@ from trailer_env.physics.linear import critical_speed
 from trailer_env.physics.payload import Payload, max_payload, trailer_with_payload
 from trailer_env.physics.presets import get_preset
 
-LINEAR, NONLINEAR = trailer_env.ENV_IDS
-TEST_SEED_BASE = {LINEAR: 20_000_000, NONLINEAR: 20_000_000}
+LINEAR, NONLINEAR = trailer_env.V0_IDS
+LINEAR_V1, NONLINEAR_V1 = trailer_env.V1_IDS
+TEST_SEED_BASE = {env_id: 20_000_000 for env_id in trailer_env.ENV_IDS}
 MAX_TEST_EPISODES = 1_000_000
 #: every other controller is also compared with this one episode by episode (``vs_lqr``)
 PAIRED_REFERENCE = "lqr"
@@ -246,5 +247,8 @@ SCENARIOS: dict[str, Scenario] = {
 
 
 def scenario_names(env_id: str) -> list[str]:
-    """The scenarios that apply to ``env_id`` (braking needs the nonlinear model)."""
+    """The scenarios that apply to ``env_id`` (braking needs the nonlinear model; these five are
+    written for the thesis vehicle of the v0 ids)."""
+    if env_id in trailer_env.V1_IDS:
+        return []
     return [n for n, s in SCENARIOS.items() if not (s.nonlinear_only and env_id == LINEAR)]

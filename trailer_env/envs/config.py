@@ -22,7 +22,15 @@ OPTION_KEYS = (
     "psi0",  # initial lateral offset [m], heading error [rad], articulation [rad]
     "gust",  # (start [s], duration [s], peak force [N]) or None
     "brake",  # (start [s], duration [s], axle in {"front","drive","trailer"}, demand) or None
+    "payload_cg",  # [m] cg of the load behind the kingpin (draws="stratified": with payload_mass, _length)
 )
+
+#: Choices of the settings that select a behaviour (v0 is the first of each).
+DRAWS = ("uniform", "stratified")
+ACTUATIONS = ("steer", "brakes")
+BRAKE_MODELS = ("instant", "pneumatic")
+LANE_REWARDS = ("tractor", "worse")
+ARTICULATION_REFERENCES = ("kinematic", "steady")
 
 
 def _f(default: Any, unit: str, lo: float, hi: float, doc: str) -> Any:
@@ -111,6 +119,61 @@ class TrailerEnvConfig:
     w_steer_rate: float = _f(1.0, "-", 0.0, 100.0, "penalty on (action change)^2")
     jackknife_penalty: float = _f(100.0, "-", 0.0, 1e4, "terminal penalty: jackknife or spin-out")
     departure_penalty: float = _f(50.0, "-", 0.0, 1e4, "terminal penalty: lane departure")
+    # --- the v1 task (defaults: v0 behaviour; docs/env.md "Version history") -------------------
+    draws: str = _choice(
+        "uniform", DRAWS, "episode draws: v0's uniform ranges, or v1's classes (envs/episode.py)"
+    )
+    actuation: str = _choice(
+        "steer",
+        ACTUATIONS,
+        "action channels: steer only, or steer + yaw_moment + trailer_brake + brake_release",
+    )
+    brake_model: str = _choice(
+        "instant", BRAKE_MODELS, "braking: v0's instant demand, or pneumatic pressures (physics/brakes.py)"
+    )
+    observe_brakes: bool = _other(False, "-", "bool", "observation adds the brake entries (v1)")
+    lane_reward: str = _choice(
+        "tractor", LANE_REWARDS, "lane term on the tractor cg, or on the worse of tractor and trailer axle"
+    )
+    articulation_reference: str = _choice(
+        "kinematic",
+        ARTICULATION_REFERENCES,
+        "articulation-growth term against the kinematic, or the speed-dependent steady articulation",
+    )
+    w_progress: float = _f(0.0, "-", 0.0, 100.0, "reward per step times speed / episode speed (v1)")
+    w_brake: float = _f(0.0, "-", 0.0, 100.0, "penalty on the squared brake channels (v1)")
+    cost_articulation: float = _f(
+        math.radians(10.0), "rad", 0.0, 1.0, "info['cost'] = 1 beyond this |articulation error|"
+    )
+    cost_lane_fraction: float = _f(
+        0.75, "-", 0.0, 1.0, "info['cost'] = 1 beyond this share of lane_limit (worse axle)"
+    )
+    brake_tau: float = _f(0.2, "s", 0.01, 2.0, "pneumatic brake lag (brake_model='pneumatic')")
+    load_class_probs: tuple[float, ...] = _other(
+        (0.2, 0.25, 0.4, 0.15), "-", "4 probabilities summing to 1", "empty, light, normal, rear loads"
+    )
+    light_payload_max: float = _f(5000.0, "kg", 0.0, 1e5, "largest light payload")
+    normal_cg_range: tuple[float, float] = _f(
+        (5.5, 8.5), "m", -5.0, 30.0, "cg of light and normal loads behind the kingpin"
+    )
+    rear_cg_range: tuple[float, float] = _f(
+        (12.5, 14.5), "m", -5.0, 30.0, "cg of rear loads behind the kingpin"
+    )
+    rear_payload_range: tuple[float, float] = _f((5000.0, 21000.0), "kg", 0.0, 1e5, "mass of rear loads")
+    mu_classes: tuple[float, ...] = _other(
+        (0.8, 0.5, 0.25, 0.1), "-", "4 values in [0.05, 1.5]", "friction of dry, wet, snow, ice"
+    )
+    mu_class_probs: tuple[float, ...] = _other(
+        (0.35, 0.3, 0.2, 0.15), "-", "4 probabilities summing to 1", "chance of each friction class"
+    )
+    mu_jitter: float = _f(0.1, "-", 0.0, 0.5, "friction multiplied by 1 +- this (uniform)")
+    sway_speed_factor_range: tuple[float, float] = _f(
+        (1.05, 1.25), "-", 1.0, 3.0, "rear loads run at this multiple of their sway critical speed"
+    )
+    brake_in_bend_probability: float = _f(0.6, "-", 0.0, 1.0, "chance a braking event starts at a bend")
+    lock_probability: float = _f(0.5, "-", 0.0, 1.0, "chance a braking event locks an axle group")
+    articulation_bias_max: float = _f(0.0, "rad", 0.0, 0.2, "sensor bias drawn in +- this per episode")
+    steady_margin: float = _f(0.2, "m", 0.0, 5.0, "bends keep steady offtracking within lane_limit - this")
     backend: str = _choice("auto", ("auto", "numba", "numpy"), "step kernels: compiled, or the Python path")
 
     def __post_init__(self) -> None:
@@ -121,9 +184,35 @@ class TrailerEnvConfig:
         if self.backend not in ("auto", "numba", "numpy"):
             raise ValueError(f"backend={self.backend!r}; choose 'auto', 'numba' or 'numpy'")
         from trailer_env.physics.presets import PRESETS
+        from trailer_env.physics.truck import TRUCKS
 
-        if self.preset not in PRESETS:
-            raise ValueError(f"preset={self.preset!r}; choose one of {sorted(PRESETS)}")
+        if self.preset not in PRESETS and self.preset not in TRUCKS:
+            raise ValueError(f"preset={self.preset!r}; choose one of {sorted(PRESETS) + sorted(TRUCKS)}")
+        for f in dataclasses.fields(self):
+            if "choices" in f.metadata and getattr(self, f.name) not in f.metadata["choices"]:
+                raise ValueError(
+                    f"TrailerEnvConfig.{f.name}={getattr(self, f.name)!r}; choose one of {list(f.metadata['choices'])}"
+                )
+        for name in ("load_class_probs", "mu_class_probs"):
+            probs = getattr(self, name)
+            if (
+                len(probs) != 4
+                or not all(isinstance(q, (int, float)) and 0.0 <= q <= 1.0 for q in probs)
+                or abs(sum(probs) - 1.0) > 1e-9
+            ):
+                raise ValueError(f"TrailerEnvConfig.{name}={probs!r} must be 4 probabilities summing to 1")
+        if len(self.mu_classes) != 4 or not all(
+            isinstance(m, (int, float)) and 0.05 <= m <= 1.5 for m in self.mu_classes
+        ):
+            raise ValueError(
+                f"TrailerEnvConfig.mu_classes={self.mu_classes!r} must be 4 values in [0.05, 1.5]"
+            )
+        if self.draws == "stratified" and self.preset not in TRUCKS:
+            raise ValueError(
+                f"draws='stratified' needs a truck preset ({sorted(TRUCKS)}); preset={self.preset!r} is a thesis one"
+            )
+        if self.draws == "stratified" and self.brake_model != "pneumatic":
+            raise ValueError("draws='stratified' brakes with pressures: set brake_model='pneumatic'")
         for f in dataclasses.fields(self):
             if "range" not in f.metadata:
                 continue
@@ -142,6 +231,20 @@ class TrailerEnvConfig:
         if not self.preview_times or any(t < 0 or t > 10 for t in self.preview_times):
             raise ValueError(f"preview_times={self.preview_times!r} must be non-empty, each in [0, 10] s")
 
+    @property
+    def v1_features(self) -> bool:
+        """Does any v1 setting differ from v0's (then the v1 info keys are reported)?"""
+        return (
+            self.draws != "uniform"
+            or self.actuation != "steer"
+            or self.brake_model != "instant"
+            or self.observe_brakes
+            or self.lane_reward != "tractor"
+            or self.articulation_reference != "kinematic"
+            or self.w_progress > 0.0
+            or self.w_brake > 0.0
+        )
+
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> TrailerEnvConfig:
         """Build from keyword arguments, rejecting unknown names with the list of valid ones."""
@@ -151,3 +254,34 @@ class TrailerEnvConfig:
             raise ValueError(f"unknown setting(s) {unknown}; valid settings: {sorted(names)}")
         conv: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
         return cls(**conv)
+
+
+#: [m] lane-departure limit of v1 on an axle centre: the 2.59 m wide van's edge 0.5 m over the
+#: line of a 3.65 m lane (US Interstate lane width): 3.65/2 - 2.59/2 + 0.5
+V1_LANE_LIMIT = 0.5 * 3.65 - 0.5 * 2.59 + 0.5
+
+#: The registered settings of the v1 ids (everything else: the field defaults, which are v0's).
+V1_SETTINGS: dict[str, Any] = {
+    "preset": "us-5axle-53ft-van",
+    "tyre": "fiala",
+    "load_dependent_stiffness": False,  # the truck's tyre law gives every axle's stiffness
+    "draws": "stratified",
+    "actuation": "brakes",
+    "brake_model": "pneumatic",
+    "observe_brakes": True,
+    "lane_reward": "worse",
+    "articulation_reference": "steady",
+    "w_progress": 0.5,
+    "w_brake": 0.05,
+    "preview_times": (0.0, 0.5, 1.0, 2.0, 3.0, 4.0, 6.0),
+    "articulation_noise": math.radians(0.5),
+    "articulation_bias_max": math.radians(1.0),
+    "lane_limit": V1_LANE_LIMIT,
+    "speed_range": (15.0, 30.0),
+    "kappa_max": 1.0 / 250.0,
+    "brake_probability": 0.7,
+    "lock_probability": 0.6,
+    "brake_demand_range": (0.2, 0.6),
+    "brake_duration_range": (2.0, 5.0),
+    "brake_trailer_share": 0.35,
+}

@@ -16,6 +16,7 @@ import numpy as np
 
 from trailer_env.envs import kernels
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
+from trailer_env.envs import episode as v1draw
 from trailer_env.envs.layout import (
     HISTORY,
     LIN_STATE,
@@ -26,16 +27,21 @@ from trailer_env.envs.layout import (
     NL_STATE,
     STEP_INFO,
     TERMINATION_NAMES,
+    V1_STEP_INFO,
     C,
     Lin,
     Nl,
     R,
     Termination,
+    action_index,
     obs_bounds,
     obs_offsets,
 )
 from trailer_env.physics import jackknife as jk
 from trailer_env.physics._jitable import HAVE_NUMBA
+from trailer_env.physics import steady
+from trailer_env.physics import truck as trk
+from trailer_env.physics.brakes import LOCK_PRESSURE, lag_factor
 from trailer_env.physics.linear import discretize, lane_model
 from trailer_env.physics.nonlinear import NLInput, PIdx, PlantConfig, plant_vector
 from trailer_env.physics.params import G, VehicleParams
@@ -45,6 +51,7 @@ from trailer_env.physics.road import constant_curvature, random_curvature
 from trailer_env.physics.tyres import tyre_model
 
 ROAD_MARGIN = 150.0  #: [m] road beyond the longest episode (preview and braking)
+LOCK_WINDOW = 30  #: steps (3 s) before an event in which a locked axle group labels it
 _EVENT_NAMES = {int(e): name for e, name in jk.EVENT_NAMES.items()}  #: by integer code
 _BRAKE_AXLES = {"front": NLInput.BRAKE_FRONT, "drive": NLInput.BRAKE_DRIVE, "trailer": NLInput.BRAKE_TRAILER}
 
@@ -82,8 +89,12 @@ class BatchCore:
         self.cfg = cfg
         self.n = int(num_envs)
         self.max_steps = max_steps
-        self.full = get_preset(cfg.preset)
+        self.truck = trk.TRUCKS.get(cfg.preset)  #: the v1 vehicle (None: a thesis preset)
+        self.full = trk.nominal(self.truck) if self.truck is not None else get_preset(cfg.preset)
         self.linear = cfg.model == "linear"
+        self.v1 = cfg.draws == "stratified"
+        self.n_act = len(action_index(cfg))
+        n_in = 4 if cfg.actuation == "brakes" or cfg.brake_model == "pneumatic" else 3
         self.tyre = int(tyre_model(cfg.tyre if not self.linear else "linear"))
         self.plant_cfg = PlantConfig(
             tyre=cfg.tyre,
@@ -93,6 +104,8 @@ class BatchCore:
             load_dependent_stiffness=cfg.load_dependent_stiffness,
             fz_ref=self.full.axle_loads,
         )
+        if self.truck is not None:  # stiffness from the truck's tyre law at each episode's loads
+            self.plant_cfg = self.plant_cfg.replace(load_dependent_stiffness=False, fz_ref=None)
         horizon = (max_steps or 300) * cfg.dt
         length = cfg.speed_range[1] * horizon + ROAD_MARGIN + cfg.speed_range[1] * max(cfg.preview_times)
         self.n_grid = int(math.ceil(length / cfg.road_ds)) + 2
@@ -117,21 +130,26 @@ class BatchCore:
         self.arrays = kernels.Arrays(
             lin=self.lin,
             nl=self.nl,
-            act=np.zeros(n),
-            prev_a=np.zeros(n),
+            act=np.zeros((n, self.n_act)),
+            prev_a=np.zeros((n, self.n_act)),
             prev_art=np.zeros(n),
             t=np.zeros(n, dtype=np.int64),
             ay=np.zeros(n),
+            ax=np.zeros(n),
             gust=np.zeros((n, 3)),
             brake=np.zeros((n, 4)),
+            drv=np.zeros((n, 5)),
+            brk=np.zeros((n, 4)),
+            bias=np.full(n, cfg.articulation_bias),
+            psi_q=np.zeros(n),
             P=np.zeros((n, len(PIdx))),
             K=np.zeros((n, self.n_grid)),
             Ad=np.zeros((n, 7, 7)),
-            Bd=np.zeros((n, 7, 3)),
+            Bd=np.zeros((n, 7, n_in)),
             Arow=np.zeros((n, 7)),
-            Brow=np.zeros((n, 3)),
+            Brow=np.zeros((n, n_in)),
             speed0=np.zeros(n),
-            hist=np.zeros((n, HISTORY, 3)),
+            hist=np.zeros((n, HISTORY, 4)),
             hist_len=np.zeros(n, dtype=np.int64),
             noise=self._zero_noise,
             c=self._constants(),
@@ -151,6 +169,8 @@ class BatchCore:
         self._kern = kernels.batch_kernel(n, self.use_numba)
         self._args = tuple(self.arrays)  #: the kernel's arguments (a plain tuple unpacks fastest)
         self._act = a.act
+        #: (info key, result slot) of the step infos (v1 keys only with a v1 feature on)
+        self._step_info = tuple(STEP_INFO.items()) + (tuple(V1_STEP_INFO.items()) if cfg.v1_features else ())
         #: (info name, state column, or -1 for the constant speed) of the active model
         self._state_cols = (
             tuple((k, v) for k, v in LIN_STATE.items() if k != "s") + (("u", -1), ("s", int(Lin.S)))
@@ -185,6 +205,17 @@ class BatchCore:
             C.DS: cfg.road_ds,
             C.LINEAR: 1.0 if self.linear else 0.0,
             C.TYRE: self.tyre,
+            C.ACTUATION: 1.0 if cfg.actuation == "brakes" else 0.0,
+            C.PNEUMATIC: 1.0 if cfg.brake_model == "pneumatic" else 0.0,
+            C.OBS_BRAKES: 1.0 if cfg.observe_brakes else 0.0,
+            C.LANE_WORSE: 1.0 if cfg.lane_reward == "worse" else 0.0,
+            C.ART_STEADY: 1.0 if cfg.articulation_reference == "steady" else 0.0,
+            C.W_PROGRESS: cfg.w_progress,
+            C.W_BRAKE: cfg.w_brake,
+            C.COST_ART: cfg.cost_articulation,
+            C.COST_LANE: cfg.cost_lane_fraction,
+            C.BRAKE_ALPHA: lag_factor(cfg.dt, cfg.brake_tau),
+            C.TRACK: full.track_width,
         }
         assert set(values) == set(C)
         c = np.zeros(N_C)
@@ -225,6 +256,13 @@ class BatchCore:
         unknown = sorted(set(opts) - set(OPTION_KEYS))
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
+        if self.v1:
+            self._reset_v1(i, opts)
+            k = self.arrays._replace(noise=self._noise(np.array([i])))
+            self.arrays.prev_art[i] = kernels.observe(k, i, self.use_numba)
+            return
+        if "payload_cg" in opts:
+            raise ValueError("option payload_cg needs draws='stratified'; v0 takes payload_front")
         d = self._override(self.draw(self.rngs[i]), opts)
         self.K[i] = self._road(d, opts)
         self.params[i] = d.params
@@ -336,27 +374,110 @@ class BatchCore:
 
     def _init_state(self, i: int, d: EpisodeDraw) -> None:
         """Env ``i``'s model (plant vector, ZOH matrices), disturbances and initial state."""
-        cfg, p, a = self.cfg, d.params, self.arrays
+        a = self.arrays
         a.gust[i] = d.gust if d.gust_on else (0.0, 1.0, 0.0)
         b = d.brake
         a.brake[i] = (b[0], b[1], _BRAKE_AXLES[b[2]], b[3]) if d.brake_on else (0, 0, 0, 0)
+        self._init_plant(i, d.params, d.speed, d.mu, d.ey0, d.epsi0, d.psi0)
+
+    def _init_plant(
+        self, i: int, p: VehicleParams, speed: float, mu: float, ey0: float, epsi0: float, psi0: float
+    ) -> None:
+        """Env ``i``'s plant (vector, ZOH matrices) for vehicle ``p``, and its initial state."""
+        cfg, a = self.cfg, self.arrays
         self.z[i] = 0.0
         if self.linear:
-            A, B = lane_model(p, d.speed, cfg.steer_tau)
+            A, B = lane_model(p, speed, cfg.steer_tau, yaw_moment=a.Bd.shape[2] > 3)
             a.Ad[i], a.Bd[i] = discretize(A, B, cfg.dt)
             a.Arow[i], a.Brow[i] = A[Lin.V1], B[Lin.V1]
-            self.lin[i, [Lin.EY, Lin.EPSI, Lin.PSI]] = (d.ey0, d.epsi0, d.psi0)
-            a.P[i] = plant_vector(p, self.plant_cfg.replace(tyre="linear"), d.mu)
+            self.lin[i, [Lin.EY, Lin.EPSI, Lin.PSI]] = (ey0, epsi0, psi0)
+            a.P[i] = plant_vector(p, self.plant_cfg.replace(tyre="linear"), mu)
         else:
-            a.P[i] = plant_vector(p, self.plant_cfg, d.mu)
+            a.P[i] = plant_vector(p, self.plant_cfg, mu)
             z = self.nl[i]
-            z[Nl.Y], z[Nl.THETA1], z[Nl.PSI], z[Nl.U] = d.ey0, d.epsi0, d.psi0, d.speed
-            z[Nl.EY], z[Nl.EPSI] = d.ey0, d.epsi0
-        a.speed0[i] = d.speed
+            z[Nl.Y], z[Nl.THETA1], z[Nl.PSI], z[Nl.U] = ey0, epsi0, psi0, speed
+            z[Nl.EY], z[Nl.EPSI] = ey0, epsi0
+        a.speed0[i] = speed
         a.t[i] = 0
         a.prev_a[i] = 0.0
         a.ay[i] = 0.0
+        a.ax[i] = 0.0
+        a.brk[i] = 0.0
         a.hist_len[i] = 0
+
+    # ------------------------------------------------------------------------------ v1 reset
+    def _reset_v1(self, i: int, opts: dict[str, Any]) -> None:
+        """Draw env ``i``'s v1 episode (:func:`trailer_env.envs.episode.draw_episode`), apply the
+        reset options and set the arrays."""
+        cfg, a = self.cfg, self.arrays
+        assert self.truck is not None
+        horizon = (self.max_steps or 300) * cfg.dt
+        d = v1draw.draw_episode(self.rngs[i], cfg, self.truck, self.n_grid * cfg.road_ds, horizon)
+        info = d.info()
+        speed = _opt_float(opts, "speed", d.speed, 1.0, 45.0, "m/s")
+        mu = _opt_float(opts, "mu", d.mu, 0.05, 1.5, "-")
+        vehicle, load = d.vehicle, d.payload
+        if any(k in opts for k in ("payload_mass", "payload_cg", "payload_length", "payload_front")):
+            if "payload_front" in opts:
+                raise ValueError(
+                    "option payload_front is v0's; draws='stratified' takes payload_cg (m behind the kingpin)"
+                )
+            load = trk.Payload(
+                _opt_float(opts, "payload_mass", load.mass, 0.0, self.truck.trailer.max_payload, "kg"),
+                _opt_float(opts, "payload_cg", load.cg, -5.0, 30.0, "m"),
+                _opt_float(opts, "payload_length", load.length, 1e-3, self.truck.trailer.deck_length, "m"),
+            )
+            vehicle = trk.loaded_vehicle(self.truck, load)
+            info.update(
+                payload_mass=load.mass, payload_cg=load.cg, payload_length=load.length,
+                trailer_mass=vehicle.m2, trailer_e=vehicle.e, trailer_h=vehicle.h, trailer_I2=vehicle.I2,
+            )  # fmt: skip
+        road = d.road
+        if "road" in opts or "curvature" in opts or "kappa_max" in opts:
+            road = self._road_option(opts, d.road_seed, speed, mu)
+        ey0 = _opt_float(opts, "ey0", d.ey0, *cfg.ey0_range, "m") if "ey0" in opts else d.ey0
+        epsi0 = _opt_float(opts, "epsi0", d.epsi0, -0.5, 0.5, "rad")
+        psi0 = _opt_float(opts, "psi0", d.psi0, -0.5, 0.5, "rad")
+        gust = _gust_option(opts["gust"]) if "gust" in opts else d.gust
+        brake = d.brake
+        drv = (0.0, 0.0, 0.0, 0.0, 0.0) if brake is None else (brake.start, brake.duration, *brake.pressure)
+        if "brake" in opts:
+            drv = _brake_option(opts["brake"])
+            info["brake"] = None if drv[1] == 0.0 else {"start": drv[0], "duration": drv[1],
+                                                        "pressure": drv[2:], "lock_axle": None, "in_bend": None}  # fmt: skip
+        info.update(speed=speed, mu=mu, gust=gust)
+        self.K[i] = road[: self.n_grid]
+        self.params[i] = vehicle
+        a.gust[i] = gust if gust is not None else (0.0, 1.0, 0.0)
+        a.brake[i] = 0.0
+        a.drv[i] = drv
+        a.bias[i] = d.articulation_bias
+        a.psi_q[i] = steady_articulation_coefficient(vehicle, self.l_eff)
+        self._init_plant(i, vehicle, speed, mu, ey0, epsi0, psi0)
+        self.episode[i] = info
+        for key, arr in self.episode_arrays.items():
+            val = info[key]
+            arr[i] = np.nan if val is None else val
+
+    def _road_option(self, opts: dict[str, Any], seed: int, speed: float, mu: float) -> np.ndarray:
+        """The road of the options ``road``, ``curvature`` or ``kappa_max`` (checked)."""
+        cfg = self.cfg
+        if "road" in opts:
+            road = np.asarray(opts["road"], dtype=float)
+            if road.ndim != 1 or road.size < 2 or not np.all(np.isfinite(road)):
+                raise ValueError("option road must be a 1-D finite array of curvature samples [1/m]")
+            if np.abs(road).max() > 0.05:
+                raise ValueError(
+                    f"option road has |curvature| {np.abs(road).max():g} 1/m; allowed up to 0.05"
+                )
+            K = np.full(self.n_grid, road[-1])
+            K[: min(road.size, self.n_grid)] = road[: self.n_grid]
+            return K
+        if "curvature" in opts:
+            kappa = _opt_float(opts, "curvature", 0.0, -0.05, 0.05, "1/m")
+            return constant_curvature(self.n_grid * cfg.road_ds, cfg.road_ds, kappa, 30.0)[: self.n_grid]
+        kmax = _opt_float(opts, "kappa_max", 0.0, 0.0, 0.05, "1/m")
+        return random_curvature(np.random.default_rng(seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax)
 
     # ------------------------------------------------------------------------------ helpers
     def _noise(self, idx: np.ndarray) -> np.ndarray:
@@ -404,7 +525,7 @@ class BatchCore:
             self.cls[i] = self._end_class(int(i), int(reason[i]))
         return self.last_obs, res[:, R.REWARD], terminated
 
-    def step_one(self, action: float) -> tuple[float, bool]:
+    def step_one(self, action: float | np.ndarray) -> tuple[float, bool]:
         """:meth:`step` for a batch of one (the single env): ``(reward, terminated)``."""
         self._act[0] = action
         self._run()
@@ -422,7 +543,7 @@ class BatchCore:
     def step_info(self) -> dict[str, np.ndarray]:
         """Per-step info arrays of the last :meth:`step` (vector env convention)."""
         res = self.res
-        info = {key: res[:, slot].copy() for key, slot in STEP_INFO.items()}
+        info = {key: res[:, slot].copy() for key, slot in self._step_info}
         info["termination"] = res[:, R.TERMINATION].astype(np.int64)
         info["braking"] = res[:, R.BRAKING] > 0.5
         info["jackknife_class"] = self.cls.copy()
@@ -433,7 +554,9 @@ class BatchCore:
         n = int(min(self.hist_len[i], HISTORY))
         order = (np.arange(n) + (self.hist_len[i] - n)) % HISTORY
         h = self.hist[i, order]
-        return jk.classify(h[:, 0], h[:, 1], h[:, 2])
+        bits = h[-LOCK_WINDOW:, 3].astype(np.int64)  # locked axle groups over the last seconds
+        locked = "drive" if np.any(bits & 2) else ("trailer" if np.any(bits & 4) else None)
+        return jk.classify(h[:, 0], h[:, 1], h[:, 2], locked_axle=locked)
 
     def info_one(self, i: int, stepped: bool) -> dict[str, Any]:
         """The info dict of env ``i`` (single env convention), after reset or after a step."""
@@ -442,12 +565,12 @@ class BatchCore:
         st = {name: (z[col] if col >= 0 else speed) for name, col in self._state_cols}
         info: dict[str, Any] = {
             "state": st,
-            "episode_draw": dict(self.episode[i]),
+            "episode_draw": _fresh(self.episode[i]) if self.v1 else dict(self.episode[i]),
             "t": float(self.t[i]) * self.cfg.dt,
         }
         if stepped:
             res = self.res[i].tolist()  # a list: index look-ups cost less than array ones
-            for key, slot in _STEP_INFO:
+            for key, slot in self._step_info:
                 info[key] = res[slot]
             info["termination"] = TERMINATION_NAMES[int(res[_TERMINATION])]
             info["braking"] = res[_BRAKING] > 0.5
@@ -456,4 +579,70 @@ class BatchCore:
 
 
 _TERMINATION, _BRAKING, _REWARD = int(R.TERMINATION), int(R.BRAKING), int(R.REWARD)
-_STEP_INFO = tuple(STEP_INFO.items())
+
+
+def _opt_float(opts: dict[str, Any], key: str, default: float, lo: float, hi: float, unit: str) -> float:
+    """Reset option ``key`` as a float in ``[lo, hi]`` (``default`` when absent)."""
+    if key not in opts:
+        return float(default)
+    v = opts[key]
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"option {key}={v!r} must be a number in [{lo:g}, {hi:g}] {unit}") from None
+    if not (math.isfinite(x) and lo <= x <= hi):
+        raise ValueError(f"option {key}={v!r} must be a finite number in [{lo:g}, {hi:g}] {unit}")
+    return x
+
+
+def _gust_option(g: Any) -> tuple[float, float, float] | None:
+    """``gust`` option: ``None`` or ``(start [s], duration [s], peak force [N])``."""
+    if g is None:
+        return None
+    if not isinstance(g, (tuple, list)) or len(g) != 3:
+        raise ValueError(f"option gust={g!r} must be None or (start [s], duration [s], peak force [N])")
+    start, dur, force = (float(x) for x in g)
+    if not (math.isfinite(start) and start >= 0 and math.isfinite(dur) and dur > 0 and abs(force) <= 2e5):
+        raise ValueError(f"option gust={g!r}: start >= 0 s, duration > 0 s, |force| <= 2e5 N")
+    return start, dur, force
+
+
+def _brake_option(b: Any) -> tuple[float, float, float, float, float]:
+    """``brake`` option of the pneumatic model: ``None``, ``(start, duration, axle, demand)``
+    (the named axle group braked with ``demand``, 1 = a panic application beyond lock-up) or
+    ``(start, duration, (p_front, p_drive, p_trailer))`` (target pressures, 1 = lock-up)."""
+    if b is None:
+        return (0.0, 0.0, 0.0, 0.0, 0.0)
+    if not isinstance(b, (tuple, list)) or len(b) not in (3, 4):
+        raise ValueError(
+            f"option brake={b!r} must be None, (start, duration, axle, demand) or (start, duration, (pf, pd, pt))"
+        )
+    start, dur = float(b[0]), float(b[1])
+    if not (math.isfinite(start) and start >= 0 and math.isfinite(dur) and dur > 0):
+        raise ValueError(f"option brake={b!r}: start must be >= 0 s and duration > 0 s")
+    if len(b) == 4:
+        axle, demand = b[2], float(b[3])
+        if axle not in v1draw.AXLE_GROUPS:
+            raise ValueError(f"option brake axle {axle!r}; choose one of {list(v1draw.AXLE_GROUPS)}")
+        if not (math.isfinite(demand) and 0.0 <= demand <= 1.0):
+            raise ValueError(f"option brake demand {demand!r} must be in [0, 1] (1 = lock)")
+        p = [0.0, 0.0, 0.0]
+        p[v1draw.AXLE_GROUPS.index(axle)] = LOCK_PRESSURE if demand >= 1.0 else demand
+        return (start, dur, p[0], p[1], p[2])
+    pressures = tuple(float(x) for x in b[2])
+    if len(pressures) != 3 or not all(math.isfinite(x) and 0.0 <= x <= 2.0 for x in pressures):
+        raise ValueError(f"option brake pressures {b[2]!r} must be three numbers in [0, 2] (1 = lock-up)")
+    return (start, dur, *pressures)
+
+
+def steady_articulation_coefficient(p: VehicleParams, l_eff: float, speed: float = 20.0) -> float:
+    """``q`` of the linear model's steady articulation ``psi_ss = (-l_eff + q U^2) kappa``
+    (exactly quadratic in the speed: the slip angles grow with ``U^2 kappa``)."""
+    kappa = 1e-3
+    s = steady.steady_turn(p, speed, kappa)
+    return (s.articulation / kappa + l_eff) / (speed * speed)
+
+
+def _fresh(d: dict[str, Any]) -> dict[str, Any]:
+    """A copy of a draw record with its nested dicts copied too (infos never share objects)."""
+    return {k: (dict(v) if isinstance(v, dict) else v) for k, v in d.items()}

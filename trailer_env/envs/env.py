@@ -13,7 +13,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import BatchCore
-from trailer_env.envs.layout import TERMINATION_NAMES, obs_bounds, obs_layout, observation_table
+from trailer_env.envs.layout import (
+    TERMINATION_NAMES,
+    action_index,
+    neutral_action,
+    obs_bounds,
+    obs_layout,
+    observation_table,
+)
 
 
 def _make_config(config: TrailerEnvConfig | None, kwargs: dict[str, Any]) -> TrailerEnvConfig:
@@ -24,19 +31,26 @@ def _make_config(config: TrailerEnvConfig | None, kwargs: dict[str, Any]) -> Tra
     return config if config is not None else TrailerEnvConfig.from_kwargs(**kwargs)
 
 
-def _single_action(action: Any) -> float:
-    """The single env's action as a float, validated like :func:`_check_action`."""
-    if type(action) is np.ndarray and action.shape == (1,):  # fast path
-        v = float(action[0])
-        if math.isfinite(v) and -1.0 - 1e-6 <= v <= 1.0 + 1e-6:
-            return v
-    return float(_check_action(action, (1,))[0])
+def _single_action(action: Any, n_act: int = 1) -> float | np.ndarray:
+    """The single env's action (a float for one channel), validated like :func:`_check_action`."""
+    if n_act == 1:
+        if type(action) is np.ndarray and action.shape == (1,):  # fast path
+            v = float(action[0])
+            if math.isfinite(v) and -1.0 - 1e-6 <= v <= 1.0 + 1e-6:
+                return v
+        return float(_check_action(action, (1,))[0])
+    return _check_action(action, (n_act,))
 
 
 def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
-    a = np.asarray(action, dtype=np.float64)
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"action {action!r} is not an array of numbers of shape {shape} in [-1, 1]"
+        ) from None
     if a.shape != shape:
-        raise ValueError(f"action has shape {a.shape}; expected {shape} (normalised steering in [-1, 1])")
+        raise ValueError(f"action has shape {a.shape}; expected {shape} (normalised channels in [-1, 1])")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"action {a.tolist()} contains NaN or inf; allowed range is [-1, 1]")
     if np.any(np.abs(a) > 1.0 + 1e-6):
@@ -113,7 +127,9 @@ class TractorTrailerEnv(gym.Env):
         self.core = BatchCore(self.config, 1)
         lo, hi = obs_bounds(self.config)
         self.observation_space = spaces.Box(lo, hi, dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self.action_index = action_index(self.config)  #: channel name -> action index
+        self.neutral_action = neutral_action(self.config)  #: steering centred, brakes to the driver
+        self.action_space = spaces.Box(-1.0, 1.0, (len(self.action_index),), dtype=np.float32)
         self.obs_index = obs_layout(self.config)
         self._ready = False
         self._renderer = None
@@ -130,7 +146,7 @@ class TractorTrailerEnv(gym.Env):
     def step(self, action: Any):
         if not self._ready:
             raise RuntimeError("step() called before reset() (or after the episode ended): call reset()")
-        reward, terminated = self.core.step_one(_single_action(action))
+        reward, terminated = self.core.step_one(_single_action(action, self.core.n_act))
         if terminated:
             self._ready = False
         if self.render_mode == "human":
@@ -193,11 +209,14 @@ class TractorTrailerVectorEnv(VectorEnv):
         self.core = BatchCore(self.config, self.num_envs, max_episode_steps)
         lo, hi = obs_bounds(self.config)
         self.single_observation_space = spaces.Box(lo, hi, dtype=np.float32)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self.action_index = action_index(self.config)
+        self.neutral_action = neutral_action(self.config)
+        n_act = len(self.action_index)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (n_act,), dtype=np.float32)
         self.observation_space = spaces.Box(
             np.tile(lo, (self.num_envs, 1)), np.tile(hi, (self.num_envs, 1)), dtype=np.float32
         )
-        self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, 1), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, n_act), dtype=np.float32)
         self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.config.dt)))
         self.obs_index = obs_layout(self.config)
         self._ready = False
@@ -217,7 +236,7 @@ class TractorTrailerVectorEnv(VectorEnv):
     def step(self, actions: Any):
         if not self._ready:
             raise RuntimeError("step() called before reset(): call reset()")
-        a = _check_action(actions, (self.num_envs, 1))[:, 0]
+        a = _check_action(actions, (self.num_envs, self.core.n_act))
         obs, reward, terminated = self.core.step(a)
         obs, reward, info = obs.copy(), reward.copy(), self.core.step_info()
         truncated = (

@@ -19,8 +19,9 @@ import numpy as np
 
 from trailer_env.envs.layout import HISTORY, N_C, N_LANE, N_NL, N_R, C, Lin, Nl, ObsEntry, R, Termination
 from trailer_env.physics._jitable import HAVE_NUMBA, jitable
+from trailer_env.physics.brakes import actuation, lag
 from trailer_env.physics.jackknife import articulation_limit_exceeded, slip_limit_exceeded
-from trailer_env.physics.nonlinear import N_INPUT, NLInput
+from trailer_env.physics.nonlinear import N_INPUT, NLInput, PIdx
 from trailer_env.physics.sim import curvature_row, rk4_row
 
 
@@ -43,21 +44,26 @@ class Arrays(NamedTuple):
 
     lin: np.ndarray  #: (N, N_LIN) linear model state (:class:`Lin`); (N, 0) on the nonlinear model
     nl: np.ndarray  #: (N, N_NL) nonlinear augmented state (:class:`Nl`); (N, 0) on the linear model
-    act: np.ndarray  #: (N,) actions of the step
-    prev_a: np.ndarray  #: (N,) previous actions
+    act: np.ndarray  #: (N, n_act) actions of the step (:func:`~trailer_env.envs.layout.action_index`)
+    prev_a: np.ndarray  #: (N, n_act) previous actions
     prev_art: np.ndarray  #: (N,) previous observed articulation error [rad]
     t: np.ndarray  #: (N,) int64 step counters
     ay: np.ndarray  #: (N,) tractor lateral acceleration [m/s^2]
+    ax: np.ndarray  #: (N,) longitudinal acceleration over the last step [m/s^2]
     gust: np.ndarray  #: (N, 3) start, duration, force
     brake: np.ndarray  #: (N, 4) start, duration, axle input index (1..3, 0: none), demand
+    drv: np.ndarray  #: (N, 5) driver's braking (pneumatic): start, duration, target pressures f, d, t
+    brk: np.ndarray  #: (N, 4) lagged pressures front, drive, trailer and yaw-moment command
+    bias: np.ndarray  #: (N,) hitch-angle sensor bias of the episode [rad]
+    psi_q: np.ndarray  #: (N,) steady articulation psi_ss = (-l_eff + psi_q u^2) kappa [s^2/m^2]
     P: np.ndarray  #: (N, N_PARAM) plant vectors
     K: np.ndarray  #: (N, G) road curvature grids
     Ad: np.ndarray  #: (N, 7, 7) linear ZOH transition
-    Bd: np.ndarray  #: (N, 7, 3) linear ZOH input matrix
+    Bd: np.ndarray  #: (N, 7, n_in) linear ZOH input matrix (n_in 4 with the yaw-moment input)
     Arow: np.ndarray  #: (N, 7) V1 row of the continuous linear model (accelerometer)
-    Brow: np.ndarray  #: (N, 3)
+    Brow: np.ndarray  #: (N, n_in)
     speed0: np.ndarray  #: (N,) episode speed [m/s]
-    hist: np.ndarray  #: (N, HISTORY, 3) psi_err, tractor and trailer heading errors
+    hist: np.ndarray  #: (N, HISTORY, 4) psi_err, tractor and trailer heading errors, locked bits
     hist_len: np.ndarray  #: (N,) int64
     noise: np.ndarray  #: (N, 2) sensor noise of this step (articulation, articulation rate)
     c: np.ndarray  #: (N_C,) task constants (:class:`C`)
@@ -92,7 +98,8 @@ def true_row(k, r):
 
 @stage
 def plant_inputs(k, r, a):
-    """``(cmd, wind, braking)``: steering command [rad], gust force [N], braking flag at step ``t[r]``."""
+    """``(cmd, wind, braking)``: steering command [rad], gust force [N], driver braking flag at
+    step ``t[r]`` (v0's instant event, or the pneumatic driver's event)."""
     c = k.c
     cmd = np.minimum(np.maximum(a, -1.0), 1.0) * c[C.STEER_CMD_MAX]
     time = k.t[r] * c[C.DT]
@@ -100,20 +107,55 @@ def plant_inputs(k, r, a):
     wind = 0.0
     if time >= g0 and time < g0 + gd:
         wind = gf * 0.5 * (1.0 - np.cos(2 * np.pi * (time - g0) / gd))  # 1-cos gust
+    if c[C.PNEUMATIC] > 0.5:
+        d0, dd = k.drv[r, 0], k.drv[r, 1]
+        return cmd, wind, dd > 0 and time >= d0 and time < d0 + dd
     b0, bd, ba = k.brake[r, 0], k.brake[r, 1], k.brake[r, 2]
     braking = ba > 0 and time >= b0 and time < b0 + bd
     return cmd, wind, braking
 
 
 @stage
-def advance_linear(k, r, cmd, wind, work):
-    """Exact zero-order hold of the linear model (order-fixed products); sets ``ay[r]``."""
+def brake_row(k, r, braking):
+    """Pneumatic brakes (:mod:`trailer_env.physics.brakes`): the targets from the driver's
+    pressures and the brake channels, one lag step, and the plant inputs they make:
+    ``(b_front, b_drive, b_trailer, yaw_moment, hold)``."""
+    c, brk, P = k.c, k.brk[r], k.P[r]
+    rel, tb, yaw = 1.0, 0.0, 0.0
+    if c[C.ACTUATION] > 0.5:
+        a = k.act[r]
+        yaw = np.minimum(np.maximum(a[1], -1.0), 1.0)
+        tb = np.minimum(np.maximum(a[2], 0.0), 1.0)
+        rel = np.minimum(np.maximum(1.0 + a[3], 0.0), 1.0)
+    tf, td, tt = 0.0, 0.0, 0.0
+    if braking:
+        tf, td, tt = k.drv[r, 2] * rel, k.drv[r, 3] * rel, k.drv[r, 4] * rel
+    tt = np.maximum(tt, tb)
+    alpha = c[C.BRAKE_ALPHA]
+    brk[0] = lag(brk[0], tf, alpha)
+    brk[1] = lag(brk[1], td, alpha)
+    brk[2] = lag(brk[2], tt, alpha)
+    brk[3] = lag(brk[3], yaw, alpha)
+    bf, br, bt, mz = actuation(
+        brk[0], brk[1], brk[2], brk[3], P[PIdx.FZF], P[PIdx.FZR], P[PIdx.MU], c[C.TRACK]
+    )
+    active = max(brk[0], brk[1], brk[2], abs(brk[3])) > 0.01
+    return bf, br, bt, mz, 0.0 if active else 1.0
+
+
+@stage
+def advance_linear(k, r, cmd, wind, mz, work):
+    """Exact zero-order hold of the linear model (order-fixed products); sets ``ay[r]``.
+    ``mz`` (yaw moment) enters when the model has that input column (v1)."""
     c, z, Ad, Bd, Arow, Brow = k.c, k.lin[r], k.Ad, k.Bd, k.Arow, k.Brow  # locals: no per-use unpacking
+    n_in = Bd.shape[2]
     cmd_sat = np.minimum(np.maximum(cmd, -c[C.STEER_MAX]), c[C.STEER_MAX])
-    uu = work[0, :3]
+    uu = work[0, :n_in]
     uu[0] = cmd_sat
     uu[1] = curvature_row(k.K[r], z[Lin.S], c[C.DS])
     uu[2] = wind
+    if n_in > 3:
+        uu[3] = mz
     old = work[1, :N_LANE]
     for j in range(N_LANE):
         old[j] = z[j]
@@ -121,31 +163,39 @@ def advance_linear(k, r, cmd, wind, work):
         acc = 0.0
         for j in range(N_LANE):
             acc += Ad[r, i, j] * old[j]
-        for j in range(3):
+        for j in range(n_in):
             acc += Bd[r, i, j] * uu[j]
         z[i] = acc
     acc = 0.0
     for j in range(N_LANE):
         acc += Arow[r, j] * z[j]
-    for j in range(3):
+    for j in range(n_in):
         acc += Brow[r, j] * uu[j]
     k.ay[r] = acc + k.speed0[r] * z[Lin.R1]
     z[Lin.S] += k.speed0[r] * c[C.DT]
 
 
 @stage
-def advance_nonlinear(k, r, cmd, wind, braking, work):
-    """RK4 sub-steps of the nonlinear model, inputs held; sets ``ay[r]``."""
+def advance_nonlinear(k, r, cmd, wind, braking, bf, br, bt, mz, hold, work):
+    """RK4 sub-steps of the nonlinear model, inputs held; sets ``ay[r]``.  Brakes: v0's instant
+    event (``braking``), or the pneumatic demands ``bf, br, bt``, yaw moment and ``hold``."""
     c = k.c
     uin = work[5, :N_INPUT]
     uin[NLInput.DELTA_CMD] = cmd
-    for j in range(NLInput.BRAKE_FRONT, NLInput.BRAKE_TRAILER + 1):
-        uin[j] = 0.0
-    if braking:
-        uin[int(k.brake[r, 2])] = k.brake[r, 3]
+    if c[C.PNEUMATIC] > 0.5:
+        uin[NLInput.BRAKE_FRONT] = bf
+        uin[NLInput.BRAKE_DRIVE] = br
+        uin[NLInput.BRAKE_TRAILER] = bt
+        uin[NLInput.HOLD] = hold
+        uin[NLInput.YAW_MOMENT] = mz
+    else:
+        for j in range(NLInput.BRAKE_FRONT, NLInput.BRAKE_TRAILER + 1):
+            uin[j] = 0.0
+        if braking:
+            uin[int(k.brake[r, 2])] = k.brake[r, 3]
+        uin[NLInput.HOLD] = 0.0 if braking else 1.0
+        uin[NLInput.YAW_MOMENT] = 0.0
     uin[NLInput.WIND] = wind
-    uin[NLInput.HOLD] = 0.0 if braking else 1.0
-    uin[NLInput.YAW_MOMENT] = 0.0
     k.ay[r] = rk4_row(
         k.nl[r], uin, k.P[r], k.K[r], c[C.DS], c[C.DT], int(c[C.NSUB]), int(c[C.TYRE]), work[:5]
     )
@@ -154,7 +204,8 @@ def advance_nonlinear(k, r, cmd, wind, braking, work):
 @stage
 def observe_row(k, r, work):
     """Write env ``r``'s observation into ``obs[r]`` (float32, clipped to the sensor ranges);
-    returns the observed articulation error ``|psi_obs - psi_ss(kappa_obs)|`` [rad]."""
+    returns the observed articulation error ``|psi_obs - psi_ss|`` [rad] against the steady
+    articulation of the observed curvature (kinematic, or at the observed speed: v1)."""
     c, at, obs, krow, prev_t, lo, hi = k.c, k.at, k.obs, k.K[r], k.prev_t, k.lo, k.hi
     ey, epsi, v, r1, r2, psi, delta, u, s = true_row(k, r)
     vals = work[6, : obs.shape[1]]
@@ -166,24 +217,61 @@ def observe_row(k, r, work):
     for j in range(prev_t.shape[0]):
         vals[at[ObsEntry.KAPPA] + j] = curvature_row(krow, s + u * prev_t[j], c[C.DS])
     vals[at[ObsEntry.DELTA]] = delta
-    vals[at[ObsEntry.PSI]] = psi + c[C.BIAS] + k.noise[r, 0]
+    vals[at[ObsEntry.PSI]] = psi + k.bias[r] + k.noise[r, 0]
     vals[at[ObsEntry.PSI_RATE]] = (r2 - r1) + k.noise[r, 1]
+    if c[C.OBS_BRAKES] > 0.5:
+        res = k.res[r]
+        on = res[R.BRAKING] > 0.5
+        vals[at[ObsEntry.DRIVER_BRAKE_FRONT]] = k.drv[r, 2] if on else 0.0
+        vals[at[ObsEntry.DRIVER_BRAKE_DRIVE]] = k.drv[r, 3] if on else 0.0
+        vals[at[ObsEntry.DRIVER_BRAKE_TRAILER]] = k.drv[r, 4] if on else 0.0
+        vals[at[ObsEntry.DRIVER_BRAKING]] = 1.0 if on else 0.0
+        vals[at[ObsEntry.BRAKE_USE_FRONT]] = res[R.BRAKE_USE_FRONT]
+        vals[at[ObsEntry.BRAKE_USE_DRIVE]] = res[R.BRAKE_USE_DRIVE]
+        vals[at[ObsEntry.BRAKE_USE_TRAILER]] = res[R.BRAKE_USE_TRAILER]
+        vals[at[ObsEntry.AX]] = k.ax[r]
     for j in range(vals.shape[0]):
         obs[r, j] = np.minimum(np.maximum(vals[j], lo[j]), hi[j])
-    psi_ss = -c[C.L_EFF] * np.float64(obs[r, at[ObsEntry.KAPPA]])
+    kappa_obs = np.float64(obs[r, at[ObsEntry.KAPPA]])
+    if c[C.ART_STEADY] > 0.5:
+        u_obs = np.float64(obs[r, at[ObsEntry.SPEED]])
+        psi_ss = (-c[C.L_EFF] + k.psi_q[r] * u_obs * u_obs) * kappa_obs
+    else:
+        psi_ss = -c[C.L_EFF] * kappa_obs
     return np.abs(np.float64(obs[r, at[ObsEntry.PSI]]) - psi_ss)
 
 
 @stage
-def reward_row(k, r, a, art_obs):
-    """``(r_lane, r_art, r_steer)``: the per-step reward terms, from the observation."""
+def reward_row(k, r, a, art_obs, toff):
+    """``(r_lane, r_art, r_steer)``: the per-step reward terms, from the observation (the
+    lane term on the worse of the observed offset and the trailer axle's with ``lane_reward="worse"``)."""
     c = k.c
     growth = np.maximum(art_obs - k.prev_art[r], 0.0)
     ey_obs = np.float64(k.obs[r, k.at[ObsEntry.EY]])
-    r_lane = c[C.W_LANE] * (1.0 - np.minimum((ey_obs / c[C.LANE_LIMIT]) ** 2, 1.0))
+    if c[C.LANE_WORSE] > 0.5:
+        dev = np.maximum(np.abs(ey_obs), np.abs(toff))
+        r_lane = c[C.W_LANE] * (1.0 - np.minimum((dev / c[C.LANE_LIMIT]) ** 2, 1.0))
+    else:
+        r_lane = c[C.W_LANE] * (1.0 - np.minimum((ey_obs / c[C.LANE_LIMIT]) ** 2, 1.0))
     r_art = -c[C.W_ART] * (growth * (180.0 / np.pi))
-    r_steer = -c[C.W_STEER] * a * a - c[C.W_RATE] * (a - k.prev_a[r]) ** 2
+    r_steer = -c[C.W_STEER] * a * a - c[C.W_RATE] * (a - k.prev_a[r, 0]) ** 2
     return r_lane, r_art, r_steer
+
+
+@stage
+def effort_row(k, r, u):
+    """``(r_progress, r_brake)``: progress ``w_progress u / u_0`` and the brake channels' effort
+    ``-w_brake (yaw^2 + trailer_brake^2 + (1 - release)^2)`` (v1)."""
+    c = k.c
+    r_prog = c[C.W_PROGRESS] * u / k.speed0[r]
+    r_brake = 0.0
+    if c[C.ACTUATION] > 0.5:
+        a = k.act[r]
+        yaw = np.minimum(np.maximum(a[1], -1.0), 1.0)
+        tb = np.minimum(np.maximum(a[2], 0.0), 1.0)
+        rel = np.minimum(np.maximum(1.0 + a[3], 0.0), 1.0)
+        r_brake = -c[C.W_BRAKE] * (yaw * yaw + tb * tb + (1.0 - rel) * (1.0 - rel))
+    return r_prog, r_brake
 
 
 @jitable
@@ -228,34 +316,47 @@ def terminate_row(k, r, ey, epsi, v, psi, u, kappa):
 
 
 @stage
-def history_row(k, r, art_err, epsi, psi):
-    """Append ``(psi - psi_ss, tractor heading error, trailer heading error)`` to the ring buffer."""
+def history_row(k, r, art_err, epsi, psi, locked):
+    """Append ``(psi - psi_ss, tractor heading error, trailer heading error, locked bits)`` to
+    the ring buffer."""
     slot = k.hist_len[r] % HISTORY
     k.hist[r, slot, 0] = art_err
     k.hist[r, slot, 1] = epsi
     k.hist[r, slot, 2] = epsi + psi
+    k.hist[r, slot, 3] = locked
     k.hist_len[r] += 1
 
 
 @stage
 def step_row(k, r, work):
     """One control step of env ``r`` (see module docstring); updates ``k``'s arrays in place."""
-    a = k.act[r]
+    c, res = k.c, k.res
+    a = k.act[r, 0]
     cmd, wind, braking = plant_inputs(k, r, a)
-    if k.c[C.LINEAR] > 0.5:
-        advance_linear(k, r, cmd, wind, work)
+    bf, br, bt, mz, hold = 0.0, 0.0, 0.0, 0.0, 1.0
+    if c[C.PNEUMATIC] > 0.5:
+        bf, br, bt, mz, hold = brake_row(k, r, braking)
+    res[r, R.BRAKING] = 1.0 if braking else 0.0
+    res[r, R.BRAKE_USE_FRONT] = bf
+    res[r, R.BRAKE_USE_DRIVE] = br
+    res[r, R.BRAKE_USE_TRAILER] = bt
+    u_before = k.speed0[r] if c[C.LINEAR] > 0.5 else k.nl[r, Nl.U]
+    if c[C.LINEAR] > 0.5:
+        advance_linear(k, r, cmd, wind, mz, work)
     else:
-        advance_nonlinear(k, r, cmd, wind, braking, work)
+        advance_nonlinear(k, r, cmd, wind, braking, bf, br, bt, mz, hold, work)
     k.t[r] += 1
-    art_obs = observe_row(k, r, work)
     ey, epsi, v, r1, r2, psi, delta, u, s = true_row(k, r)
-    kappa = curvature_row(k.K[r], s, k.c[C.DS])
-    r_lane, r_art, r_steer = reward_row(k, r, a, art_obs)
+    k.ax[r] = (u - u_before) / c[C.DT]
+    art_obs = observe_row(k, r, work)
+    kappa = curvature_row(k.K[r], s, c[C.DS])
     reason, r_term, toff, art_err = terminate_row(k, r, ey, epsi, v, psi, u, kappa)
-    history_row(k, r, art_err, epsi, psi)
-    k.prev_a[r] = a
+    r_lane, r_art, r_steer = reward_row(k, r, a, art_obs, toff)
+    locked = (1.0 if bf >= 1.0 else 0.0) + (2.0 if br >= 1.0 else 0.0) + (4.0 if bt >= 1.0 else 0.0)
+    history_row(k, r, art_err, epsi, psi, locked)
+    for j in range(k.act.shape[1]):
+        k.prev_a[r, j] = k.act[r, j]
     k.prev_art[r] = art_obs
-    res = k.res
     res[r, R.REWARD_LANE] = r_lane
     res[r, R.REWARD_ARTICULATION] = r_art
     res[r, R.REWARD_STEER] = r_steer
@@ -265,8 +366,18 @@ def step_row(k, r, work):
     res[r, R.ARTICULATION_ERROR] = art_err
     res[r, R.STEER_COMMAND] = cmd
     res[r, R.WIND_FORCE] = wind
-    res[r, R.BRAKING] = 1.0 if braking else 0.0
-    res[r, R.REWARD] = r_lane + r_art + r_steer + r_term
+    res[r, R.YAW_MOMENT] = mz
+    res[r, R.LOCKED] = locked
+    dev = np.maximum(np.abs(ey), np.abs(toff))
+    cost = np.abs(art_err) > c[C.COST_ART] or dev > c[C.COST_LANE] * c[C.LANE_LIMIT]
+    res[r, R.COST] = 1.0 if cost else 0.0
+    total = r_lane + r_art + r_steer + r_term
+    if c[C.PNEUMATIC] > 0.5 or c[C.ACTUATION] > 0.5 or c[C.W_PROGRESS] > 0.0:
+        r_prog, r_brake = effort_row(k, r, u)
+        res[r, R.REWARD_PROGRESS] = r_prog
+        res[r, R.REWARD_BRAKE] = r_brake
+        total = total + r_prog + r_brake
+    res[r, R.REWARD] = total
 
 
 # ------------------------------------------------------------------------------ kernels
@@ -291,12 +402,12 @@ def _build():  # pragma: no cover - compiled code is exercised through batch_ker
         # dispatcher's fast path; the structure is rebuilt inside, for free).
         @numba.njit(cache=True, parallel=parallel)
         def kernel(
-            lin, nl, act, prev_a, prev_art, t, ay, gust, brake, P, K, Ad, Bd, Arow, Brow,
-            speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
+            lin, nl, act, prev_a, prev_art, t, ay, ax, gust, brake, drv, brk, bias, psi_q, P, K, Ad,
+            Bd, Arow, Brow, speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
         ):  # fmt: skip
             k = Arrays(
-                lin, nl, act, prev_a, prev_art, t, ay, gust, brake, P, K, Ad, Bd, Arow, Brow,
-                speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
+                lin, nl, act, prev_a, prev_art, t, ay, ax, gust, brake, drv, brk, bias, psi_q, P, K, Ad,
+                Bd, Arow, Brow, speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
             )  # fmt: skip
             for r in rng(act.shape[0]):
                 work = work_buffer(obs.shape[1])

@@ -32,7 +32,8 @@ from trailer_env.physics.sim import Z
 
 # ------------------------------------------------------------------------------ observation
 class ObsSpec(NamedTuple):
-    """One observation entry; ``preview`` entries expand to ``name_k`` per preview time."""
+    """One observation entry; ``preview`` entries expand to ``name_k`` per preview time;
+    ``group="brakes"`` entries are present only with ``observe_brakes`` (v1)."""
 
     name: str
     unit: str
@@ -40,6 +41,7 @@ class ObsSpec(NamedTuple):
     high: float
     description: str
     preview: bool = False
+    group: str = "base"
 
 
 #: The observation entries, in order (bounds are float32 sensor ranges; values are clipped).
@@ -61,6 +63,46 @@ OBSERVATION: tuple[ObsSpec, ...] = (
         "articulation (hitch) angle, sensor with `articulation_noise`/`articulation_bias`",
     ),
     ObsSpec("psi_rate", "rad/s", -10.0, 10.0, "articulation rate, sensor with `articulation_rate_noise`"),
+    ObsSpec(
+        "driver_brake_front",
+        "-",
+        0.0,
+        2.0,
+        "driver's brake pressure target, steer axle (1 = lock-up)",
+        group="brakes",
+    ),
+    ObsSpec(
+        "driver_brake_drive", "-", 0.0, 2.0, "driver's brake pressure target, drive tandem", group="brakes"
+    ),
+    ObsSpec(
+        "driver_brake_trailer",
+        "-",
+        0.0,
+        2.0,
+        "driver's brake pressure target, trailer tandem",
+        group="brakes",
+    ),
+    ObsSpec("driver_braking", "-", 0.0, 1.0, "1 while the driver brakes, else 0", group="brakes"),
+    ObsSpec(
+        "brake_use_front",
+        "-",
+        0.0,
+        1.0,
+        "steer axle braking as a share of its friction (1: locked)",
+        group="brakes",
+    ),
+    ObsSpec(
+        "brake_use_drive", "-", 0.0, 1.0, "drive tandem braking as a share of its friction", group="brakes"
+    ),
+    ObsSpec(
+        "brake_use_trailer",
+        "-",
+        0.0,
+        1.0,
+        "trailer tandem braking as a share of its friction",
+        group="brakes",
+    ),
+    ObsSpec("ax", "m/s²", -20.0, 20.0, "longitudinal acceleration over the last step", group="brakes"),
 )
 
 #: Entry numbers (rows of :data:`OBSERVATION`); an entry's index in the observation vector is
@@ -74,10 +116,19 @@ def _n_preview(cfg: TrailerEnvConfig | int) -> int:
     return cfg if isinstance(cfg, int) else len(cfg.preview_times)
 
 
+def _present(e: ObsSpec, cfg: TrailerEnvConfig | int) -> bool:
+    """Is entry ``e`` part of the observation of ``cfg`` (a preview count: the base entries)?"""
+    return e.group == "base" or (not isinstance(cfg, int) and cfg.observe_brakes)
+
+
 def obs_offsets(cfg: TrailerEnvConfig | int) -> np.ndarray:
-    """Index of each entry of :data:`OBSERVATION` in the observation vector (int64)."""
+    """Index of each entry of :data:`OBSERVATION` in the observation vector (int64; -1 where
+    the entry is not part of this configuration's observation)."""
     n_prev, pos, out = _n_preview(cfg), 0, []
     for e in OBSERVATION:
+        if not _present(e, cfg):
+            out.append(-1)
+            continue
         out.append(pos)
         pos += n_prev if e.preview else 1
     return np.array(out, dtype=np.int64)
@@ -87,8 +138,52 @@ def _expanded(cfg: TrailerEnvConfig | int) -> list[tuple[str, ObsSpec]]:
     n_prev = _n_preview(cfg)
     out: list[tuple[str, ObsSpec]] = []
     for e in OBSERVATION:
-        out += [(f"{e.name}_{k}", e) for k in range(n_prev)] if e.preview else [(e.name, e)]
+        if _present(e, cfg):
+            out += [(f"{e.name}_{k}", e) for k in range(n_prev)] if e.preview else [(e.name, e)]
     return out
+
+
+# ------------------------------------------------------------------------------ actions
+class ActionSpec(NamedTuple):
+    """One action channel in ``[-1, 1]``; ``neutral`` is the value that leaves the truck alone."""
+
+    name: str
+    neutral: float
+    description: str
+    group: str = "base"
+
+
+#: The action channels, in order (``actuation="brakes"`` adds the ``brakes`` group, v1).
+ACTIONS: tuple[ActionSpec, ...] = (
+    ActionSpec("steer", 0.0, "road-wheel angle command, `steer_cmd_max` at +-1"),
+    ActionSpec(
+        "yaw_moment",
+        0.0,
+        "differential braking of the tractor: share of the one-side brake capacity, + yaws left",
+        "brakes",
+    ),
+    ActionSpec(
+        "trailer_brake", 0.0, "trailer tandem pressure max(a, 0) (1 = lock-up); a <= 0: none", "brakes"
+    ),
+    ActionSpec(
+        "brake_release",
+        0.0,
+        "share of the driver's pressure let through, min(1 + a, 1): a >= 0 all of it, -1 none",
+        "brakes",
+    ),
+)
+
+
+def action_index(cfg: TrailerEnvConfig) -> dict[str, int]:
+    """Index of every action channel of a configuration (``env.unwrapped.action_index``)."""
+    names = [a.name for a in ACTIONS if a.group == "base" or cfg.actuation == "brakes"]
+    return {n: k for k, n in enumerate(names)}
+
+
+def neutral_action(cfg: TrailerEnvConfig) -> np.ndarray:
+    """The action that leaves steering centred and the brakes to the driver (float32)."""
+    idx = action_index(cfg)
+    return np.array([a.neutral for a in ACTIONS if a.name in idx], dtype=np.float32)
 
 
 def obs_layout(cfg: TrailerEnvConfig | int) -> dict[str, int]:
@@ -164,6 +259,17 @@ class C(IntEnum):
     DS = 20
     LINEAR = 21
     TYRE = 22
+    ACTUATION = 23  #: 1: the brake channels act (actuation="brakes")
+    PNEUMATIC = 24  #: 1: brake pressures with lag (brake_model="pneumatic")
+    OBS_BRAKES = 25  #: 1: the brake observation entries are written
+    LANE_WORSE = 26  #: 1: lane term on the worse of tractor cg and trailer axle
+    ART_STEADY = 27  #: 1: articulation growth against the speed-dependent steady value
+    W_PROGRESS = 28
+    W_BRAKE = 29
+    COST_ART = 30
+    COST_LANE = 31
+    BRAKE_ALPHA = 32  #: 1 - exp(-dt / brake_tau)
+    TRACK = 33  #: [m] track width (differential braking acts at half of it)
 
 
 N_C = len(C)
@@ -196,12 +302,23 @@ class R(IntEnum):
     WIND_FORCE = 8
     BRAKING = 9  #: 1.0 while a braking event acts
     REWARD = 10
+    # v1 (reported in info only when a v1 feature is on: V1_STEP_INFO)
+    REWARD_PROGRESS = 11
+    REWARD_BRAKE = 12
+    COST = 13  #: 1.0 when the articulation error or the lane margin crossed its warning threshold
+    YAW_MOMENT = 14  #: [N m] applied on the tractor
+    BRAKE_USE_FRONT = 15  #: applied braking share of each axle group's friction (1: locked)
+    BRAKE_USE_DRIVE = 16
+    BRAKE_USE_TRAILER = 17
+    LOCKED = 18  #: bit 1: steer axle, 2: drive tandem, 4: trailer tandem locked
 
 
 N_R = len(R)
 #: Step info keys and their result slots (``termination`` is decoded by :class:`Termination`,
 #: ``braking`` is a flag); every slot but the total reward.
-STEP_INFO: dict[str, int] = {m.name.lower(): int(m) for m in R if m is not R.REWARD}
+STEP_INFO: dict[str, int] = {m.name.lower(): int(m) for m in R if m < R.REWARD}
+#: The step info keys the v1 features add (``cost`` is the Safety-Gymnasium-style safety cost).
+V1_STEP_INFO: dict[str, int] = {m.name.lower(): int(m) for m in R if m > R.REWARD}
 HISTORY = 200  #: steps of articulation history kept for the classification
 
 

@@ -103,8 +103,13 @@ PRESETS: dict[str, VehicleParams] = {p.name: p for p in (THESIS_MACK, THESIS_CAR
 
 
 def get_preset(name: str) -> VehicleParams:
-    """The preset called ``name``; a :class:`KeyError` lists the known names."""
-    try:
+    """The preset called ``name``: a thesis preset, or a truck of
+    :mod:`trailer_env.physics.truck` at its nominal load; a :class:`KeyError` lists the names."""
+    if name in PRESETS:
         return PRESETS[name]
-    except KeyError:
-        raise KeyError(f"unknown preset {name!r}; known presets: {', '.join(PRESETS)}") from None
+    from trailer_env.physics import truck
+
+    if name in truck.TRUCKS:
+        return truck.nominal(truck.TRUCKS[name])
+    known = ", ".join([*PRESETS, *truck.TRUCKS])
+    raise KeyError(f"unknown preset {name!r}; known presets: {known}")

@@ -358,3 +358,9 @@ def markdown_tables(truck: Truck = US_5AXLE_53FT_VAN) -> str:
 
 if __name__ == "__main__":
     print(markdown_tables(), end="")
+
+
+def nominal(truck: Truck) -> VehicleParams:
+    """The design load of controllers that cannot see the payload: half the maximum payload
+    spread uniformly over the deck (the geometry ``b, d, e + h`` does not depend on the load)."""
+    return loaded_vehicle(truck, uniform(truck, 0.5 * truck.trailer.max_payload))

@@ -1,0 +1,150 @@
+"""What a task exposes a controller to: how its episodes end under a reference controller.
+
+``python -m agents.exposure --env trailer_env/TractorTrailerNonlinear-v1 --controller lqr
+--episodes 1000`` runs the controller (steering only, ``actuation="steer"``, unless
+``--all-channels``) on the test seeds ``20_000_000 + k`` and prints the Markdown table of
+``docs/env.md`` ("Exposure"): the share of episodes that end in each way, with 95 % Wilson
+intervals, overall and per load class, friction class and braking event.
+
+Ways an episode ends (``outcome``):
+
+* ``jackknife`` / ``trailer_swing`` / ``sway``: the articulation limit, by its class;
+* ``spin_out``: the tractor's body slip limit;
+* ``unstable_departure``: a lane departure with the articulation error above
+  :data:`UNSTABLE_ARTICULATION` or an axle group locked at that moment (a swinging or
+  jackknifing trailer, or a sliding locked tandem, leaves the lane before the articulation
+  limit: the instability ended the episode);
+* ``offtracking_departure``: any other lane departure (slow offtracking or lane keeping);
+* ``stopped`` (braked below ``stop_speed``) and ``none`` (ran to the time limit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections import Counter
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import trailer_env  # noqa: F401  (registers the ids)
+
+UNSTABLE_ARTICULATION = math.radians(5.0)  #: [rad] articulation error that marks an unstable departure
+TEST_SEED_BASE = 20_000_000
+OUTCOMES = (
+    "none",
+    "jackknife",
+    "trailer_swing",
+    "sway",
+    "spin_out",
+    "unstable_departure",
+    "offtracking_departure",
+    "stopped",
+)
+INSTABILITY = ("jackknife", "trailer_swing", "sway", "spin_out", "unstable_departure")
+
+
+def outcome(info: dict[str, Any]) -> str:
+    """The way an episode ended, from its last single-env info (module docstring)."""
+    term = info["termination"]
+    if term == "jackknife":
+        cls = info["jackknife_class"]
+        return {"tractor_jackknife": "jackknife", "trailer_swing": "trailer_swing", "sway": "sway"}.get(
+            cls, "jackknife"
+        )
+    if term == "lane_departure":
+        unstable = abs(info["articulation_error"]) > UNSTABLE_ARTICULATION or info.get("locked", 0) > 0
+        return "unstable_departure" if unstable else "offtracking_departure"
+    return str(term)
+
+
+def run(
+    env_id: str, controller: Any, seeds: list[int], env_kwargs: dict[str, Any] | None = None
+) -> list[dict]:
+    """One episode per seed: ``[{seed, outcome, return, length, draw}]``."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    rows = []
+    try:
+        for s in seeds:
+            obs, info = env.reset(seed=s)
+            draw = info["episode_draw"]
+            ret, n = 0.0, 0
+            while True:
+                a, _ = controller.predict(obs, deterministic=True)
+                obs, r, term, trunc, info = env.step(a)
+                ret += float(r)
+                n += 1
+                if term or trunc:
+                    break
+            rows.append({"seed": s, "outcome": outcome(info), "return": ret, "length": n, "draw": draw})
+    finally:
+        env.close()
+    return rows
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion ``k / n``."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, mid - half), min(1.0, mid + half)
+
+
+def _brake_kind(draw: dict[str, Any]) -> str:
+    b = draw.get("brake")
+    if not b:
+        return "no braking"
+    lock = b.get("lock_axle")
+    where = "in a bend" if b.get("in_bend") else "on the road"
+    return f"{lock} lock {where}" if lock else f"braking {where}"
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown table: outcome shares overall and per group (module docstring)."""
+    groups: dict[str, list[dict]] = {"all episodes": rows}
+    for key, fn in (
+        ("load", lambda d: d["load_class"]),
+        ("friction", lambda d: d["mu_class"]),
+        ("braking", _brake_kind),
+    ):
+        for r in rows:
+            groups.setdefault(f"{key}: {fn(r['draw'])}", []).append(r)
+    head = "| episodes | n | instability % [95 % CI] | " + " | ".join(o for o in OUTCOMES) + " |"
+    lines = [head, "|" + "---|" * (3 + len(OUTCOMES))]
+    for name, rs in groups.items():
+        c = Counter(r["outcome"] for r in rs)
+        n = len(rs)
+        k = sum(c[o] for o in INSTABILITY)
+        lo, hi = wilson(k, n)
+        cells = " | ".join(f"{100 * c[o] / n:.1f}" for o in OUTCOMES)
+        lines.append(f"| {name} | {n} | {100 * k / n:.1f} [{100 * lo:.1f}, {100 * hi:.1f}] | {cells} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    from agents.loading import load_controller
+
+    ap = argparse.ArgumentParser(prog="python -m agents.exposure", description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default="trailer_env/TractorTrailerNonlinear-v1", choices=trailer_env.ENV_IDS)
+    ap.add_argument("--controller", default="lqr", help="zero, pd, lqr, esc, ppo or a model path")
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--all-channels", action="store_true", help="do not restrict the env to steering")
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error(f"--episodes {args.episodes} must be >= 1")
+    kwargs: dict[str, Any] = {}
+    if not args.all_channels and args.env in trailer_env.V1_IDS:
+        kwargs["actuation"] = "steer"
+    ctrl = load_controller(args.controller, args.env, env_kwargs=kwargs)
+    rows = run(args.env, ctrl, [TEST_SEED_BASE + k for k in range(args.episodes)], kwargs)
+    sys.stdout.write(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
