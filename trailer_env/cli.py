@@ -9,8 +9,9 @@ The ``trailer-env`` console script is :func:`agents.cli.main`: these subcommands
 ``bench``, ``evaluate`` and ``train``.  This package imports nothing from ``agents``;
 ``python -m trailer_env.cli`` runs the physics subcommands alone.
 
-Bad input (unknown preset, speeds that are not positive numbers, ...) gives a message on stderr
-naming the value and the allowed choices or range, and exit code 2, without a traceback.
+Bad input (unknown preset, speeds that are not positive numbers, ...) gives one line on stderr
+naming the value and the allowed choices or range (:class:`OneLineParser`), and exit code 2,
+without a traceback.
 """
 
 from __future__ import annotations
@@ -21,9 +22,17 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-from trailer_env.analysis.manoeuvres import MANOEUVRES, MAX_DURATION, MAX_SPEED, MAX_STEER, Trajectory
+from trailer_env.analysis.manoeuvres import (
+    ARTICULATION_MARKS_DEG,
+    MANOEUVRES,
+    MAX_DURATION,
+    MAX_SPEED,
+    MAX_STEER,
+    DivergedError,
+    Trajectory,
+)
 from trailer_env.physics import linear
 from trailer_env.physics.params import VehicleParams
 from trailer_env.physics.presets import PRESETS, get_preset
@@ -33,6 +42,17 @@ Handler = Callable[[argparse.Namespace], int]
 AddParser = Callable[[Any], argparse.ArgumentParser]  # argument: the ``add_subparsers`` object
 
 THESIS_INERTIA = {"tractor": 0.129, "trailer": 0.98}  #: [kg m^2] printed in thesis Ch. 5 / App. D
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line on stderr (``PROG CMD: error: ...``), exit 2.
+
+    Its subparsers are of the same class (``add_subparsers`` uses the parser's own class).
+    """
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``message`` on one line (pointing to ``--help``) and exit with code 2."""
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -217,8 +237,24 @@ def _simulate_linear(params: VehicleParams, args: argparse.Namespace) -> Traject
 #: ``--model`` name -> ``(params, args) -> Trajectory``; add a model by adding an entry here
 #: (its options, e.g. ``--tyre`` or ``--mu``, to :func:`add_simulate_parser`).
 def _simulate_nonlinear(params: VehicleParams, args: argparse.Namespace) -> Trajectory:
+    from trailer_env.analysis.nonlinear_manoeuvres import MAX_SPEED as NL_MAX_SPEED
     from trailer_env.analysis.nonlinear_manoeuvres import BrakingScenario, run_nonlinear_manoeuvre
+    from trailer_env.physics.nonlinear import PlantConfig
 
+    if args.speed > NL_MAX_SPEED:
+        raise ValueError(
+            f"speed {args.speed:g} m/s is out of range for the nonlinear model: "
+            f"allowed (0, {NL_MAX_SPEED:g}] m/s"
+        )
+    lock = math.degrees(PlantConfig().steer_max)
+    if abs(args.steer_deg) > lock:
+        adjusted = math.copysign(lock, args.steer_deg)
+        print(
+            f"{PROG} simulate: warning: steer angle {args.steer_deg:g} deg adjusted to {adjusted:g} deg "
+            f"(the nonlinear model's steering lock, allowed [-{lock:g}, {lock:g}] deg)",
+            file=sys.stderr,
+        )
+        args.steer_deg = adjusted
     braking = None
     if args.brake_axle is not None:
         braking = BrakingScenario(args.brake_axle, args.brake_time, args.brake_demand)
@@ -260,14 +296,28 @@ def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "simulate",
         help="simulate a manoeuvre; write trajectory.csv and .png",
-        description="Simulate a thesis manoeuvre (Appendix B) and write "
-        "DIR/trajectory.csv and DIR/trajectory.png.",
+        description="Simulate a thesis manoeuvre (Appendix B) and write DIR/trajectory.csv, "
+        "DIR/trajectory.png and DIR/summary.json.  Reports when |articulation| crossed 15 and 30 deg; "
+        "the linear model stops at its validity bound (|articulation| or tractor body slip 30 deg), "
+        "the nonlinear model reports its stability event (jackknife class) and its time.  A "
+        "non-finite state stops the run with exit code 1.",
     )
     _add_preset(p)
     p.add_argument("--model", default="linear", choices=list(SIMULATORS), help="vehicle model")
     p.add_argument("--manoeuvre", required=True, choices=list(MANOEUVRES))
-    p.add_argument("--speed", type=speed_arg, required=True, help="forward speed [m/s]")
-    p.add_argument("--steer-deg", type=steer_deg_arg, required=True, help="steer amplitude [deg], + left")
+    p.add_argument(
+        "--speed",
+        type=speed_arg,
+        required=True,
+        help=f"forward speed [m/s]: (0, {MAX_SPEED:g}] linear, (0, 40] nonlinear model",
+    )
+    p.add_argument(
+        "--steer-deg",
+        type=steer_deg_arg,
+        required=True,
+        help=f"steer amplitude [deg], + left, within +-{math.degrees(MAX_STEER):g}; the nonlinear model "
+        "adjusts a value beyond its 40 deg steering lock to the lock, with a warning on stderr",
+    )
     p.add_argument("--duration", type=duration_arg, default=10.0, help="simulated time [s]")
     p.add_argument("--dt", type=time_step_arg, default=0.01, help="output sample interval [s]")
     p.add_argument("--t0", type=duration_arg, default=None, help="start of the steer [s]")
@@ -305,6 +355,7 @@ def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run_simulate(args: argparse.Namespace) -> int:
     """Handler of ``simulate``."""
+    from trailer_env._io import atomic_write
     from trailer_env.analysis.manoeuvres import trajectory_to_csv
     from trailer_env.analysis.plotting import plot_trajectory
 
@@ -313,6 +364,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     csv_path = trajectory_to_csv(traj, args.out / "trajectory.csv")
     png_path = plot_trajectory(traj, args.out / "trajectory.png")
     s = traj.summary()
+    json_path = args.out / "summary.json"
+    atomic_write(json_path, json.dumps(_json_safe(s), indent=2, allow_nan=False) + "\n")
     print(
         f"{traj.preset} {traj.model}: {traj.manoeuvre} at {args.speed:g} m/s, steer {args.steer_deg:g} deg, "
         f"{s['duration_s']:g} s"
@@ -322,8 +375,22 @@ def run_simulate(args: argparse.Namespace) -> int:
         f"heading {s['final_heading_deg']:.4g} deg, "
         f"peak |articulation| {s['peak_articulation_deg']:.4g} deg"
     )
-    print(f"  wrote {csv_path}\n  wrote {png_path}")
+    crossings = ", ".join(
+        f"{level:g} deg " + _fmt_time(s[f"articulation_{level:g}deg_time_s"])
+        for level in ARTICULATION_MARKS_DEG
+    )
+    print(f"  |articulation| crossed {crossings}")
+    if traj.event:
+        when = "" if traj.event_time is None else f", its criterion met at {traj.event_time:.3f} s"
+        print(f"  stability event: {traj.event}{when}")
+    if traj.stop_reason:
+        print(f"  stopped: {traj.stop_reason}")
+    print(f"  wrote {csv_path}\n  wrote {png_path}\n  wrote {json_path}")
     return 0
+
+
+def _fmt_time(t: Any) -> str:
+    return "never" if t is None else f"at {t:.3f} s"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -431,7 +498,7 @@ def build_parser(subcommands: Sequence[tuple[str, AddParser]] | None = None) -> 
 
     :param subcommands: ``(name, add_parser)`` pairs, e.g. these and those of another package
     """
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog=PROG,
         description="Tractor-semitrailer dynamics (thesis model, corrected): analysis, manoeuvres, figures.",
     )
@@ -444,7 +511,8 @@ def build_parser(subcommands: Sequence[tuple[str, AddParser]] | None = None) -> 
 def main(
     argv: Sequence[str] | None = None, subcommands: Sequence[tuple[str, AddParser]] | None = None
 ) -> int:
-    """Run the CLI; return the exit code (2 for bad input, 1 if output cannot be written).
+    """Run the CLI; return the exit code (2 for bad input, 1 if output cannot be written or a
+    simulation diverged).
 
     :param argv: arguments without the program name (default: ``sys.argv[1:]``)
     :param subcommands: as in :func:`build_parser` (default: every registered one)
@@ -461,8 +529,11 @@ def main(
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(f"{PROG} {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    except DivergedError as exc:  # the model left its range: no output written
+        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # e.g. `trailer-env analyze --json | head`
-        sys.stdout = None  # type: ignore[assignment]  # no flush error at interpreter exit
+        sys.stdout = None  # no flush error at interpreter exit
         return 0
     except OSError as exc:  # cannot write the output directory or files
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)

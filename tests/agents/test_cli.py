@@ -122,6 +122,9 @@ def test_inertia_json(capsys):
     assert "0.129" in capsys.readouterr().out
 
 
+_NL = ["simulate", "--model", "nonlinear"]
+
+
 @pytest.mark.parametrize(
     "argv, words",
     [
@@ -141,6 +144,16 @@ def test_inertia_json(capsys):
             ["simulate", "--manoeuvre", "lane-change", "--speed", "5", "--steer-deg", "90", "--out", "x"],
             ["90", "[-45, 45]"],
         ),
+        (
+            [*_NL, "--manoeuvre", "lane-change", "--speed", "100", "--steer-deg", "1", "--out", "x"],
+            ["speed 100 m/s", "nonlinear model", "(0, 40] m/s"],
+        ),
+        (
+            [*_NL, "--manoeuvre", "lane-change", "--speed", "40.5", "--steer-deg", "1", "--out", "x"],
+            ["speed 40.5 m/s", "(0, 40] m/s"],
+        ),
+        (["simulate", "--speed", "5"], ["required", "--manoeuvre"]),
+        (["nope"], ["'nope'", "simulate"]),
     ],
 )
 def test_bad_input_exit_code_2(argv, words, capsys, tmp_path, monkeypatch):
@@ -149,7 +162,7 @@ def test_bad_input_exit_code_2(argv, words, capsys, tmp_path, monkeypatch):
     err = capsys.readouterr().err
     for w in words:
         assert w in err
-    assert "Traceback" not in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "x").exists()
 
 
@@ -268,3 +281,76 @@ def test_train_subcommand_calls_training_train(monkeypatch):
     assert isinstance(args, training.Args) and (args.seed, args.total_timesteps) == (3, 64)
     assert args.num_envs == training.Args.num_envs  # the other fields keep train.py's defaults
     assert cli.main(["train", "--seed", "x"]) == 2 and len(seen) == 1
+
+
+def _simulate(tmp_path, *argv):
+    return cli.main(["simulate", *argv, "--out", str(tmp_path)])
+
+
+def test_simulate_linear_above_critical_speed_stops_at_the_validity_bound(tmp_path, capsys):
+    """Once a hang in solve_ivp (30 m/s) or a 19,000 deg articulation (25 m/s) with exit 0."""
+    for speed in ("25", "30"):
+        rc = _simulate(
+            tmp_path, "--manoeuvre", "constant-turn", "--speed", speed, "--steer-deg", "1", "--duration", "30"
+        )
+        assert rc == 0
+        out = capsys.readouterr().out
+        assert "linear (small-angle) model is not valid beyond; integration stopped" in out
+        assert "|articulation| crossed 15 deg" in out
+        summary = _strict_json((tmp_path / "summary.json").read_text())
+        assert summary["duration_s"] < 30.0 and summary["peak_articulation_deg"] <= 30.0
+        assert "not valid beyond" in summary["stop_reason"]
+        assert {"articulation_15deg_time_s", "articulation_30deg_time_s"} <= set(summary)
+        data = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
+        assert np.all(np.isfinite(data)) and np.abs(np.degrees(data[:, 7])).max() <= 30.0 + 1e-9
+
+
+def test_simulate_nonlinear_readme_jackknife_reports_time_and_class(tmp_path, capsys):
+    argv = (
+        "--model nonlinear --tyre fiala --mu 0.3 --brake-axle drive --brake-time 3 --manoeuvre constant-turn"
+    )
+    rc = _simulate(tmp_path, *argv.split(), "--speed", "25", "--steer-deg", "1", "--duration", "8")
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "stability event: tractor_jackknife, its criterion met at 4.290 s" in out
+    assert "|articulation| crossed 15 deg at 3.749 s, 30 deg at 4.177 s" in out
+    summary = _strict_json((tmp_path / "summary.json").read_text())
+    assert summary["event"] == "tractor_jackknife" and summary["event_time_s"] == pytest.approx(4.29)
+    assert summary["articulation_30deg_time_s"] == pytest.approx(4.177, abs=1e-3)
+
+
+def test_simulate_nonlinear_steer_beyond_the_lock_is_adjusted_with_a_warning(tmp_path, capsys):
+    rc = _simulate(
+        tmp_path, "--model", "nonlinear", "--manoeuvre", "lane-change", "--speed", "10", "--steer-deg", "-45"
+    )
+    assert rc == 0
+    captured = capsys.readouterr()
+    assert captured.err.strip().splitlines() == [
+        "trailer-env simulate: warning: steer angle -45 deg adjusted to -40 deg "
+        "(the nonlinear model's steering lock, allowed [-40, 40] deg)"
+    ]
+    assert "steer -40 deg" in captured.out
+
+
+def test_simulate_non_finite_state_exit_1_one_line(tmp_path, capsys, monkeypatch):
+    from trailer_env.analysis import nonlinear_manoeuvres as nm
+
+    monkeypatch.setattr(nm, "rk4_step", lambda x, *a: x * np.nan)
+    rc = _simulate(
+        tmp_path / "o",
+        "--model",
+        "nonlinear",
+        "--manoeuvre",
+        "lane-change",
+        "--speed",
+        "10",
+        "--steer-deg",
+        "1",
+    )
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [
+        "trailer-env simulate: error: the nonlinear model's state became non-finite at t = 0.010 s "
+        "(speed 10 m/s, mu 0.8); simulation stopped"
+    ]
+    assert not (tmp_path / "o").exists()

@@ -10,6 +10,7 @@ import pytest
 from trailer_env.analysis.manoeuvres import (
     CSV_COLUMNS,
     Trajectory,
+    crossing_time,
     run_linear_manoeuvre,
     single_sine_steer,
     step_steer,
@@ -237,3 +238,38 @@ def test_dimensionless_groups_values_and_nan():
     assert math.isnan(car["C_t/F_zt"]) and math.isnan(car["I2/(m2 (e+h)^2)"])
     with pytest.raises(ValueError, match="U="):
         dimensionless_groups(MACK, 0.0)
+
+
+# --- validity bound of the linear model --------------------------------------------------------
+def test_linear_model_stops_at_its_validity_bound_above_the_critical_speed():
+    """30 m/s is above thesis-mack's critical speed: the run diverges and once hung solve_ivp."""
+    tr = run_linear_manoeuvre(MACK, "constant-turn", 30.0, math.radians(1.0), 30.0)
+    assert tr.t[-1] < 10.0
+    assert "not valid beyond" in tr.stop_reason and "body slip angle reached 30 deg" in tr.stop_reason
+    slip = np.degrees(np.arctan(np.abs(tr.states[:, LinState.V1]) / 30.0))
+    assert slip.max() == pytest.approx(30.0)
+    assert tr.summary()["peak_articulation_deg"] <= 30.0
+
+
+def test_linear_model_reports_articulation_crossings_and_stops_at_30_deg():
+    tr = run_linear_manoeuvre(MACK, "constant-turn", 28.0, math.radians(5.0), 30.0)
+    s = tr.summary()
+    assert "|articulation| reached 30 deg" in s["stop_reason"]
+    assert s["articulation_30deg_time_s"] == pytest.approx(tr.t[-1])
+    assert s["peak_articulation_deg"] == pytest.approx(30.0)
+    assert 0.0 < s["articulation_15deg_time_s"] < s["articulation_30deg_time_s"]
+    psi = np.degrees(np.abs(tr.articulation))
+    k = int(np.searchsorted(tr.t, s["articulation_15deg_time_s"]))
+    assert psi[k - 1] < 15.0 <= psi[k]
+
+
+def test_linear_model_below_the_critical_speed_runs_to_the_end():
+    s = run_linear_manoeuvre(MACK, "constant-turn", 15.0, math.radians(1.0), 30.0).summary()
+    assert s["duration_s"] == pytest.approx(30.0) and s["stop_reason"] == ""
+    assert s["articulation_15deg_time_s"] is None and s["articulation_30deg_time_s"] is None
+
+
+def test_crossing_time_interpolates():
+    assert crossing_time([0.0, 1.0, 2.0], [0.0, 1.0, 3.0], 2.0) == pytest.approx(1.5)
+    assert crossing_time([0.0, 1.0], [0.0, 1.0], 2.0) is None
+    assert crossing_time([0.0, 1.0], [5.0, 6.0], 2.0) == 0.0

@@ -28,7 +28,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -52,10 +52,27 @@ CSV_COLUMNS = (
     "articulation",
 )  #: header of :func:`trajectory_to_csv` (SI units, radians)
 
-MAX_SPEED = 100.0  #: [m/s] upper bound accepted for the forward speed
+MAX_SPEED = 100.0  #: [m/s] upper bound accepted for the forward speed (linear model)
 MAX_STEER = math.pi / 4  #: [rad] bound on |road-wheel angle| (45 deg, beyond any lock angle)
 MAX_DURATION = 3600.0  #: [s]
 RTOL, ATOL = 1e-9, 1e-12  #: solve_ivp tolerances
+
+#: [rad] validity bound of the linear model: :func:`run_linear_manoeuvre` stops the integration
+#: when ``|psi|`` reaches it.  The model linearises ``sin psi ~ psi`` and ``cos psi ~ 1`` in the
+#: hitch kinematics (at 30 deg ``cos psi`` is 0.87, a 13 % error) and keeps the tyres in their
+#: linear range; 30 deg is also the jackknife criterion's articulation-error limit
+#: (:class:`trailer_env.physics.jackknife.JackknifeCriteria`).  Above the critical speed the
+#: linear model diverges exponentially and without the bound would report meaningless angles.
+LINEAR_ARTICULATION_LIMIT = math.radians(30.0)
+#: [rad] the same bound on the tractor's body slip angle ``|atan(V1 / U)|`` (the model takes
+#: ``V1 << U``; 30 deg is the spin-out criterion's slip limit): above the critical speed the
+#: combination can spin out (the tractor yaws ever faster) with the articulation still small.
+LINEAR_SLIP_LIMIT = math.radians(30.0)
+ARTICULATION_MARKS_DEG = (15.0, 30.0)  #: [deg] |articulation| levels whose crossing times are reported
+
+
+class DivergedError(ArithmeticError):
+    """A simulation reached a non-finite state (the model left its range of validity)."""
 
 
 def _check(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False, unit: str = "") -> float:
@@ -199,6 +216,12 @@ class Trajectory:
     preset: str  #: name of the parameter set
     model: str  #: e.g. "linear"
     manoeuvre: str  #: one of :data:`MANOEUVRES`
+    #: why the simulation ended before the requested duration ("" if it did not)
+    stop_reason: str = ""
+    #: terminal stability event (:class:`trailer_env.physics.jackknife.Event` name, lower case)
+    #: when the model classifies one ("" if it does not, "none" if none happened)
+    event: str = ""
+    event_time: float | None = None  #: [s] time the event's terminal criterion was met
 
     def __post_init__(self) -> None:
         n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
@@ -235,8 +258,20 @@ class Trajectory:
         """Tractor yaw rate r1 [rad/s]."""
         return self.states[:, LinState.R1]
 
-    def summary(self) -> dict[str, float]:
-        """Headline numbers: final heading, peak |articulation|, final lateral offset, and more."""
+    def articulation_crossing(self, level_deg: float) -> float | None:
+        """First time [s] ``|articulation|`` reaches ``level_deg`` (linear interpolation), or None."""
+        return crossing_time(self.t, np.abs(self.articulation), math.radians(level_deg))
+
+    def summary(self) -> dict[str, float | str | None]:
+        """Headline numbers: final heading, peak |articulation|, final lateral offset, and more.
+
+        Also the times ``|articulation|`` crossed :data:`ARTICULATION_MARKS_DEG` (None: never),
+        the stop reason and the classified event (see the fields of the same names).
+        """
+        marks: dict[str, float | str | None] = {
+            f"articulation_{level:g}deg_time_s": self.articulation_crossing(level)
+            for level in ARTICULATION_MARKS_DEG
+        }
         return {
             "duration_s": float(self.t[-1] - self.t[0]),
             "final_heading_deg": math.degrees(float(self.theta1[-1])),
@@ -246,7 +281,28 @@ class Trajectory:
             "final_x_m": float(self.X[-1]),
             "final_y_m": float(self.Y[-1]),
             "final_trailer_offset_m": float(self.y_trailer[-1] - self.Y[-1]),
+            **marks,
+            "stop_reason": self.stop_reason,
+            "event": self.event,
+            "event_time_s": self.event_time,
         }
+
+
+def crossing_time(t: ArrayLike, values: ArrayLike, level: float) -> float | None:
+    """First time ``values`` reaches ``level`` (interpolated between samples), or None if never.
+
+    :param t: increasing sample times (n,) [s]
+    :param values: samples (n,)
+    :param level: the threshold
+    """
+    t, v = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
+    hit = np.flatnonzero(v >= level * (1.0 - 1e-12))  # a stop exactly at the level counts
+    if hit.size == 0:
+        return None
+    k = int(hit[0])
+    if k == 0 or v[k] == v[k - 1]:
+        return float(t[k])
+    return float(t[k - 1] + (level - v[k - 1]) / (v[k] - v[k - 1]) * (t[k] - t[k - 1]))
 
 
 def trajectory_from_states(
@@ -261,6 +317,7 @@ def trajectory_from_states(
     *,
     model: str,
     manoeuvre: str,
+    **extra: Any,
 ) -> Trajectory:
     """Build a :class:`Trajectory` from body states and the tractor's global pose (any model).
 
@@ -274,6 +331,7 @@ def trajectory_from_states(
     :param speed: forward speed [m/s], a float or (n,)
     :param model: model name recorded in the trajectory
     :param manoeuvre: manoeuvre name recorded in the trajectory
+    :param extra: the optional fields ``stop_reason``, ``event``, ``event_time``
     """
     states = np.asarray(states, dtype=float)
     psi = states[:, LinState.PSI]
@@ -295,6 +353,7 @@ def trajectory_from_states(
         preset=params.name,
         model=model,
         manoeuvre=manoeuvre,
+        **extra,
     )
 
 
@@ -313,6 +372,14 @@ def time_grid(duration: float, dt: float) -> np.ndarray:
     return np.arange(n + 1) * dt
 
 
+class Integrated(NamedTuple):
+    """Result of :func:`integrate_piecewise`."""
+
+    t: np.ndarray  #: (m,) the output times reached; with a stop, then the stop time
+    y: np.ndarray  #: (m, len(y0)) the states at ``t``
+    stop_time: float | None  #: [s] when ``stop_when`` reached zero (None: ran to the end)
+
+
 def integrate_piecewise(
     rhs: Callable[[float, np.ndarray, float], np.ndarray],
     y0: np.ndarray,
@@ -320,7 +387,8 @@ def integrate_piecewise(
     profile: SteerProfile,
     *,
     method: str = "DOP853",
-) -> np.ndarray:
+    stop_when: Callable[[float, np.ndarray], float] | None = None,
+) -> Integrated:
     """Integrate ``ydot = rhs(t, y, delta(t))`` over ``t_eval``, restarting at each breakpoint.
 
     The profile's jumps and kinks are integration boundaries, so no step straddles them; inside a
@@ -332,7 +400,10 @@ def integrate_piecewise(
     :param t_eval: increasing output times starting at the initial time
     :param profile: steer input
     :param method: a :func:`scipy.integrate.solve_ivp` method
-    :return: states at ``t_eval``, shape ``(len(t_eval), len(y0))``
+    :param stop_when: ``(t, y) -> g``, positive at ``y0``: the integration ends where ``g`` reaches
+        zero (a terminal :func:`~scipy.integrate.solve_ivp` event), the result then holds the
+        output times before it and the stop time with its state
+    :return: the output times reached, the states there and the stop time
     """
     t_eval = np.asarray(t_eval, dtype=float)
     t_start, t_end = float(t_eval[0]), float(t_eval[-1])
@@ -340,6 +411,14 @@ def integrate_piecewise(
     edges = [t_start, *sorted(b for b in set(profile.breakpoints) if t_start < b < t_end), t_end]
     out = np.empty((t_eval.size, np.size(y0)))
     y = np.array(y0, dtype=float)
+    events = None
+    if stop_when is not None:
+
+        def event(t: float, yy: np.ndarray) -> float:
+            return stop_when(t, yy)
+
+        event.terminal = True  # type: ignore[attr-defined]
+        events = [event]
     for k, (ta, tb) in enumerate(itertools.pairwise(edges)):
         last = k == len(edges) - 2
         mask = (t_eval >= ta) & ((t_eval <= tb) if last else (t_eval < tb))
@@ -352,13 +431,30 @@ def integrate_piecewise(
         if t_seg.size == 0 or t_seg[-1] < tb:
             t_seg = np.append(t_seg, tb)  # also report the segment's end state
         sol = solve_ivp(
-            seg_rhs, (ta, tb), y, method=method, t_eval=t_seg, rtol=RTOL, atol=ATOL, max_step=max_step
+            seg_rhs,
+            (ta, tb),
+            y,
+            method=method,
+            t_eval=t_seg,
+            rtol=RTOL,
+            atol=ATOL,
+            max_step=max_step,
+            events=events,
         )
         if not sol.success:
             raise RuntimeError(f"integration failed on [{ta:g}, {tb:g}] s: {sol.message}")
+        if sol.status == 1:  # the stop event
+            t_stop = float(sol.t_events[0][0])
+            n_before = int(np.count_nonzero(t_eval < t_stop))
+            n_seg = n_before - int(np.count_nonzero(t_eval < ta))
+            idx = np.flatnonzero(mask)[:n_seg]
+            out[idx] = sol.y.T[:n_seg]
+            t_out = np.append(t_eval[:n_before], t_stop)
+            y_out = np.vstack([out[:n_before], sol.y_events[0][0]])
+            return Integrated(t_out, y_out, t_stop)
         out[mask] = sol.y.T[: int(mask.sum())]
         y = sol.y[:, -1]
-    return out
+    return Integrated(t_eval, out, None)
 
 
 # Augmented state of the linear simulation: body states, then the global pose.
@@ -379,6 +475,11 @@ def run_linear_manoeuvre(
     Integrates ``xdot = A x + B delta(t)`` (thesis Eq. 3.2, :func:`~trailer_env.physics.linear.state_space`)
     augmented with the global pose: ``Xdot, Ydot`` from Eq. 3.3/3.4 and ``theta1dot = r1``.
     Starts at rest state zero (straight running), tractor cg at the origin heading +X.
+
+    The integration stops where ``|psi|`` reaches :data:`LINEAR_ARTICULATION_LIMIT` (30 deg)
+    or the tractor's body slip angle reaches :data:`LINEAR_SLIP_LIMIT` (30 deg), the model's
+    validity bounds (a terminal event, so a diverging run above the critical speed ends in
+    bounded time): the trajectory then ends at that time and its ``stop_reason`` says so.
 
     :param params: vehicle parameters
     :param manoeuvre: ``"constant-turn"`` or ``"lane-change"``
@@ -402,7 +503,25 @@ def run_linear_manoeuvre(
         dy[_TH] = x[LinState.R1]  # theta1dot = r1
         return dy
 
-    y = integrate_piecewise(rhs, np.zeros(len(LinState) + 3), t, profile)
+    def margins(y: np.ndarray) -> tuple[float, float]:
+        slip = math.atan(abs(float(y[LinState.V1])) / U)
+        return LINEAR_ARTICULATION_LIMIT - abs(float(y[LinState.PSI])), LINEAR_SLIP_LIMIT - slip
+
+    t, y, t_stop = integrate_piecewise(
+        rhs, np.zeros(len(LinState) + 3), t, profile, stop_when=lambda _t, y: min(margins(y))
+    )
+    stop_reason = ""
+    if t_stop is not None:
+        psi_margin, slip_margin = margins(y[-1])
+        what, limit = (
+            ("|articulation|", LINEAR_ARTICULATION_LIMIT)
+            if psi_margin <= slip_margin
+            else ("the tractor body slip angle", LINEAR_SLIP_LIMIT)
+        )
+        stop_reason = (
+            f"{what} reached {math.degrees(limit):g} deg at t = {t_stop:.3f} s: "
+            "the linear (small-angle) model is not valid beyond; integration stopped"
+        )
     return trajectory_from_states(
         params,
         t,
@@ -414,6 +533,7 @@ def run_linear_manoeuvre(
         U,
         model="linear",
         manoeuvre=manoeuvre,
+        stop_reason=stop_reason,
     )
 
 
