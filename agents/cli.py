@@ -376,7 +376,7 @@ def run_train(rest: Sequence[str]) -> int:
     from agents.training import parse_args, train
 
     try:
-        train(parse_args(list(rest)))
+        train(parse_args(list(rest), prog=f"{physics_cli.PROG} train"))
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else 0
     return 0

@@ -25,6 +25,7 @@ import ast
 import dataclasses
 import itertools
 import json
+import math
 import random
 import re
 import sys
@@ -97,7 +98,8 @@ class Args:
     exp_name: str = "ppo"
     """Experiment name, part of the run directory name."""
     device: str = "cpu"
-    """Torch device."""
+    """Torch device: cpu, cuda, cuda:N or auto (cuda if available, else cpu); cuda without a GPU
+    is an error, not a silent fall-back to the CPU."""
     checkpoint_freq: int = 100_000
     """Env steps between checkpoints (taken at the next rollout boundary)."""
     eval_episodes: int = 50
@@ -105,8 +107,129 @@ class Args:
     resume: str = ""
     """Run directory to resume: loads its newest checkpoint and continues to total_timesteps."""
 
+    def validate(self) -> Args:
+        """Check every field; raise ValueError naming the field, the value and what is allowed.
+
+        Called by :func:`parse_args` (``train.py`` and ``trailer-env train``, where the error
+        becomes one line on stderr and exit code 2) and by :func:`train`.
+
+        :return: ``self``
+        """
+        import trailer_env
+
+        if self.env_id not in trailer_env.ENV_IDS:
+            raise ValueError(
+                f"--env-id {self.env_id!r} is not a trailer-env id; "
+                f"choose one of {', '.join(trailer_env.ENV_IDS)}"
+            )
+        training_env_kwargs(self.env_kwargs)
+        for name, lo, hi in _INT_RANGES:
+            n = getattr(self, name)
+            if not lo <= n <= hi:
+                raise ValueError(f"{_flag(name)} {n} is out of range: allowed [{lo}, {hi}]")
+        for name, a, b, a_open in _FLOAT_RANGES:
+            x = getattr(self, name)
+            if not (math.isfinite(x) and (x > a if a_open else x >= a) and x <= b):
+                bracket = "(" if a_open else "["
+                raise ValueError(f"{_flag(name)} {x!r} is out of range: allowed {bracket}{a:g}, {b:g}]")
+        rollout = self.n_steps * self.num_envs
+        if self.batch_size > rollout or rollout % self.batch_size:
+            divisors = [d for d in range(2, rollout + 1) if rollout % d == 0]
+            hint = min(divisors, key=lambda d: abs(d - self.batch_size)) if divisors else None
+            raise ValueError(
+                f"--batch-size {self.batch_size} does not divide the rollout size n_steps * num_envs = "
+                f"{self.n_steps} * {self.num_envs} = {rollout} (the last minibatch would be truncated)"
+                + (f"; e.g. --batch-size {hint}" if hint else "")
+            )
+        parse_net_arch(self.net_arch)
+        from agents.residual import BASES
+
+        if self.residual not in BASES:
+            raise ValueError(f"--residual {self.residual!r}; choose one of {', '.join(BASES)}")
+        if not self.exp_name or "/" in self.exp_name or "\\" in self.exp_name:
+            raise ValueError(f"--exp-name {self.exp_name!r} must be a non-empty name without path separators")
+        if not self.out_dir:
+            raise ValueError("--out-dir must not be empty")
+        check_device(self.device)
+        if self.resume:
+            check_resume_dir(self.resume)
+        return self
+
 
 # ------------------------------------------------------------------------------- arguments
+#: ``(field, min, max)`` of the integer fields (seed: sub-env seeds seed * 1000 + i < 2**32)
+_INT_RANGES = (
+    ("total_timesteps", 1, 10**12),
+    ("num_envs", 1, 4096),
+    ("seed", 0, 4_294_966),
+    ("n_steps", 1, 1_000_000),
+    ("batch_size", 2, 10**9),
+    ("n_epochs", 1, 10_000),
+    ("checkpoint_freq", 1, 10**12),
+    ("eval_episodes", 1, 1_000_000),
+)
+#: ``(field, low, high, low end open)`` of the float fields
+_FLOAT_RANGES = (
+    ("learning_rate", 0.0, 1.0, True),
+    ("gamma", 0.0, 1.0, True),
+    ("gae_lambda", 0.0, 1.0, False),
+    ("clip_range", 0.0, 10.0, True),
+    ("ent_coef", 0.0, 10.0, False),
+    ("residual_scale", 0.0, 2.0, True),
+    ("log_std_init", -20.0, 2.0, False),
+    ("trailer_offset_weight", 0.0, 1e4, False),
+)
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def parse_net_arch(text: str) -> list[int]:
+    """``--net-arch`` as a list of hidden layer sizes (positive integers, comma separated)."""
+    items = [x.strip() for x in text.split(",")]
+    if not all(x.isdigit() and 0 < int(x) <= 65536 for x in items):
+        raise ValueError(
+            f"--net-arch {text!r}: expected comma-separated layer sizes in [1, 65536], e.g. 64,64"
+        )
+    return [int(x) for x in items]
+
+
+def check_device(device: str) -> None:
+    """ValueError unless ``device`` is ``auto`` or a torch device that exists here."""
+    if device == "auto":
+        return
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(
+            f"--device {device!r} is not a torch device; use cpu, cuda, cuda:N or auto"
+        ) from None
+    if dev.type == "cpu":
+        return
+    if dev.type != "cuda":
+        raise ValueError(f"--device {device!r}: only cpu, cuda, cuda:N or auto are supported")
+    if not torch.cuda.is_available():
+        raise ValueError(
+            f"--device {device!r}: no CUDA GPU available (this torch build: {torch.__version__}); use cpu"
+        )
+    if dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise ValueError(f"--device {device!r}: only {torch.cuda.device_count()} CUDA device(s)")
+
+
+def check_resume_dir(run_dir: str) -> None:
+    """ValueError unless ``run_dir`` is a run directory with args.json and a checkpoint."""
+    path = Path(run_dir)
+    if not (path / "args.json").is_file():
+        raise ValueError(f"--resume {run_dir!r} is not a run directory (no args.json in it)")
+    try:
+        latest_checkpoint(path / "checkpoints")
+    except FileNotFoundError as exc:
+        raise ValueError(f"--resume {run_dir!r}: {exc}") from None
+
+
 def _field_docs() -> dict[str, str]:
     """Docstrings written under the dataclass fields (for ``--help``)."""
     try:
@@ -136,11 +259,13 @@ def _str2bool(v: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected a boolean, got {v!r}")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """One ``--flag`` per :class:`Args` field, its docstring as the help."""
+def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
+    """One ``--flag`` per :class:`Args` field, its docstring as the help; errors are one line."""
+    from trailer_env.cli import OneLineParser
+
     docs = _field_docs()
-    p = argparse.ArgumentParser(
-        prog=PROG, description=DESCRIPTION, formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    p = OneLineParser(
+        prog=prog, description=DESCRIPTION, formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
     for f in dataclasses.fields(Args):
         flag = "--" + f.name.replace("_", "-")
@@ -163,12 +288,23 @@ _ZOO_KEYS = {"n_timesteps": "total_timesteps", "n_envs": "num_envs", "normalize"
 
 def apply_hyperparams_yaml(values: dict[str, Any], path: str, env_id: str) -> dict[str, Any]:
     """Overrides from an RL-Zoo hyperparameter file (section ``env_id``)."""
-    import yaml
+    import yaml  # type: ignore[import-untyped, unused-ignore]
 
-    with open(path) as fh:
-        data = yaml.safe_load(fh) or {}
+    try:
+        with open(path) as fh:
+            data = yaml.safe_load(fh) or {}
+    except OSError as exc:
+        raise ValueError(f"--hyperparams-yaml {path!r}: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(
+            f"--hyperparams-yaml {path!r} is not valid YAML: {' '.join(str(exc).split())}"
+        ) from None
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ValueError(f"--hyperparams-yaml {path!r}: expected sections (env id: hyperparameters)")
     if env_id not in data:
-        raise KeyError(f"{path}: no section for {env_id!r} (sections: {', '.join(map(str, data))})")
+        raise ValueError(
+            f"--hyperparams-yaml {path!r}: no section for {env_id!r} (sections: {', '.join(map(str, data))})"
+        )
     names = {f.name for f in dataclasses.fields(Args)}
     out: dict[str, Any] = {}
     for key, val in data[env_id].items():
@@ -191,7 +327,12 @@ def apply_hyperparams_yaml(values: dict[str, Any], path: str, env_id: str) -> di
                 if not m:
                     raise ValueError(f"{path}: {key}={val!r} not supported (a number or lin_<number>)")
                 val = float(m.group(1))
-            out[key] = type(getattr(Args, key))(val)
+            try:
+                out[key] = type(getattr(Args, key))(val)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"{path}: {key}={val!r} is not a {type(getattr(Args, key)).__name__}"
+                ) from None
         elif key not in ("policy", "n_envs"):
             print(f"[train] ignoring hyperparameter {key!r} from {path}", file=sys.stderr)
     values.update(out)
@@ -201,7 +342,13 @@ def apply_hyperparams_yaml(values: dict[str, Any], path: str, env_id: str) -> di
 def _safe_eval_policy_kwargs(text: str) -> dict[str, Any]:
     import torch.nn as nn
 
-    return eval(text, {"__builtins__": {}}, {"dict": dict, "nn": nn, "list": list})  # noqa: S307
+    try:
+        kw = eval(text, {"__builtins__": {}}, {"dict": dict, "nn": nn, "list": list})  # noqa: S307
+    except Exception as exc:  # any error of the expression: the file's content is bad
+        raise ValueError(f"policy_kwargs {text!r}: {type(exc).__name__}: {exc}") from None
+    if not isinstance(kw, dict):
+        raise ValueError(f"policy_kwargs {text!r} is not a dict")
+    return kw
 
 
 def training_env_kwargs(text: str) -> dict[str, Any]:
@@ -217,28 +364,39 @@ def training_env_kwargs(text: str) -> dict[str, Any]:
     kw = {k: tuple(v) if isinstance(v, list) else v for k, v in kw.items()}
     from trailer_env.envs.config import TrailerEnvConfig
 
-    TrailerEnvConfig.from_kwargs(**kw)  # ValueError naming an unknown or out-of-range field
+    try:
+        TrailerEnvConfig.from_kwargs(**kw)  # ValueError naming an unknown or out-of-range field
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"--env-kwargs {text!r}: {' '.join(str(exc).split())}") from None
     return kw
 
 
-def parse_args(argv: list[str] | None = None) -> Args:
+def parse_args(argv: list[str] | None = None, prog: str = PROG) -> Args:
     """:class:`Args` from the command line (``--resume``: the run's saved ones; explicit flags win).
 
+    Every bad argument (:meth:`Args.validate`, an unreadable ``--hyperparams-yaml`` or
+    ``--resume`` directory) is one line on stderr and ``SystemExit(2)``.
+
     :param argv: arguments without the program name (default: ``sys.argv[1:]``)
+    :param prog: program name in the messages
     """
-    explicit = vars(build_parser().parse_args(argv))
+    parser = build_parser(prog)
+    explicit = vars(parser.parse_args(argv))
     values: dict[str, Any] = {}
-    if explicit.get("resume"):
-        saved = json.loads((Path(explicit["resume"]) / "args.json").read_text())["args"]
-        values.update({k: v for k, v in saved.items() if k in {f.name for f in dataclasses.fields(Args)}})
-    else:
-        env_id = explicit.get("env_id", Args.env_id)
-        if explicit.get("hyperparams_yaml"):
-            apply_hyperparams_yaml(values, explicit["hyperparams_yaml"], env_id)
-    values.update(explicit)
-    args = Args(**values)
-    training_env_kwargs(args.env_kwargs)  # fail before any work
-    return args
+    try:
+        if explicit.get("resume"):
+            check_resume_dir(explicit["resume"])
+            saved = json.loads((Path(explicit["resume"]) / "args.json").read_text())["args"]
+            values.update({k: v for k, v in saved.items() if k in {f.name for f in dataclasses.fields(Args)}})
+        else:
+            env_id = explicit.get("env_id", Args.env_id)
+            if explicit.get("hyperparams_yaml"):
+                apply_hyperparams_yaml(values, explicit["hyperparams_yaml"], env_id)
+        values.update(explicit)
+        return Args(**values).validate()
+    except (ValueError, TypeError, KeyError, OSError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        parser.error(str(msg))
 
 
 # ------------------------------------------------------------------------------- helpers
@@ -359,7 +517,7 @@ def make_model(args: Args, env: Any, **overrides: Any) -> Any:
     """
     from stable_baselines3 import PPO
 
-    arch = [int(x) for x in args.net_arch.split(",") if x.strip()]
+    arch = parse_net_arch(args.net_arch)
     kwargs: dict[str, Any] = {
         "learning_rate": args.learning_rate,
         "n_steps": args.n_steps,
@@ -382,7 +540,9 @@ def train(args: Args) -> dict[str, Any]:
 
     :param args: the run's settings (e.g. from :func:`parse_args`)
     :return: the content of the run's ``eval.json``
+    :raises ValueError: a bad setting (:meth:`Args.validate`)
     """
+    args.validate()
     seed_everything(args.seed)
 
     import gymnasium as gym

@@ -155,14 +155,108 @@ def test_env_kwargs_parsed_and_checked():
         "speed_range": (16, 30),
         "mu_range": (0.2, 0.9),
     }
-    with pytest.raises(ValueError, match="speed_range"):
-        train.parse_args(["--env-kwargs", '{"speed_range": [40, 30]}'])
-    with pytest.raises(ValueError, match="unknown setting"):
-        train.parse_args(["--env-kwargs", '{"bogus": 1}'])
-    with pytest.raises(ValueError, match="JSON object"):
-        train.parse_args(["--env-kwargs", "[1, 2]"])
-    with pytest.raises(ValueError, match="not valid JSON"):
-        train.parse_args(["--env-kwargs", "{speed_range: 3}"])
+    for text, match in [
+        ('{"speed_range": [40, 30]}', "speed_range"),
+        ('{"bogus": 1}', "unknown setting"),
+        ("[1, 2]", "JSON object"),
+        ("{speed_range: 3}", "not valid JSON"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            train.Args(env_kwargs=text).validate()
+        with pytest.raises(SystemExit) as exc:
+            train.parse_args(["--env-kwargs", text])
+        assert exc.value.code == 2
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--env-kwargs", "{bad json"], r"--env-kwargs '\{bad json' is not valid JSON"),
+        (
+            ["--env-kwargs", '{"nope": 1}'],
+            r"unknown setting\(s\) \['nope'\]; valid settings: \[.*'lane_limit'",
+        ),
+        (["--num-envs", "0"], r"--num-envs 0 is out of range: allowed \[1, 4096\]"),
+        (["--resume", "no/such/run"], r"--resume 'no/such/run' is not a run directory \(no args.json"),
+        (["--hyperparams-yaml", "missing.yml"], r"--hyperparams-yaml 'missing.yml': No such file"),
+        (["--hyperparams-yaml", "bad.yml"], r"'bad.yml' is not valid YAML"),
+        (["--hyperparams-yaml", "other.yml"], r"no section for 'trailer_env/TractorTrailerNonlinear-v0'"),
+        (["--hyperparams-yaml", "badval.yml"], r"n_steps='many' is not a int"),
+        (["--env-id", "CartPole-v1"], r"'CartPole-v1' is not a trailer-env id; choose one of trailer_env/Tr"),
+        (["--total-timesteps", "-5"], r"--total-timesteps -5 is out of range: allowed \[1, "),
+        (["--device", "gpu"], r"--device 'gpu' is not a torch device; use cpu, cuda, cuda:N or auto"),
+        (["--learning-rate", "-0.001"], r"--learning-rate -0.001 is out of range: allowed \(0, 1\]"),
+        (["--learning-rate", "nan"], r"--learning-rate nan is out of range"),
+        (["--batch-size", "1000"], r"--batch-size 1000 does not divide .* = 4096 .*e.g. --batch-size 1024"),
+        (["--batch-size", "1"], r"--batch-size 1 is out of range: allowed \[2, "),
+        (["--n-steps", "0"], r"--n-steps 0 is out of range"),
+        (["--gamma", "1.5"], r"--gamma 1.5 is out of range: allowed \(0, 1\]"),
+        (["--gae-lambda", "-1"], r"--gae-lambda -1.0 is out of range"),
+        (["--clip-range", "0"], r"--clip-range 0.0 is out of range"),
+        (["--ent-coef", "-1"], r"--ent-coef -1.0 is out of range"),
+        (["--residual-scale", "0"], r"--residual-scale 0.0 is out of range"),
+        (["--n-epochs", "0"], r"--n-epochs 0 is out of range"),
+        (["--eval-episodes", "0"], r"--eval-episodes 0 is out of range"),
+        (["--checkpoint-freq", "0"], r"--checkpoint-freq 0 is out of range"),
+        (["--seed", "-1"], r"--seed -1 is out of range: allowed \[0, 4294966\]"),
+        (["--net-arch", "64,,x"], r"--net-arch '64,,x': expected comma-separated layer sizes"),
+        (["--residual", "pid"], r"--residual 'pid'; choose one of none, lqr"),
+        (["--exp-name", "a/b"], r"--exp-name 'a/b' must be a non-empty name without path separators"),
+        (["--seed", "x"], r"argument --seed: invalid int value: 'x'"),
+        (["--vec-normalize", "maybe"], r"argument --vec-normalize: expected a boolean, got 'maybe'"),
+        (["--nope"], r"unrecognized arguments: --nope"),
+    ],
+)
+def test_bad_training_arguments_exit_2_one_line(argv, match, tmp_path, monkeypatch, capsys):
+    """trailer-env train: one line on stderr naming the value and what is allowed, exit 2, no run."""
+    from agents import cli
+    from agents import training as train
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.yml").write_text("a: [\n")
+    (tmp_path / "other.yml").write_text("trailer_env/TractorTrailer-v0:\n  n_steps: 64\n")
+    (tmp_path / "badval.yml").write_text(f"{train.Args.env_id}:\n  n_steps: many\n")
+    monkeypatch.setattr(train, "train", lambda args: pytest.fail("train() ran"))
+    assert cli.main(["train", *argv]) == 2
+    err = capsys.readouterr().err
+    (line,) = err.strip().splitlines()
+    assert line.startswith("trailer-env train: error: ") and "Traceback" not in err
+    assert __import__("re").search(match, line), line
+    assert not (tmp_path / "runs").exists()
+
+
+def test_cuda_without_a_gpu_is_an_error(monkeypatch):
+    import torch
+
+    from agents import training as train
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(ValueError, match=r"--device 'cuda': no CUDA GPU available .*; use cpu"):
+        train.Args(device="cuda").validate()
+    train.Args(device="cpu").validate()
+    train.Args(device="auto").validate()
+
+
+def test_train_validates_its_args():
+    from agents import training as train
+
+    with pytest.raises(ValueError, match="--num-envs 0"):
+        train.train(train.Args(num_envs=0))
+
+
+def test_train_py_bad_argument_exit_2_one_line():
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), "--total-timesteps", "-5"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "train.py: error: --total-timesteps -5 is out of range: allowed [1, 1000000000000] "
+        "(see train.py --help)"
+    ]
 
 
 @pytest.mark.filterwarnings("ignore::tqdm.TqdmExperimentalWarning")  # SB3's rich progress bar
