@@ -49,12 +49,19 @@ def episodes_csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def _ci(entry: dict[str, Any], key: str, nd: int = 2, scale: float = 1.0) -> str:
+#: aggregate keys that are fractions of episodes, shown in % (not every ``*_rate``: ``steer_rate``
+#: is a mean steer rate in 1/s)
+PERCENT_KEYS = frozenset({"success_rate", "jackknife_rate", "lane_departure_rate", "spin_out_rate"})
+
+
+def _ci(entry: dict[str, Any], key: str, nd: int = 2) -> str:
+    """``mean [low, high]`` of an aggregate entry; fractions of :data:`PERCENT_KEYS` in %."""
     ci = entry.get(key + "_ci95")
     m = entry.get(key + "_mean" if key == "return" else key)
     if m is None:
         return "n/a"
-    if key.endswith("_rate"):
+    scale = 1.0
+    if key in PERCENT_KEYS:
         scale, nd = 100.0, 0
     s = f"{m * scale:.{nd}f}"
     if ci and ci[0] is not None:

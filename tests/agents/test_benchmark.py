@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -272,3 +273,72 @@ def test_evaluate_cli(tmp_path, capsys):
         assert (out / f).stat().st_size > 0
     lines = (out / "episode.csv").read_text().splitlines()
     assert len(lines) == m["length"] + 2
+
+
+# --- the Markdown tables agree with aggregate.json --------------------------------------------
+#: column header of the test-suite table -> (aggregate.json key, scale of the shown value)
+TABLE_KEYS = {
+    "return": ("return_mean", 1.0),
+    "return IQM": ("return_iqm", 1.0),
+    "success %": ("success_rate", 100.0),
+    "jackknife %": ("jackknife_rate", 100.0),
+    "lane departure %": ("lane_departure_rate", 100.0),
+    "RMS offset [m]": ("rms_lateral_offset", 1.0),
+    "peak articulation [deg]": ("peak_articulation_deg", 1.0),
+    "peak artic. rate [deg/s]": ("peak_articulation_rate_deg_s", 1.0),
+    "offtracking [m]": ("offtracking", 1.0),
+    "steer rate [1/s]": ("steer_rate", 1.0),
+}
+DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def _suite_table(md: str) -> dict[str, dict[str, str]]:
+    """The first table whose header starts ``| controller | return |``: controller -> column -> cell."""
+    lines = md.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| controller | return |"))
+    header = [c.strip() for c in lines[start].strip("|").split("|")]
+    rows = {}
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = dict(zip(header, cells, strict=True))
+    return rows
+
+
+def _check_table_against_aggregate(rows: dict[str, dict[str, str]], agg: dict) -> int:
+    checked = 0
+    for name, entry in agg.items():
+        for col, (key, scale) in TABLE_KEYS.items():
+            numbers = [
+                float(x)
+                for x in rows[name][col].replace("[", " ").replace("]", " ").replace(",", " ").split()
+            ]
+            decimals = len(rows[name][col].split()[0].partition(".")[2])
+            tol = 0.5 * 10.0**-decimals + 1e-9
+            base = key.removesuffix("_mean")
+            want = [entry[key]] + list(entry.get(base + "_ci95") or [])
+            assert len(numbers) == len(want), (name, col)
+            for shown, value in zip(numbers, want, strict=True):
+                assert abs(shown - value * scale) <= tol, (name, col, shown, value)
+            checked += 1
+    return checked
+
+
+def test_markdown_table_equals_aggregate_json(tmp_path):
+    """Once the steer-rate column showed 100x aggregate.json (every *_rate was taken for a %)."""
+    from agents.report import markdown
+
+    for env_dir in sorted((DOCS / "benchmark").iterdir()):
+        agg = json.loads((env_dir / "aggregate.json").read_text())
+        md = markdown(agg, f"trailer_env/{env_dir.name}")
+        assert _check_table_against_aggregate(_suite_table(md), agg) == len(agg) * len(TABLE_KEYS)
+        assert (env_dir / "aggregate.md").read_text() == md  # the published file is current
+
+
+def test_published_benchmark_doc_tables_equal_aggregate_json():
+    doc = (DOCS / "benchmark.md").read_text()
+    for env_dir in sorted((DOCS / "benchmark").iterdir()):
+        section = doc[doc.index(f"### trailer_env/{env_dir.name}:") :]
+        agg = json.loads((env_dir / "aggregate.json").read_text())
+        _check_table_against_aggregate(_suite_table(section), agg)
