@@ -93,7 +93,11 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--json", action="store_true", help="also print aggregate.json alone on stdout")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument(
+        "--no-plots",
+        action="store_true",
+        help="skip the PNG plots (and remove bars.png, returns_box.png of an earlier run in DIR)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=run_bench)
     return p
@@ -171,6 +175,8 @@ def trajectory(env: Any, infos: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     (:func:`trailer_env.physics.road.centreline` of the episode's curvature) at arc length ``s``, offset
     by ``ey`` along its normal, tractor heading = lane heading + ``epsi``.  Trailer axle:
     hitch ``d`` behind the tractor cg, then ``e + h`` along the trailer heading ``theta1 + psi``.
+    The lane edges (``edge_left_*``, ``edge_right_*``) are the centreline offset by
+    ``+- lane_limit`` along its normal, the bounds of the env's lane-departure test.
     """
     from trailer_env.physics.road import centreline
 
@@ -198,7 +204,32 @@ def trajectory(env: Any, infos: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     tx, ty = hx - l2 * np.cos(th + psi), hy - l2 * np.sin(th + psi)
     smax = max(float(np.max([f["s"] for f in st])), 1.0)
     m = sgrid <= smax + 20.0
-    return {"x": x, "y": y, "trailer_x": tx, "trailer_y": ty, "lane_x": xc[m], "lane_y": yc[m]}
+    lim = float(u.config.lane_limit)
+    nx, ny = -np.sin(hc[m]), np.cos(hc[m])  # left normal of the centreline
+    return {
+        "x": x,
+        "y": y,
+        "trailer_x": tx,
+        "trailer_y": ty,
+        "lane_x": xc[m],
+        "lane_y": yc[m],
+        "edge_left_x": xc[m] + lim * nx,
+        "edge_left_y": yc[m] + lim * ny,
+        "edge_right_x": xc[m] - lim * nx,
+        "edge_right_y": yc[m] - lim * ny,
+    }
+
+
+def episode_events(draw: dict[str, Any]) -> list[tuple[str, float, float]]:
+    """``(label, start, end)`` [s] of the gust and the braking of an episode (``info["episode_draw"]``)."""
+    events = []
+    if draw.get("gust") is not None:
+        start, duration, force = draw["gust"][:3]
+        events.append((f"gust {force / 1000:+.1f} kN", float(start), float(start + duration)))
+    if draw.get("brake") is not None:
+        start, duration, axle, demand = draw["brake"][:4]
+        events.append((f"braking {axle} {demand:.2f}", float(start), float(start + duration)))
+    return events
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
@@ -273,6 +304,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         traj,
         lay,
         dt,
+        float(u.config.lane_limit),
         out,
         f"{args.env} | {args.controller} | " + (args.scenario or f"seed {seed}"),
     )
@@ -295,6 +327,7 @@ def _plots(
     traj: dict[str, np.ndarray],
     lay: dict[str, int],
     dt: float,
+    lane_limit: float,
     out: Path,
     title: str,
 ) -> None:
@@ -311,7 +344,14 @@ def _plots(
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     axes[0].plot(t, obs[:, lay["ey"]], label="tractor cg")
     axes[0].plot(t, toff, label="trailer axle")
+    for sign in (1.0, -1.0):
+        axes[0].axhline(
+            sign * lane_limit, color="r", ls=":", lw=0.8, label="lane limit" if sign > 0 else None
+        )
     axes[0].set_ylabel("offset [m]")
+    for k, (label, start, end) in enumerate(episode_events(rec["infos"][0]["episode_draw"])):
+        for ax in axes:
+            ax.axvspan(start, end, color=f"C{k + 4}", alpha=0.15, label=label if ax is axes[0] else None)
     axes[0].legend(fontsize=8)
     axes[1].plot(t, np.degrees(obs[:, lay["epsi"]]))
     axes[1].set_ylabel("heading error [deg]")
@@ -342,6 +382,8 @@ def _plots(
     atomic_write(out / "timeseries.png", buf.getvalue())
     fig, ax = plt.subplots(figsize=(9, 5))
     ax.plot(traj["lane_x"], traj["lane_y"], "k--", lw=0.8, label="lane centre")
+    ax.plot(traj["edge_left_x"], traj["edge_left_y"], "k-", lw=0.8, label="lane edges (lane limit)")
+    ax.plot(traj["edge_right_x"], traj["edge_right_y"], "k-", lw=0.8)
     ax.plot(traj["x"], traj["y"], label="tractor cg")
     ax.plot(traj["trailer_x"], traj["trailer_y"], label="trailer axle")
     ax.set_aspect("equal", adjustable="datalim")

@@ -158,6 +158,9 @@ def _save_fig(fig: Any, path: Path) -> None:
     atomic_write(path, buf.getvalue())
 
 
+PLOT_FILES = ("bars.png", "returns_box.png")  #: the files :func:`write_plots` writes
+
+
 def write_plots(result: dict[str, Any], rows: list[dict[str, Any]], out: Path) -> list[Path]:
     """``bars.png`` (rates and means with 95% CIs) and ``returns_box.png`` (return per test episode)."""
     import matplotlib
@@ -192,7 +195,7 @@ def write_plots(result: dict[str, Any], rows: list[dict[str, Any]], out: Path) -
     env_id = next(iter(result.values()))["env_id"]
     fig.suptitle(f"{env_id}: mean and 95% bootstrap CI over the test seeds")
     fig.tight_layout()
-    paths = [out / "bars.png"]
+    paths = [out / PLOT_FILES[0]]
     _save_fig(fig, paths[0])
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -202,7 +205,7 @@ def write_plots(result: dict[str, Any], rows: list[dict[str, Any]], out: Path) -
     ax.set_ylabel("episode return")
     ax.set_title(f"{env_id}: returns on the test seeds", fontsize=10)
     fig.tight_layout()
-    paths.append(out / "returns_box.png")
+    paths.append(out / PLOT_FILES[1])
     _save_fig(fig, paths[1])
     plt.close(fig)
     return paths

@@ -23,7 +23,7 @@ import numpy as np
 import trailer_env
 from agents.evaluation import run_episode, unwrapped
 from agents.metrics import aggregate, episode_metrics, paired_comparison
-from agents.report import episodes_csv, markdown, write_plots
+from agents.report import PLOT_FILES, episodes_csv, markdown, write_plots
 from agents.scenarios import (
     NONLINEAR,
     PAIRED_REFERENCE,
@@ -179,4 +179,7 @@ def run_benchmark(
     atomic_write(out / "aggregate.md", markdown(result, env_id))
     if plots:
         write_plots(result, rows, out)
+    else:  # no stale plots of an earlier run beside the new results
+        for name in PLOT_FILES:
+            (out / name).unlink(missing_ok=True)
     return result

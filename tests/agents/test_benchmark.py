@@ -219,6 +219,13 @@ def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
     capsys.readouterr()
     assert (out2 / "aggregate.json").read_text() == (out / "aggregate.json").read_text()
     assert (out2 / "episodes.csv").read_text() == (out / "episodes.csv").read_text()
+    assert not list(out2.glob("*.png"))
+    # --no-plots into the first directory: its plots of the earlier run are removed, nothing else
+    (out / "mine.png").write_bytes(b"not written by bench")
+    code, _ = _bench(tmp_path, "a", "--no-plots")
+    assert code == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in out.glob("*.png")) == ["mine.png"]
 
 
 def test_bad_controller_gives_clear_error(tmp_path, capsys):
@@ -342,3 +349,67 @@ def test_published_benchmark_doc_tables_equal_aggregate_json():
         section = doc[doc.index(f"### trailer_env/{env_dir.name}:") :]
         agg = json.loads((env_dir / "aggregate.json").read_text())
         _check_table_against_aggregate(_suite_table(section), agg)
+
+
+@pytest.mark.parametrize(
+    "env_id, scenario, event",
+    [
+        (LINEAR, "side-wind-gust", "gust +10.0 kN"),
+        (NONLINEAR, "braking-in-curve-low-mu", "braking drive 1.00"),
+    ],
+)
+def test_evaluate_plots_lane_edges_limits_and_events(env_id, scenario, event, tmp_path, capsys, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from agents import cli
+
+    figures = []
+    real_close = plt.close
+    monkeypatch.setattr(plt, "close", lambda fig=None: figures.append(fig) or real_close(fig))
+    out = tmp_path / "ev"
+    argv = ["evaluate", "--env", env_id, "--controller", "lqr", "--scenario", scenario, "--out", str(out)]
+    assert main(argv) == 0
+    capsys.readouterr()
+    lane_limit = TrailerEnvConfig().lane_limit
+    series, top = figures
+    ax0 = series.axes[0]
+    limits = sorted(float(line.get_ydata()[0]) for line in ax0.lines if line.get_linestyle() == ":")
+    assert limits == pytest.approx([-lane_limit, lane_limit])
+    labels = ax0.get_legend_handles_labels()[1]
+    assert "lane limit" in labels and event in labels
+    (label, start, end) = next(e for e in cli.episode_events(_draw(env_id, scenario)) if e[0] == event)
+    assert 0.0 < start < end
+    assert "lane edges (lane limit)" in top.axes[0].get_legend_handles_labels()[1]
+
+
+def _draw(env_id, scenario):
+    import gymnasium as gym
+
+    from agents.evaluation import unwrapped
+
+    env = gym.make(env_id)
+    sc = scenarios.SCENARIOS[scenario]
+    _, info = env.reset(seed=0, options=sc.options(unwrapped(env).config))
+    return info["episode_draw"]
+
+
+def test_trajectory_lane_edges_are_lane_limit_from_the_centreline():
+    import gymnasium as gym
+
+    from agents import cli
+    from agents.evaluation import run_episode
+
+    env = gym.make(LINEAR)
+    rec = run_episode(env, loading.load_controller("lqr", LINEAR), 20_000_001, None)
+    tr = cli.trajectory(env, rec["infos"])
+    lim = env.unwrapped.config.lane_limit
+    for side in ("left", "right"):
+        d = np.hypot(tr[f"edge_{side}_x"] - tr["lane_x"], tr[f"edge_{side}_y"] - tr["lane_y"])
+        np.testing.assert_allclose(d, lim)
+    width = np.hypot(tr["edge_left_x"] - tr["edge_right_x"], tr["edge_left_y"] - tr["edge_right_y"])
+    np.testing.assert_allclose(width, 2 * lim)
+    assert cli.episode_events({"gust": None, "brake": None}) == []
+    assert cli.episode_events({"gust": (5.0, 2.0, -3000.0), "brake": (1.0, 0.5, "trailer", 0.4)}) == [
+        ("gust -3.0 kN", 5.0, 7.0),
+        ("braking trailer 0.40", 1.0, 1.5),
+    ]
