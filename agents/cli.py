@@ -239,16 +239,14 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from agents.evaluation import run_episode, unwrapped
     from agents.loading import load_controller
     from agents.runner import atomic_write, dumps, measure
-    from agents.scenarios import SCENARIOS
+    from agents.scenarios import check_scenario
 
+    sc = None if args.scenario is None else check_scenario(args.scenario, args.env)
     ctrl = load_controller(args.controller, args.env)
     env = gym.make(args.env)
     u = unwrapped(env)
     options, seed = None, args.seed
-    if args.scenario is not None:
-        if args.scenario not in SCENARIOS:
-            raise ValueError(f"unknown scenario {args.scenario!r}; choose from {', '.join(SCENARIOS)}")
-        sc = SCENARIOS[args.scenario]
+    if sc is not None:
         options = sc.options(u.config)
     rec = run_episode(env, ctrl, seed, options)
     metrics = measure(env, rec)

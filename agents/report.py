@@ -69,14 +69,21 @@ def _ci(entry: dict[str, Any], key: str, nd: int = 2) -> str:
     return s
 
 
+def _signed(x: float | None, nd: int, scale: float = 1.0, sign: str = "+") -> str:
+    """``x * scale`` with ``nd`` decimals (and a sign), "n/a" for None or NaN (no episodes)."""
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    return f"{x * scale:{sign}.{nd}f}"
+
+
 def _pval(p: float | None) -> str:
     if p is None or not math.isfinite(p):
         return "n/a"
     return f"{p:.2g}" if p >= 1e-4 else f"{p:.1e}"
 
 
-def markdown(result: dict[str, Any], env_id: str) -> str:
-    """The Markdown tables of ``aggregate.md`` (test suite, then scenarios)."""
+def _suite_lines(result: dict[str, Any], env_id: str) -> list[str]:
+    """The test-suite table, the jackknife classes and the paired comparison of :func:`markdown`."""
     any_entry = next(iter(result.values()))
     lines = [
         f"## {env_id}: {any_entry['episodes']} held-out test episodes "
@@ -122,12 +129,22 @@ def markdown(result: dict[str, Any], env_id: str) -> str:
             "|---|---|---|---|---|---|",
         ]
         for name, c in paired.items():
-            ci = c["mean_diff_ci95"]
+            ci = ", ".join(_signed(x, 1) for x in c["mean_diff_ci95"])
             lines.append(
-                f"| {name} | {c['mean_diff']:+.1f} [{ci[0]:+.1f}, {ci[1]:+.1f}] | "
-                f"{c['median_diff']:+.2f} | {c['wins']} / {c['ties']} / {c['losses']} | "
-                f"{100 * c['win_rate']:.0f} | {_pval(c['sign_test_p'])} |"
+                f"| {name} | {_signed(c['mean_diff'], 1)} [{ci}] | "
+                f"{_signed(c['median_diff'], 2)} | {c['wins']} / {c['ties']} / {c['losses']} | "
+                f"{_signed(c['win_rate'], 0, 100.0, '')} | {_pval(c['sign_test_p'])} |"
             )
+    return lines
+
+
+def markdown(result: dict[str, Any], env_id: str) -> str:
+    """The Markdown tables of ``aggregate.md`` (test suite, then scenarios)."""
+    any_entry = next(iter(result.values()))
+    if not any_entry["episodes"]:
+        lines = [f"## {env_id}: no held-out test episodes (scenarios only)"]
+    else:
+        lines = _suite_lines(result, env_id)
     scen = list(any_entry.get("scenarios", {}))
     if scen:
         lines += [

@@ -25,10 +25,10 @@ from agents.evaluation import run_episode, unwrapped
 from agents.metrics import aggregate, episode_metrics, paired_comparison
 from agents.report import PLOT_FILES, episodes_csv, markdown, write_plots
 from agents.scenarios import (
-    NONLINEAR,
     PAIRED_REFERENCE,
     SCENARIOS,
     TEST_SEED_BASE,
+    check_scenario,
     scenario_names,
     test_seeds,
 )
@@ -99,10 +99,9 @@ def run_benchmark(
     seeds = test_seeds(env_id, episodes)
     names = scenario_names(env_id) if scenarios is None else list(scenarios)
     for n in names:
-        if n not in SCENARIOS:
-            raise ValueError(f"unknown scenario {n!r}; choose from {', '.join(SCENARIOS)}")
-        if n not in scenario_names(env_id):
-            raise ValueError(f"scenario {n!r} needs the nonlinear model ({NONLINEAR})")
+        check_scenario(n, env_id)
+    if episodes == 0 and not names:
+        raise ValueError("nothing to run: --episodes 0 and no scenarios (give episodes >= 1 or scenarios)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm

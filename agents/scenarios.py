@@ -248,3 +248,15 @@ SCENARIOS: dict[str, Scenario] = {
 def scenario_names(env_id: str) -> list[str]:
     """The scenarios that apply to ``env_id`` (braking needs the nonlinear model)."""
     return [n for n, s in SCENARIOS.items() if not (s.nonlinear_only and env_id == LINEAR)]
+
+
+def check_scenario(name: str, env_id: str) -> Scenario:
+    """The scenario ``name``; ValueError if there is none or it does not apply to ``env_id``."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+    if name not in scenario_names(env_id):
+        raise ValueError(
+            f"scenario {name!r} needs the nonlinear model ({NONLINEAR}); for {env_id} choose from "
+            f"{', '.join(scenario_names(env_id))}"
+        )
+    return SCENARIOS[name]

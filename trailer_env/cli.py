@@ -41,6 +41,8 @@ PROG = "trailer-env"
 Handler = Callable[[argparse.Namespace], int]
 AddParser = Callable[[Any], argparse.ArgumentParser]  # argument: the ``add_subparsers`` object
 
+#: defaults of the nonlinear model's ``simulate`` options (``None`` on the command line: not given)
+NONLINEAR_DEFAULTS: dict[str, Any] = {"tyre": "fiala", "mu": 0.8, "brake_time": 2.0, "brake_demand": 1.0}
 THESIS_INERTIA = {"tractor": 0.129, "trailer": 0.98}  #: [kg m^2] printed in thesis Ch. 5 / App. D
 
 
@@ -255,9 +257,12 @@ def _simulate_nonlinear(params: VehicleParams, args: argparse.Namespace) -> Traj
             file=sys.stderr,
         )
         args.steer_deg = adjusted
+    opts = {
+        k: NONLINEAR_DEFAULTS[k] if getattr(args, k) is None else getattr(args, k) for k in NONLINEAR_DEFAULTS
+    }
     braking = None
     if args.brake_axle is not None:
-        braking = BrakingScenario(args.brake_axle, args.brake_time, args.brake_demand)
+        braking = BrakingScenario(args.brake_axle, opts["brake_time"], opts["brake_demand"])
     return run_nonlinear_manoeuvre(
         params,
         args.manoeuvre,
@@ -265,11 +270,57 @@ def _simulate_nonlinear(params: VehicleParams, args: argparse.Namespace) -> Traj
         math.radians(args.steer_deg),
         args.duration,
         dt=args.dt,
-        tyre=args.tyre,
-        mu=args.mu,
+        tyre=opts["tyre"],
+        mu=opts["mu"],
         braking=braking,
         **_profile_kwargs(args),
     )
+
+
+def check_simulate_args(args: argparse.Namespace) -> None:
+    """ValueError for ``simulate`` options that would be ignored or never take effect.
+
+    Options of the nonlinear model given with another model, braking options without
+    ``--brake-axle``, a steer start or braking start at or after the end of the run, and a
+    duration that is not a whole number of output steps.
+    """
+    if args.model != "nonlinear":
+        given = [
+            k
+            for k in ("tyre", "mu", "brake_axle", "brake_time", "brake_demand")
+            if getattr(args, k) is not None
+        ]
+        if given:
+            raise ValueError(
+                f"{', '.join(_flag(k) for k in given)} {'applies' if len(given) == 1 else 'apply'} only to "
+                f"the nonlinear model (--model nonlinear), not --model {args.model}"
+            )
+    if args.brake_axle is None:
+        given = [k for k in ("brake_time", "brake_demand") if getattr(args, k) is not None]
+        if given:
+            verb = "needs" if len(given) == 1 else "need"
+            raise ValueError(
+                f"{', '.join(_flag(k) for k in given)} {verb} --brake-axle (front, drive or trailer)"
+            )
+    for name in ("t0", "brake_time"):
+        value = getattr(args, name)
+        if name == "brake_time" and args.brake_axle is not None and value is None:
+            value = NONLINEAR_DEFAULTS["brake_time"]
+        if value is not None and value >= args.duration:
+            raise ValueError(
+                f"{_flag(name)} {value:g} s is not before the end of the run: "
+                f"allowed [0, {args.duration:g}) s (--duration)"
+            )
+    steps = args.duration / args.dt
+    if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
+        raise ValueError(
+            f"--duration {args.duration:g} s is not a whole number of --dt {args.dt:g} s steps "
+            f"(e.g. --duration {round(steps) * args.dt:g})"
+        )
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
 
 
 SIMULATORS: dict[str, Callable[[VehicleParams, argparse.Namespace], Trajectory]] = {
@@ -325,15 +376,15 @@ def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--ramp", type=duration_arg, default=None, help="constant turn: steer ramp time [s] (0)")
     p.add_argument(
         "--tyre",
-        default="fiala",
+        default=None,
         choices=["linear", "fiala", "magic"],
-        help="nonlinear model: axle tyre model",
+        help=f"nonlinear model: axle tyre model (default {NONLINEAR_DEFAULTS['tyre']})",
     )
     p.add_argument(
         "--mu",
         type=lambda x: _number(x, "--mu", 0.05, 1.5, lo_open=False, unit=""),
-        default=0.8,
-        help="nonlinear model: tyre-road friction [0.05, 1.5]",
+        default=None,
+        help=f"nonlinear model: tyre-road friction [0.05, 1.5] (default {NONLINEAR_DEFAULTS['mu']})",
     )
     p.add_argument(
         "--brake-axle",
@@ -341,12 +392,19 @@ def add_simulate_parser(subparsers: Any) -> argparse.ArgumentParser:
         choices=["front", "drive", "trailer"],
         help="nonlinear model: braking scenario, the axle braked from --brake-time on",
     )
-    p.add_argument("--brake-time", type=duration_arg, default=2.0, help="braking start [s]")
+    p.add_argument(
+        "--brake-time",
+        type=duration_arg,
+        default=None,
+        help=f"with --brake-axle: braking start [s], before the end of the run "
+        f"(default {NONLINEAR_DEFAULTS['brake_time']})",
+    )
     p.add_argument(
         "--brake-demand",
         type=lambda x: _number(x, "--brake-demand", 0.0, 1.0, lo_open=False, unit=""),
-        default=1.0,
-        help="braking demand, fraction of mu Fz (1 locks the axle)",
+        default=None,
+        help="with --brake-axle: braking demand, fraction of mu Fz (1 locks the axle) "
+        f"(default {NONLINEAR_DEFAULTS['brake_demand']})",
     )
     p.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     p.set_defaults(handler=run_simulate)
@@ -359,6 +417,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from trailer_env.analysis.manoeuvres import trajectory_to_csv
     from trailer_env.analysis.plotting import plot_trajectory
 
+    check_simulate_args(args)
     traj = simulate(get_preset(args.preset), args)
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = trajectory_to_csv(traj, args.out / "trajectory.csv")

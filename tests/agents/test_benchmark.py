@@ -413,3 +413,36 @@ def test_trajectory_lane_edges_are_lane_limit_from_the_centreline():
         ("gust -3.0 kN", 5.0, 7.0),
         ("braking trailer 0.40", 1.0, 1.5),
     ]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["bench", "--env", LINEAR, "--episodes", "0", "--scenarios", "none"],
+            "nothing to run: --episodes 0 and no scenarios",
+        ),
+        (
+            ["evaluate", "--env", LINEAR, "--controller", "lqr", "--scenario", "braking-in-curve-low-mu"],
+            "scenario 'braking-in-curve-low-mu' needs the nonlinear model "
+            "(trailer_env/TractorTrailerNonlinear-v0); "
+            "for trailer_env/TractorTrailer-v0 choose from iso-lane-change,",
+        ),
+    ],
+)
+def test_bench_evaluate_bad_input_one_line(argv, message, tmp_path, capsys):
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert message in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_bench_scenarios_only(tmp_path, capsys):
+    """--episodes 0 with a scenario: the scenario table alone (once a TypeError in the report)."""
+    out = tmp_path / "s"
+    argv = ["bench", "--env", LINEAR, "--controllers", "zero,lqr", "--episodes", "0"]
+    assert main([*argv, "--scenarios", "iso-lane-change", "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    md = (out / "aggregate.md").read_text()
+    assert md.startswith("## trailer_env/TractorTrailer-v0: no held-out test episodes (scenarios only)")
+    assert "| iso-lane-change | lqr |" in md and "Paired" not in md

@@ -123,6 +123,8 @@ def test_inertia_json(capsys):
 
 
 _NL = ["simulate", "--model", "nonlinear"]
+_TURN = ["--manoeuvre", "constant-turn", "--speed", "10", "--steer-deg", "1", "--out", "x"]
+_LIN = ["simulate", *_TURN]
 
 
 @pytest.mark.parametrize(
@@ -153,6 +155,22 @@ _NL = ["simulate", "--model", "nonlinear"]
             ["speed 40.5 m/s", "(0, 40] m/s"],
         ),
         (["simulate", "--speed", "5"], ["required", "--manoeuvre"]),
+        (
+            [*_LIN, "--duration", "5", "--t0", "10"],
+            ["--t0 10 s is not before the end of the run", "[0, 5) s"],
+        ),
+        ([*_LIN, "--mu", "0.3", "--tyre", "magic"], ["--tyre, --mu apply only to the nonlinear model"]),
+        ([*_LIN, "--brake-axle", "drive"], ["--brake-axle applies only to the nonlinear model"]),
+        ([*_NL, *_TURN, "--brake-time", "1"], ["--brake-time needs --brake-axle"]),
+        (
+            [*_NL, *_TURN, "--duration", "5", "--brake-axle", "drive", "--brake-time", "5"],
+            ["--brake-time 5 s", "[0, 5)"],
+        ),
+        ([*_NL, *_TURN, "--duration", "1", "--brake-axle", "drive"], ["--brake-time 2 s", "[0, 1) s"]),
+        (
+            [*_LIN, "--duration", "1.2", "--dt", "0.5"],
+            ["--duration 1.2 s is not a whole number of --dt 0.5 s"],
+        ),
         (["nope"], ["'nope'", "simulate"]),
     ],
 )
