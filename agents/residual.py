@@ -55,7 +55,7 @@ class ResidualVecEnv(VecEnvWrapper):
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
-        self._obs = obs  # after an autoreset this is the new episode's first observation
+        self._obs = cast(np.ndarray, obs)  # after an autoreset: the new episode's first observation
         return obs, rewards, dones, infos
 
 
