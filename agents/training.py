@@ -37,6 +37,8 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from stable_baselines3.common.callbacks import CheckpointCallback
 
+from trailer_env.cli import OneLineParser, flag_name
+
 if TYPE_CHECKING:
     from stable_baselines3.common.vec_env import VecEnv
 
@@ -126,12 +128,12 @@ class Args:
         for name, lo, hi in _INT_RANGES:
             n = getattr(self, name)
             if not lo <= n <= hi:
-                raise ValueError(f"{_flag(name)} {n} is out of range: allowed [{lo}, {hi}]")
+                raise ValueError(f"{flag_name(name)} {n} is out of range: allowed [{lo}, {hi}]")
         for name, a, b, a_open in _FLOAT_RANGES:
             x = getattr(self, name)
             if not (math.isfinite(x) and (x > a if a_open else x >= a) and x <= b):
                 bracket = "(" if a_open else "["
-                raise ValueError(f"{_flag(name)} {x!r} is out of range: allowed {bracket}{a:g}, {b:g}]")
+                raise ValueError(f"{flag_name(name)} {x!r} is out of range: allowed {bracket}{a:g}, {b:g}]")
         rollout = self.n_steps * self.num_envs
         if self.batch_size > rollout or rollout % self.batch_size:
             divisors = [d for d in range(2, rollout + 1) if rollout % d == 0]
@@ -179,10 +181,6 @@ _FLOAT_RANGES = (
     ("log_std_init", -20.0, 2.0, False),
     ("trailer_offset_weight", 0.0, 1e4, False),
 )
-
-
-def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
 
 
 def parse_net_arch(text: str) -> list[int]:
@@ -261,14 +259,12 @@ def _str2bool(v: str) -> bool:
 
 def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     """One ``--flag`` per :class:`Args` field, its docstring as the help; errors are one line."""
-    from trailer_env.cli import OneLineParser
-
     docs = _field_docs()
     p = OneLineParser(
         prog=prog, description=DESCRIPTION, formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
     for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
+        flag = flag_name(f.name)
         typ = {"int": int, "float": float, "str": str, "bool": _str2bool}[str(f.type)]
         kw: dict[str, Any] = {
             "type": typ,

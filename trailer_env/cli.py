@@ -291,8 +291,9 @@ def check_simulate_args(args: argparse.Namespace) -> None:
             if getattr(args, k) is not None
         ]
         if given:
+            verb = "applies" if len(given) == 1 else "apply"
             raise ValueError(
-                f"{', '.join(_flag(k) for k in given)} {'applies' if len(given) == 1 else 'apply'} only to "
+                f"{', '.join(flag_name(k) for k in given)} {verb} only to "
                 f"the nonlinear model (--model nonlinear), not --model {args.model}"
             )
     if args.brake_axle is None:
@@ -300,7 +301,7 @@ def check_simulate_args(args: argparse.Namespace) -> None:
         if given:
             verb = "needs" if len(given) == 1 else "need"
             raise ValueError(
-                f"{', '.join(_flag(k) for k in given)} {verb} --brake-axle (front, drive or trailer)"
+                f"{', '.join(flag_name(k) for k in given)} {verb} --brake-axle (front, drive or trailer)"
             )
     for name in ("t0", "brake_time"):
         value = getattr(args, name)
@@ -308,7 +309,7 @@ def check_simulate_args(args: argparse.Namespace) -> None:
             value = NONLINEAR_DEFAULTS["brake_time"]
         if value is not None and value >= args.duration:
             raise ValueError(
-                f"{_flag(name)} {value:g} s is not before the end of the run: "
+                f"{flag_name(name)} {value:g} s is not before the end of the run: "
                 f"allowed [0, {args.duration:g}) s (--duration)"
             )
     steps = args.duration / args.dt
@@ -319,8 +320,9 @@ def check_simulate_args(args: argparse.Namespace) -> None:
         )
 
 
-def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
+def flag_name(field: str) -> str:
+    """The command-line flag of a field or option name: ``brake_time`` -> ``--brake-time``."""
+    return "--" + field.replace("_", "-")
 
 
 SIMULATORS: dict[str, Callable[[VehicleParams, argparse.Namespace], Trajectory]] = {
