@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -372,3 +373,16 @@ def test_simulate_non_finite_state_exit_1_one_line(tmp_path, capsys, monkeypatch
         "(speed 10 m/s, mu 0.8); simulation stopped"
     ]
     assert not (tmp_path / "o").exists()
+
+
+def test_simulate_help_states_the_bounds_and_the_steer_adjustment(capsys):
+    from trailer_env.analysis.nonlinear_manoeuvres import MAX_SPEED
+    from trailer_env.physics.nonlinear import PlantConfig
+
+    assert cli.main(["simulate", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"(0, {MAX_SPEED:g}] nonlinear" in text
+    assert (
+        f"beyond its {math.degrees(PlantConfig().steer_max):g} deg steering lock to the lock, with a warning"
+        in text
+    )
