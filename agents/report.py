@@ -49,17 +49,31 @@ def episodes_csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def _ci(entry: dict[str, Any], key: str, nd: int = 2, scale: float = 1.0) -> str:
+#: aggregate keys that are fractions of episodes, shown in % (not every ``*_rate``: ``steer_rate``
+#: is a mean steer rate in 1/s)
+PERCENT_KEYS = frozenset({"success_rate", "jackknife_rate", "lane_departure_rate", "spin_out_rate"})
+
+
+def _ci(entry: dict[str, Any], key: str, nd: int = 2) -> str:
+    """``mean [low, high]`` of an aggregate entry; fractions of :data:`PERCENT_KEYS` in %."""
     ci = entry.get(key + "_ci95")
     m = entry.get(key + "_mean" if key == "return" else key)
     if m is None:
         return "n/a"
-    if key.endswith("_rate"):
+    scale = 1.0
+    if key in PERCENT_KEYS:
         scale, nd = 100.0, 0
     s = f"{m * scale:.{nd}f}"
     if ci and ci[0] is not None:
         s += f" [{ci[0] * scale:.{nd}f}, {ci[1] * scale:.{nd}f}]"
     return s
+
+
+def _signed(x: float | None, nd: int, scale: float = 1.0, sign: str = "+") -> str:
+    """``x * scale`` with ``nd`` decimals (and a sign), "n/a" for None or NaN (no episodes)."""
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    return f"{x * scale:{sign}.{nd}f}"
 
 
 def _pval(p: float | None) -> str:
@@ -68,8 +82,8 @@ def _pval(p: float | None) -> str:
     return f"{p:.2g}" if p >= 1e-4 else f"{p:.1e}"
 
 
-def markdown(result: dict[str, Any], env_id: str) -> str:
-    """The Markdown tables of ``aggregate.md`` (test suite, then scenarios)."""
+def _suite_lines(result: dict[str, Any], env_id: str) -> list[str]:
+    """The test-suite table, the jackknife classes and the paired comparison of :func:`markdown`."""
     any_entry = next(iter(result.values()))
     lines = [
         f"## {env_id}: {any_entry['episodes']} held-out test episodes "
@@ -115,12 +129,22 @@ def markdown(result: dict[str, Any], env_id: str) -> str:
             "|---|---|---|---|---|---|",
         ]
         for name, c in paired.items():
-            ci = c["mean_diff_ci95"]
+            ci = ", ".join(_signed(x, 1) for x in c["mean_diff_ci95"])
             lines.append(
-                f"| {name} | {c['mean_diff']:+.1f} [{ci[0]:+.1f}, {ci[1]:+.1f}] | "
-                f"{c['median_diff']:+.2f} | {c['wins']} / {c['ties']} / {c['losses']} | "
-                f"{100 * c['win_rate']:.0f} | {_pval(c['sign_test_p'])} |"
+                f"| {name} | {_signed(c['mean_diff'], 1)} [{ci}] | "
+                f"{_signed(c['median_diff'], 2)} | {c['wins']} / {c['ties']} / {c['losses']} | "
+                f"{_signed(c['win_rate'], 0, 100.0, '')} | {_pval(c['sign_test_p'])} |"
             )
+    return lines
+
+
+def markdown(result: dict[str, Any], env_id: str) -> str:
+    """The Markdown tables of ``aggregate.md`` (test suite, then scenarios)."""
+    any_entry = next(iter(result.values()))
+    if not any_entry["episodes"]:
+        lines = [f"## {env_id}: no held-out test episodes (scenarios only)"]
+    else:
+        lines = _suite_lines(result, env_id)
     scen = list(any_entry.get("scenarios", {}))
     if scen:
         lines += [
@@ -149,6 +173,9 @@ def _save_fig(fig: Any, path: Path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
     atomic_write(path, buf.getvalue())
+
+
+PLOT_FILES = ("bars.png", "returns_box.png")  #: the files :func:`write_plots` writes
 
 
 def write_plots(result: dict[str, Any], rows: list[dict[str, Any]], out: Path) -> list[Path]:
@@ -185,7 +212,7 @@ def write_plots(result: dict[str, Any], rows: list[dict[str, Any]], out: Path) -
     env_id = next(iter(result.values()))["env_id"]
     fig.suptitle(f"{env_id}: mean and 95% bootstrap CI over the test seeds")
     fig.tight_layout()
-    paths = [out / "bars.png"]
+    paths = [out / PLOT_FILES[0]]
     _save_fig(fig, paths[0])
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -195,7 +222,7 @@ def write_plots(result: dict[str, Any], rows: list[dict[str, Any]], out: Path) -
     ax.set_ylabel("episode return")
     ax.set_title(f"{env_id}: returns on the test seeds", fontsize=10)
     fig.tight_layout()
-    paths.append(out / "returns_box.png")
+    paths.append(out / PLOT_FILES[1])
     _save_fig(fig, paths[1])
     plt.close(fig)
     return paths

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -218,6 +219,13 @@ def test_bench_cli_files_json_and_rerun(tmp_path, capsys):
     capsys.readouterr()
     assert (out2 / "aggregate.json").read_text() == (out / "aggregate.json").read_text()
     assert (out2 / "episodes.csv").read_text() == (out / "episodes.csv").read_text()
+    assert not list(out2.glob("*.png"))
+    # --no-plots into the first directory: its plots of the earlier run are removed, nothing else
+    (out / "mine.png").write_bytes(b"not written by bench")
+    code, _ = _bench(tmp_path, "a", "--no-plots")
+    assert code == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in out.glob("*.png")) == ["mine.png"]
 
 
 def test_bad_controller_gives_clear_error(tmp_path, capsys):
@@ -272,3 +280,169 @@ def test_evaluate_cli(tmp_path, capsys):
         assert (out / f).stat().st_size > 0
     lines = (out / "episode.csv").read_text().splitlines()
     assert len(lines) == m["length"] + 2
+
+
+# --- the Markdown tables agree with aggregate.json --------------------------------------------
+#: column header of the test-suite table -> (aggregate.json key, scale of the shown value)
+TABLE_KEYS = {
+    "return": ("return_mean", 1.0),
+    "return IQM": ("return_iqm", 1.0),
+    "success %": ("success_rate", 100.0),
+    "jackknife %": ("jackknife_rate", 100.0),
+    "lane departure %": ("lane_departure_rate", 100.0),
+    "RMS offset [m]": ("rms_lateral_offset", 1.0),
+    "peak articulation [deg]": ("peak_articulation_deg", 1.0),
+    "peak artic. rate [deg/s]": ("peak_articulation_rate_deg_s", 1.0),
+    "offtracking [m]": ("offtracking", 1.0),
+    "steer rate [1/s]": ("steer_rate", 1.0),
+}
+DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def _suite_table(md: str) -> dict[str, dict[str, str]]:
+    """The first table whose header starts ``| controller | return |``: controller -> column -> cell."""
+    lines = md.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| controller | return |"))
+    header = [c.strip() for c in lines[start].strip("|").split("|")]
+    rows = {}
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = dict(zip(header, cells, strict=True))
+    return rows
+
+
+def _check_table_against_aggregate(rows: dict[str, dict[str, str]], agg: dict) -> int:
+    checked = 0
+    for name, entry in agg.items():
+        for col, (key, scale) in TABLE_KEYS.items():
+            numbers = [
+                float(x)
+                for x in rows[name][col].replace("[", " ").replace("]", " ").replace(",", " ").split()
+            ]
+            decimals = len(rows[name][col].split()[0].partition(".")[2])
+            tol = 0.5 * 10.0**-decimals + 1e-9
+            base = key.removesuffix("_mean")
+            want = [entry[key]] + list(entry.get(base + "_ci95") or [])
+            assert len(numbers) == len(want), (name, col)
+            for shown, value in zip(numbers, want, strict=True):
+                assert abs(shown - value * scale) <= tol, (name, col, shown, value)
+            checked += 1
+    return checked
+
+
+def test_markdown_table_equals_aggregate_json(tmp_path):
+    """Once the steer-rate column showed 100x aggregate.json (every *_rate was taken for a %)."""
+    from agents.report import markdown
+
+    for env_dir in sorted((DOCS / "benchmark").iterdir()):
+        agg = json.loads((env_dir / "aggregate.json").read_text())
+        md = markdown(agg, f"trailer_env/{env_dir.name}")
+        assert _check_table_against_aggregate(_suite_table(md), agg) == len(agg) * len(TABLE_KEYS)
+        assert (env_dir / "aggregate.md").read_text() == md  # the published file is current
+
+
+def test_published_benchmark_doc_tables_equal_aggregate_json():
+    doc = (DOCS / "benchmark.md").read_text()
+    for env_dir in sorted((DOCS / "benchmark").iterdir()):
+        section = doc[doc.index(f"### trailer_env/{env_dir.name}:") :]
+        agg = json.loads((env_dir / "aggregate.json").read_text())
+        _check_table_against_aggregate(_suite_table(section), agg)
+
+
+@pytest.mark.parametrize(
+    "env_id, scenario, event",
+    [
+        (LINEAR, "side-wind-gust", "gust +10.0 kN"),
+        (NONLINEAR, "braking-in-curve-low-mu", "braking drive 1.00"),
+    ],
+)
+def test_evaluate_plots_lane_edges_limits_and_events(env_id, scenario, event, tmp_path, capsys, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from agents import cli
+
+    figures = []
+    real_close = plt.close
+    monkeypatch.setattr(plt, "close", lambda fig=None: figures.append(fig) or real_close(fig))
+    out = tmp_path / "ev"
+    argv = ["evaluate", "--env", env_id, "--controller", "lqr", "--scenario", scenario, "--out", str(out)]
+    assert main(argv) == 0
+    capsys.readouterr()
+    lane_limit = TrailerEnvConfig().lane_limit
+    series, top = figures
+    ax0 = series.axes[0]
+    limits = sorted(float(line.get_ydata()[0]) for line in ax0.lines if line.get_linestyle() == ":")
+    assert limits == pytest.approx([-lane_limit, lane_limit])
+    labels = ax0.get_legend_handles_labels()[1]
+    assert "lane limit" in labels and event in labels
+    (label, start, end) = next(e for e in cli.episode_events(_draw(env_id, scenario)) if e[0] == event)
+    assert 0.0 < start < end
+    assert "lane edges (lane limit)" in top.axes[0].get_legend_handles_labels()[1]
+
+
+def _draw(env_id, scenario):
+    import gymnasium as gym
+
+    from agents.evaluation import unwrapped
+
+    env = gym.make(env_id)
+    sc = scenarios.SCENARIOS[scenario]
+    _, info = env.reset(seed=0, options=sc.options(unwrapped(env).config))
+    return info["episode_draw"]
+
+
+def test_trajectory_lane_edges_are_lane_limit_from_the_centreline():
+    import gymnasium as gym
+
+    from agents import cli
+    from agents.evaluation import run_episode
+
+    env = gym.make(LINEAR)
+    rec = run_episode(env, loading.load_controller("lqr", LINEAR), 20_000_001, None)
+    tr = cli.trajectory(env, rec["infos"])
+    lim = env.unwrapped.config.lane_limit
+    for side in ("left", "right"):
+        d = np.hypot(tr[f"edge_{side}_x"] - tr["lane_x"], tr[f"edge_{side}_y"] - tr["lane_y"])
+        np.testing.assert_allclose(d, lim)
+    width = np.hypot(tr["edge_left_x"] - tr["edge_right_x"], tr["edge_left_y"] - tr["edge_right_y"])
+    np.testing.assert_allclose(width, 2 * lim)
+    assert cli.episode_events({"gust": None, "brake": None}) == []
+    assert cli.episode_events({"gust": (5.0, 2.0, -3000.0), "brake": (1.0, 0.5, "trailer", 0.4)}) == [
+        ("gust -3.0 kN", 5.0, 7.0),
+        ("braking trailer 0.40", 1.0, 1.5),
+    ]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["bench", "--env", LINEAR, "--episodes", "0", "--scenarios", "none"],
+            "nothing to run: --episodes 0 and no scenarios",
+        ),
+        (
+            ["evaluate", "--env", LINEAR, "--controller", "lqr", "--scenario", "braking-in-curve-low-mu"],
+            "scenario 'braking-in-curve-low-mu' needs the nonlinear model "
+            "(trailer_env/TractorTrailerNonlinear-v0); "
+            "for trailer_env/TractorTrailer-v0 choose from iso-lane-change,",
+        ),
+    ],
+)
+def test_bench_evaluate_bad_input_one_line(argv, message, tmp_path, capsys):
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert message in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_bench_scenarios_only(tmp_path, capsys):
+    """--episodes 0 with a scenario: the scenario table alone (once a TypeError in the report)."""
+    out = tmp_path / "s"
+    argv = ["bench", "--env", LINEAR, "--controllers", "zero,lqr", "--episodes", "0"]
+    assert main([*argv, "--scenarios", "iso-lane-change", "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    md = (out / "aggregate.md").read_text()
+    assert md.startswith("## trailer_env/TractorTrailer-v0: no held-out test episodes (scenarios only)")
+    assert "| iso-lane-change | lqr |" in md and "Paired" not in md
