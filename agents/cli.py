@@ -393,6 +393,16 @@ SUBCOMMANDS: list[tuple[str, physics_cli.AddParser]] = [
 ]
 
 
+# sweep (agents/sweep.py): seeds x hyperparameter grids on Ray Tune, each trial agents.training.train
+def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
+    from agents.sweep import add_sweep_parser as add
+
+    return add(subparsers)
+
+
+SUBCOMMANDS.append(("sweep", add_sweep_parser))
+
+
 def subcommands() -> list[tuple[str, physics_cli.AddParser]]:
     """Every subcommand of ``trailer-env``: the physics ones (as registered now), then these."""
     return [*physics_cli.SUBCOMMANDS, *SUBCOMMANDS]
