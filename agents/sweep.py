@@ -342,11 +342,14 @@ def plot_sweep(trials: list[Trial], rows: list[dict[str, Any]], path: Path, titl
         if not pts:
             continue
         ys = [y for _, y in pts]
-        mean = sum(ys) / len(ys)
-        ax.bar(i, mean, width=0.6, color="C0", alpha=0.35, label="mean over seeds" if i == 0 else None)
-        ax.scatter([i] * len(ys), ys, color="C1", zorder=3, label="one seed" if i == 0 else None)
-        for s, y in pts:
-            ax.annotate(f"{s}", (i, y), xytext=(5, 0), textcoords="offset points", fontsize=7)
+        xs = [i + 0.3 * (k / max(len(pts) - 1, 1) - 0.5) for k in range(len(pts))]  # seeds side by side
+        ax.hlines(
+            sum(ys) / len(ys), i - 0.3, i + 0.3, color="k", lw=2, label="mean over seeds" if i == 0 else None
+        )
+        ax.scatter(xs, ys, color="C1", zorder=3, label="one seed" if i == 0 else None)
+        for x, (s, y) in zip(xs, pts, strict=True):
+            ax.annotate(f"seed {s}", (x, y), xytext=(4, 2), textcoords="offset points", fontsize=7)
+    ax.set_xlim(-0.6, len(labels) - 0.4)
     ax.set_xticks(range(len(labels)))
     ax.set_xticklabels([lab.replace(" ", "\n") for lab in labels], fontsize=8)
     ax.set_ylabel("PPO eval mean return (held-out seeds)")
