@@ -477,7 +477,7 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
             nargs=action.nargs,
             const=action.const,
             default=argparse.SUPPRESS,
-            metavar=action.metavar,
+            metavar=action.metavar or name.upper(),
             help=action.help,
         )
     p.set_defaults(handler=run_sweep_command)
