@@ -344,9 +344,14 @@ def plot_sweep(trials: list[Trial], rows: list[dict[str, Any]], path: Path, titl
         ys = [y for _, y in pts]
         xs = [i + 0.3 * (k / max(len(pts) - 1, 1) - 0.5) for k in range(len(pts))]  # seeds side by side
         ax.hlines(
-            sum(ys) / len(ys), i - 0.3, i + 0.3, color="k", lw=2, label="mean over seeds" if i == 0 else None
+            sum(ys) / len(ys),
+            i - 0.3,
+            i + 0.3,
+            color="k",
+            lw=2,
+            label="mean over seeds" if i == 0 else "_nolegend_",
         )
-        ax.scatter(xs, ys, color="C1", zorder=3, label="one seed" if i == 0 else None)
+        ax.scatter(xs, ys, color="C1", zorder=3, label="one seed" if i == 0 else "_nolegend_")
         for x, (s, y) in zip(xs, pts, strict=True):
             ax.annotate(f"seed {s}", (x, y), xytext=(4, 2), textcoords="offset points", fontsize=7)
     ax.set_xlim(-0.6, len(labels) - 0.4)
