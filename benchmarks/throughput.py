@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     for eid in BASELINES + trailer_env.ENV_IDS:
         res["single"][eid] = statistics.median(single_env_rate(eid, steps) for _ in range(rep))
     cart = res["single"]["CartPole-v1"]
-    for eid in trailer_env.ENV_IDS:
+    for eid in trailer_env.V0_IDS:
         res["vector"][eid] = {}
         for n in (1, 64, 1024, 4096):
             res["vector"][eid][n] = statistics.median(
@@ -234,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             for n in (1, 64, 1024, 4096)
         }
-    nl = trailer_env.ENV_IDS[1]
+    nl = trailer_env.V0_IDS[1]
     res["vector_step_only_nsub2"] = {
         4096: statistics.median(vector_step_rate(nl, 4096, steps * 20, n_substeps=2) for _ in range(rep))
     }

@@ -17,7 +17,7 @@ from agents.metrics import aggregate, bootstrap_ci, episode_metrics, iqm, paired
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.layout import obs_layout
 
-LINEAR, NONLINEAR = trailer_env.ENV_IDS
+LINEAR, NONLINEAR = trailer_env.V0_IDS
 REQUIRED = (
     "episodes",
     "return_mean",

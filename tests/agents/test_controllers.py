@@ -13,7 +13,7 @@ from trailer_env.physics.linear import LaneState
 from trailer_env.physics.payload import full_uniform_payload
 from trailer_env.physics.presets import get_preset
 
-LINEAR, NONLINEAR = trailer_env.ENV_IDS
+LINEAR, NONLINEAR = trailer_env.V0_IDS
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
 from agents.sb3_vec import make_sb3_vec_env
 
 ROOT = Path(__file__).resolve().parents[2]
-NONLINEAR = trailer_env.ENV_IDS[1]
+NONLINEAR = trailer_env.V0_IDS[1]
 
 
 class _Const:

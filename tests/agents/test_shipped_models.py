@@ -26,7 +26,7 @@ def test_shipped_files_complete(name):
 
 
 @pytest.mark.parametrize("name", ["ppo", "ppo_linear"])
-@pytest.mark.parametrize("env_id", trailer_env.ENV_IDS)
+@pytest.mark.parametrize("env_id", trailer_env.V0_IDS)
 def test_shipped_model_acts(name, env_id):
     pol = load_controller(name, env_id)
     assert isinstance(pol, ResidualPolicy)

@@ -15,7 +15,7 @@ import trailer_env
 from agents.controllers import PDController, ZeroController, make_controller
 
 ROOT = Path(__file__).resolve().parents[2]
-LINEAR, NONLINEAR = trailer_env.ENV_IDS
+LINEAR, NONLINEAR = trailer_env.V0_IDS
 TINY = [
     "--total-timesteps",
     "256",

@@ -46,7 +46,7 @@ def test_env_leaves_the_reserved_episode_key_free(env_id):
     _, info = env.reset(seed=0)
     assert RESERVED not in info
     assert {"speed", "mu", "trailer_e"} <= set(info["episode_draw"])
-    _, _, _, _, info = env.step(np.zeros(1, np.float32))
+    _, _, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
     assert RESERVED not in info and "episode_draw" in info
 
 
@@ -130,7 +130,7 @@ def test_sb3_make_vec_env(env_id):
     venv.reset()
     done_infos = []
     for _ in range(400):
-        _, _, dones, infos = venv.step(np.ones((2, 1), np.float32))
+        _, _, dones, infos = venv.step(np.ones((2, *venv.action_space.shape), np.float32))
         done_infos += [i for d, i in zip(dones, infos, strict=True) if d]
         if len(done_infos) >= 2:
             break
@@ -166,7 +166,7 @@ def test_gymnasium_standard_wrapper_chain(env_id):
     rng = np.random.default_rng(0)
     while True:
         # out-of-range actions: ClipAction must bring them into [-1, 1] for the env's check
-        obs, r, term, trunc, info = env.step(rng.uniform(-3.0, 3.0, size=(1,)).astype(np.float32))
+        obs, r, term, trunc, info = env.step(rng.uniform(-3.0, 3.0, size=env.action_space.shape).astype(np.float32))
         assert np.all(np.isfinite(obs)) and np.isfinite(r)
         normed.append(float(r))
         n += 1
@@ -186,7 +186,7 @@ def _raw_rewards_replay(env_id: str, seed: int, n: int, rng: np.random.Generator
     env.reset(seed=seed)
     out = []
     for _ in range(n):
-        a = np.clip(rng.uniform(-3.0, 3.0, size=(1,)).astype(np.float32), -1.0, 1.0)
+        a = np.clip(rng.uniform(-3.0, 3.0, size=env.action_space.shape).astype(np.float32), -1.0, 1.0)
         out.append(float(env.step(a)[1]))
     return out
 
@@ -210,7 +210,7 @@ def test_gymnasium_vector_record_episode_statistics(env_id, mode):
     ref.reset(seed=10)
     ret, length, seen = np.zeros(n), np.zeros(n, int), 0
     prev_done = np.zeros(n, bool)
-    a = np.ones((n, 1), np.float32)
+    a = np.ones(venv.action_space.shape, np.float32)
     for _ in range(400):
         _, r, term, trunc, info = venv.step(a)
         _, r_ref, *_ = ref.step(a)

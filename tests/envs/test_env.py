@@ -30,7 +30,7 @@ from trailer_env.physics.presets import THESIS_MACK
 
 IDX = obs_layout(TrailerEnvConfig())  #: observation indices of the default configuration
 
-IDS = trailer_env.ENV_IDS
+IDS = trailer_env.V0_IDS
 LINEAR_ID, NONLINEAR_ID = IDS
 MODEL = {LINEAR_ID: "linear", NONLINEAR_ID: "nonlinear"}
 FULL_LOAD = {

@@ -43,13 +43,20 @@ def test_layout_and_bounds_match_the_env_spaces(preview):
     cfg = TrailerEnvConfig(preview_times=preview)
     lay, (lo, hi) = layout.obs_layout(cfg), layout.obs_bounds(cfg)
     assert list(lay.values()) == list(range(len(lay))) and lo.size == len(lay) == hi.size
-    assert len(lay) == len(layout.OBSERVATION) - 1 + len(preview)
+    base = [e for e in layout.OBSERVATION if e.group == "base"]
+    assert len(lay) == len(base) - 1 + len(preview)
     off = layout.obs_offsets(cfg)
     for entry, spec in zip(layout.ObsEntry, layout.OBSERVATION, strict=True):
         key = f"{spec.name}_0" if spec.preview else spec.name
+        if spec.group != "base":  # not part of a default (v0) observation
+            assert off[entry] == -1 and key not in lay
+            continue
         assert lay[key] == off[entry]
         assert (lo[off[entry]], hi[off[entry]]) == (np.float32(spec.low), np.float32(spec.high))
-    for env_id in IDS:
+    v1 = TrailerEnvConfig(preview_times=preview, observe_brakes=True)
+    assert len(layout.obs_layout(v1)) == len(layout.OBSERVATION) - 1 + len(preview)
+    assert all(k >= 0 for k in layout.obs_offsets(v1))
+    for env_id in trailer_env.V0_IDS:
         env = gym.make(env_id, preview_times=preview)
         assert env.unwrapped.obs_index == lay
         space = env.observation_space
@@ -60,13 +67,14 @@ def test_layout_and_bounds_match_the_env_spaces(preview):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_observation_entries_are_what_their_names_say(env_id):
-    env = gym.make(env_id)
+    env = gym.make(env_id, articulation_noise=0.0, articulation_bias_max=0.0)
     lay = env.unwrapped.obs_index
     opts = {"speed": 12.0, "curvature": 0.002, "gust": None, "brake": None}
     obs, info = env.reset(seed=4, options=opts)
+    action = env.unwrapped.neutral_action.copy()
     for _ in range(60):  # into the bend, PD steering
-        a = np.clip(-0.5 * obs[lay["ey"]] - 2.0 * obs[lay["epsi"]], -1, 1)
-        obs, _, term, _, info = env.step(np.array([a], np.float32))
+        action[0] = np.clip(-0.5 * obs[lay["ey"]] - 2.0 * obs[lay["epsi"]], -1, 1)
+        obs, _, term, _, info = env.step(action)
         assert not term
     st = info["state"]
     for name, key in (("ey", "ey"), ("epsi", "epsi"), ("yaw_rate", "r1"), ("speed", "u"), ("delta", "delta")):
@@ -91,7 +99,7 @@ def test_single_and_vector_env_report_the_same_termination(env_id):
     venv = TractorTrailerVectorEnv(1, config=env.unwrapped.config)
     env.reset(seed=1, options=opts)
     venv.reset(seed=1, options=opts)
-    a = np.zeros(1, np.float32)
+    a = np.zeros(env.action_space.shape, np.float32)
     for _ in range(100):
         _, _, term, _, info = env.step(a)
         _, _, vterm, _, vinfo = venv.step(a[None])
@@ -100,7 +108,8 @@ def test_single_and_vector_env_report_the_same_termination(env_id):
             break
     assert term and info["termination"] == "lane_departure"
     assert vinfo["termination"][0] == layout.Termination.LANE_DEPARTURE
-    assert set(info) - {"state", "episode_draw", "t"} == set(layout.STEP_INFO) | {"jackknife_class"}
+    keys = set(layout.STEP_INFO) | (set(layout.V1_STEP_INFO) if env.unwrapped.config.v1_features else set())
+    assert set(info) - {"state", "episode_draw", "t"} == keys | {"jackknife_class"}
     assert set(layout.STEP_INFO) | {"jackknife_class"} <= set(vinfo)
 
 

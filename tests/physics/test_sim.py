@@ -70,7 +70,7 @@ def test_env_numba_equals_python_path_bitwise(env_id):
     assert np.array_equal(obs[0], obs[1])
     rng = np.random.default_rng(1)
     for _ in range(40):
-        a = rng.uniform(-1, 1, 1).astype(np.float32)
+        a = rng.uniform(-1, 1, envs[0].action_space.shape).astype(np.float32)
         out = [e.step(a) for e in envs]
         assert np.array_equal(out[0][0], out[1][0])
         assert out[0][1] == out[1][1] and out[0][2] == out[1][2]

@@ -435,7 +435,7 @@ class BatchCore:
         road = d.road
         if "road" in opts or "curvature" in opts or "kappa_max" in opts:
             road = self._road_option(opts, d.road_seed, speed, mu)
-        ey0 = _opt_float(opts, "ey0", d.ey0, *cfg.ey0_range, "m") if "ey0" in opts else d.ey0
+        ey0 = _opt_float(opts, "ey0", d.ey0, -2.0, 2.0, "m")
         epsi0 = _opt_float(opts, "epsi0", d.epsi0, -0.5, 0.5, "rad")
         psi0 = _opt_float(opts, "psi0", d.psi0, -0.5, 0.5, "rad")
         gust = _gust_option(opts["gust"]) if "gust" in opts else d.gust

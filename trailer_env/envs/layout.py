@@ -334,11 +334,13 @@ def _bounds_text(e: ObsSpec) -> str:
 
 
 def observation_table(cfg: TrailerEnvConfig | None = None) -> str:
-    """Markdown table of the observation entries (indices for ``cfg``, default config)."""
+    """Markdown table of the observation entries of ``cfg`` (default config: v0's)."""
     cfg = cfg or TrailerEnvConfig()
     n_prev, off = len(cfg.preview_times), obs_offsets(cfg)
     rows = [f"| index (K = {n_prev}) | name | quantity | unit | bounds |", "|---|---|---|---|---|"]
     for e, k in zip(OBSERVATION, off, strict=True):
+        if k < 0:
+            continue
         idx, name = (
             (f"{k}..{k + n_prev - 1}", f"`{e.name}_0..{e.name}_{n_prev - 1}`")
             if e.preview
@@ -348,6 +350,27 @@ def observation_table(cfg: TrailerEnvConfig | None = None) -> str:
             )
         )
         rows.append(f"| {idx} | {name} | {e.description} | {e.unit} | {_bounds_text(e)} |")
+    return "\n".join(rows)
+
+
+def observation_table_v1() -> str:
+    """:func:`observation_table` of the v1 ids' settings."""
+    from trailer_env.envs.config import V1_SETTINGS
+
+    return observation_table(TrailerEnvConfig(model="nonlinear", **V1_SETTINGS))
+
+
+def action_table(cfg: TrailerEnvConfig | None = None) -> str:
+    """Markdown table of the action channels of ``cfg`` (default: the v1 ids')."""
+    if cfg is None:
+        from trailer_env.envs.config import V1_SETTINGS
+
+        cfg = TrailerEnvConfig(model="nonlinear", **V1_SETTINGS)
+    idx = action_index(cfg)
+    rows = ["| index | channel | meaning | neutral |", "|---|---|---|---|"]
+    for a in ACTIONS:
+        if a.name in idx:
+            rows.append(f"| {idx[a.name]} | `{a.name}` | {a.description} | {a.neutral:g} |")
     return "\n".join(rows)
 
 
@@ -368,7 +391,12 @@ def config_table() -> str:
     return "\n".join(rows)
 
 
-GENERATED = {"observation": observation_table, "config": config_table}
+GENERATED = {
+    "observation": observation_table,
+    "observation_v1": observation_table_v1,
+    "actions_v1": action_table,
+    "config": config_table,
+}
 DOC = Path(__file__).resolve().parents[2] / "docs" / "env.md"
 _BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n).*?(<!-- end generated -->)", re.S)
 
