@@ -27,7 +27,6 @@ from collections import Counter
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
 import trailer_env  # noqa: F401  (registers the ids)
 

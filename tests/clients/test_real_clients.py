@@ -166,7 +166,9 @@ def test_gymnasium_standard_wrapper_chain(env_id):
     rng = np.random.default_rng(0)
     while True:
         # out-of-range actions: ClipAction must bring them into [-1, 1] for the env's check
-        obs, r, term, trunc, info = env.step(rng.uniform(-3.0, 3.0, size=env.action_space.shape).astype(np.float32))
+        obs, r, term, trunc, info = env.step(
+            rng.uniform(-3.0, 3.0, size=env.action_space.shape).astype(np.float32)
+        )
         assert np.all(np.isfinite(obs)) and np.isfinite(r)
         normed.append(float(r))
         n += 1

@@ -190,8 +190,9 @@ class TrailerEnvConfig:
             raise ValueError(f"preset={self.preset!r}; choose one of {sorted(PRESETS) + sorted(TRUCKS)}")
         for f in dataclasses.fields(self):
             if "choices" in f.metadata and getattr(self, f.name) not in f.metadata["choices"]:
+                choices = list(f.metadata["choices"])
                 raise ValueError(
-                    f"TrailerEnvConfig.{f.name}={getattr(self, f.name)!r}; choose one of {list(f.metadata['choices'])}"
+                    f"TrailerEnvConfig.{f.name}={getattr(self, f.name)!r}; choose one of {choices}"
                 )
         for name in ("load_class_probs", "mu_class_probs"):
             probs = getattr(self, name)
@@ -209,7 +210,8 @@ class TrailerEnvConfig:
             )
         if self.draws == "stratified" and self.preset not in TRUCKS:
             raise ValueError(
-                f"draws='stratified' needs a truck preset ({sorted(TRUCKS)}); preset={self.preset!r} is a thesis one"
+                f"draws='stratified' needs a truck preset ({sorted(TRUCKS)}); "
+                f"preset={self.preset!r} is a thesis one"
             )
         if self.draws == "stratified" and self.brake_model != "pneumatic":
             raise ValueError("draws='stratified' brakes with pressures: set brake_model='pneumatic'")

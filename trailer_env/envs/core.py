@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.envs import episode as v1draw
 from trailer_env.envs import kernels
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
-from trailer_env.envs import episode as v1draw
 from trailer_env.envs.layout import (
     HISTORY,
     LIN_STATE,
@@ -38,9 +38,9 @@ from trailer_env.envs.layout import (
     obs_offsets,
 )
 from trailer_env.physics import jackknife as jk
-from trailer_env.physics._jitable import HAVE_NUMBA
 from trailer_env.physics import steady
 from trailer_env.physics import truck as trk
+from trailer_env.physics._jitable import HAVE_NUMBA
 from trailer_env.physics.brakes import LOCK_PRESSURE, lag_factor
 from trailer_env.physics.linear import discretize, lane_model
 from trailer_env.physics.nonlinear import NLInput, PIdx, PlantConfig, plant_vector
@@ -443,8 +443,8 @@ class BatchCore:
         drv = (0.0, 0.0, 0.0, 0.0, 0.0) if brake is None else (brake.start, brake.duration, *brake.pressure)
         if "brake" in opts:
             drv = _brake_option(opts["brake"])
-            info["brake"] = None if drv[1] == 0.0 else {"start": drv[0], "duration": drv[1],
-                                                        "pressure": drv[2:], "lock_axle": None, "in_bend": None}  # fmt: skip
+            scripted = {"start": drv[0], "duration": drv[1], "pressure": drv[2:], "lock_axle": None}
+            info["brake"] = None if drv[1] == 0.0 else {**scripted, "in_bend": None}
         info.update(speed=speed, mu=mu, gust=gust)
         self.K[i] = road[: self.n_grid]
         self.params[i] = vehicle
@@ -615,7 +615,8 @@ def _brake_option(b: Any) -> tuple[float, float, float, float, float]:
         return (0.0, 0.0, 0.0, 0.0, 0.0)
     if not isinstance(b, (tuple, list)) or len(b) not in (3, 4):
         raise ValueError(
-            f"option brake={b!r} must be None, (start, duration, axle, demand) or (start, duration, (pf, pd, pt))"
+            f"option brake={b!r} must be None, (start, duration, axle, demand) "
+            "or (start, duration, (pf, pd, pt))"
         )
     start, dur = float(b[0]), float(b[1])
     if not (math.isfinite(start) and start >= 0 and math.isfinite(dur) and dur > 0):
