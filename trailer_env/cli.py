@@ -106,8 +106,13 @@ def time_step_arg(text: str) -> float:
 
 
 def _add_preset(parser: argparse.ArgumentParser) -> None:
+    from trailer_env.physics.truck import TRUCKS
+
     parser.add_argument(
-        "--preset", default="thesis-mack", choices=list(PRESETS), help="parameter set (default: %(default)s)"
+        "--preset",
+        default="thesis-mack",
+        choices=[*PRESETS, *TRUCKS],
+        help="parameter set (default: %(default)s); a truck preset is taken at its nominal load",
     )
 
 
@@ -157,13 +162,18 @@ def analyze(params: VehicleParams, speeds: Sequence[float]) -> dict[str, Any]:
                 "lateral_acceleration_per_steer": gains.lateral_acceleration_per_steer,
             }
         )
-    return {
+    out: dict[str, Any] = {
         "preset": params.name,
         "critical_speed": cs.speed,
         "critical_mode": cs.mode,
         "critical_eigenvalue": None if cs.eigenvalue is None else [cs.eigenvalue.real, cs.eigenvalue.imag],
         "results": results,
     }
+    from trailer_env.physics import truck
+
+    if params.name in truck.TRUCKS:  # the nominal load above; the payload range here
+        out["payload_stability"] = truck.stability_table(truck.TRUCKS[params.name])
+    return out
 
 
 def add_analyze_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -211,6 +221,18 @@ def run_analyze(args: argparse.Namespace) -> int:
             f"{_fmt_num(r['articulation_per_steer']):>10} {_fmt_num(r['yaw_rate_per_steer']):>10} "
             f"{_fmt_num(r['lateral_acceleration_per_steer']):>11}  {eig}"
         )
+    if "payload_stability" in report:
+        print(
+            "over the payload range (linear model; cg behind the kingpin, h: combined cg ahead of the axle):"
+        )
+        print(f"{'payload [kg]':>12} {'cg [m]':>7} {'h [m]':>6} {'critical speed':>15}  mode")
+        for row in report["payload_stability"]:
+            crit = row["critical_speed"]
+            text = "stable to 45" if crit is None else f"{crit:.4g} m/s"
+            print(
+                f"{row['payload_mass']:>12.0f} {row['payload_cg']:>7.2f} {row['trailer_h']:>6.2f} "
+                f"{text:>15}  {row['mode'] or '-'}"
+            )
     return 0
 
 

@@ -386,3 +386,31 @@ def test_simulate_help_states_the_bounds_and_the_steer_adjustment(capsys):
         f"beyond its {math.degrees(PlantConfig().steer_max):g} deg steering lock to the lock, with a warning"
         in text
     )
+
+
+def test_analyze_truck_preset_reports_the_payload_range():
+    import json as _json
+
+    from trailer_env.physics import truck
+
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "agents.cli",
+            "analyze",
+            "--preset",
+            "us-5axle-53ft-van",
+            "--speeds",
+            "20",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    report = _json.loads(proc.stdout)
+    assert report["preset"] == "us-5axle-53ft-van" and report["critical_speed"] is None
+    want = truck.stability_table(truck.US_5AXLE_53FT_VAN)
+    assert [r["critical_speed"] for r in report["payload_stability"]] == [r["critical_speed"] for r in want]
+    assert any(r["mode"] == "oscillatory" for r in report["payload_stability"])
