@@ -59,7 +59,7 @@ def vector_rate(env_id: str, n: int, env_steps: int) -> float:
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
-    acts = rng.uniform(-1, 1, (8, n, 1)).astype(np.float32)
+    acts = rng.uniform(-1, 1, (8, *venv.action_space.shape)).astype(np.float32)
     venv.step(acts[0])
     reps = max(3, env_steps // n)
     t0 = time.perf_counter()
@@ -84,9 +84,12 @@ def vector_step_rate(env_id: str, n: int, env_steps: int, **settings) -> float:
     Settings in :data:`STEADY` keep every episode alive for the 300 steps measured, so this is
     the cost of a step alone (the random-action figure also pays for the resets).
     """
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **{**STEADY, **settings})
+    steady = dict(STEADY)
+    if env_id in trailer_env.V1_IDS:  # v1 draws brakes by class: switch the events off, keep the lane wide
+        steady.update(speed_range=(15.0, 16.0), lock_probability=0.0, sway_speed_factor_range=(1.0, 1.0))
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **{**steady, **settings})
     venv.reset(seed=0)
-    a = np.zeros((n, 1), np.float32)
+    a = np.zeros(venv.action_space.shape, np.float32)
     venv.step(a)
     reps = min(250, max(3, env_steps // n))
     t0 = time.perf_counter()
@@ -133,7 +136,7 @@ def vector_peak_memory(env_id: str, n: int) -> float:
     tracemalloc.start()
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
-    a = np.zeros((n, 1), np.float32)
+    a = np.zeros(venv.action_space.shape, np.float32)
     for _ in range(5):
         venv.step(a)
     peak = tracemalloc.get_traced_memory()[1]
@@ -222,7 +225,8 @@ def main(argv: list[str] | None = None) -> int:
     for eid in BASELINES + trailer_env.ENV_IDS:
         res["single"][eid] = statistics.median(single_env_rate(eid, steps) for _ in range(rep))
     cart = res["single"]["CartPole-v1"]
-    for eid in trailer_env.V0_IDS:
+    vector_ids = (*trailer_env.V0_IDS, trailer_env.V1_IDS[1])
+    for eid in vector_ids:
         res["vector"][eid] = {}
         for n in (1, 64, 1024, 4096):
             res["vector"][eid][n] = statistics.median(
@@ -256,6 +260,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{eid:42s} " + " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096)))
     lin = trailer_env.ENV_IDS[0]
     so = res["vector_step_only"]
+    v1 = trailer_env.V1_IDS[1]
+    print(
+        f"v1 nonlinear N=4096: random actions {res['vector'][v1][4096]:.0f}, step only {so[v1][4096]:.0f} "
+        f"env-steps/s (random / step only {res['vector'][v1][4096] / so[v1][4096]:.2f}; target 0.7); "
+        f"single env {res['single'][v1] / cart:.2f} x CartPole-v1 (target 0.8)"
+    )
     print(
         f"step only, linear / nonlinear at N=4096: {so[lin][4096] / so[nl][4096]:.1f}x; "
         f"nonlinear N=4096 / 1e6 target: {so[nl][4096] / 1e6:.2f} (random actions: "

@@ -504,3 +504,12 @@ def test_yaw_moment_input_is_a_pure_moment_on_the_tractor():
     M = linear.mass_matrix(p)
     np.testing.assert_allclose(M @ col, [0.0, 1.0, 0.0, 0.0], atol=1e-15)
     assert col[linear.LinState.R1] > 0
+
+
+def test_batched_max_real_parts_equal_the_one_by_one_values():
+    from trailer_env.physics import truck
+
+    speeds = np.linspace(0.5, 80.0, 320)
+    for p in (THESIS_MACK, THESIS_SCALE_1_14, truck.nominal(truck.US_5AXLE_53FT_VAN)):
+        one = np.array([linear.max_real_part(p, U) for U in speeds])
+        assert np.array_equal(linear.max_real_parts(p, speeds), one)
