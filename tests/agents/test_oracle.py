@@ -1,0 +1,122 @@
+"""The sampling MPC on the env's own core: exact model, no foreknowledge, determinism, stored results."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trailer_env
+from agents.oracle import OracleController, code_version, run_oracle_suite
+
+V1 = "trailer_env/TractorTrailerNonlinear-v1"
+STORED = Path(__file__).resolve().parents[2] / "docs/benchmark/TractorTrailerNonlinear-v1/oracle_test_seeds.json"
+TINY = {"horizon": 3, "samples": 4}
+
+
+def _env(env_id: str) -> gym.Env:
+    return gym.make(env_id)
+
+
+@pytest.mark.parametrize("env_id", [*trailer_env.V0_IDS, V1])
+def test_copied_state_reproduces_the_env(env_id):
+    # the private core, loaded with the env's state, steps bit for bit like the env
+    env = _env(env_id)
+    oracle = OracleController(env.unwrapped.config, clairvoyant=True, **TINY)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=20_000_003)
+    oracle.bind(env)
+    for k in range(40):
+        base, _ = oracle.base.predict(obs)
+        a = base if k % 2 else np.clip(base + 0.3 * rng.standard_normal(base.shape), -1, 1).astype(np.float32)
+        oracle.load()
+        oracle.core.rngs[0] = copy.deepcopy(env.unwrapped.core.rngs[0])  # the same sensor noise
+        obs2, rew2, term2 = oracle.core.step(np.tile(a, (oracle.samples, 1)))
+        obs, rew, term, trunc, _ = env.step(a)
+        assert np.array_equal(obs2[0], obs)
+        assert rew2[0] == rew and bool(term2[0]) == term
+        if term or trunc:
+            break
+
+
+def _hidden(clairvoyant: bool, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    env = _env(V1)
+    opts = {"brake": (1.0, 2.0, "trailer", 0.5), "gust": (1.0, 2.0, 5000.0)}
+    obs, _ = env.reset(seed=20_000_000, options=opts)
+    oracle = OracleController(env.unwrapped.config, clairvoyant=clairvoyant, **TINY)
+    oracle.bind(env)
+    for _ in range(steps):
+        obs, *_ = env.step(oracle.base.predict(obs)[0])
+    oracle.load()
+    src = env.unwrapped.core.arrays
+    return oracle.core.arrays.drv, src.drv[0], oracle.core.arrays.gust, src.gust[0]
+
+
+def test_no_foreknowledge_hides_future_events_clairvoyant_keeps_them():
+    drv, true_drv, gust, true_gust = _hidden(False, 5)  # t = 0.5 s, events start at 1 s
+    assert true_drv[1] == 2.0 and np.all(drv == 0.0)
+    assert np.all(gust == (0.0, 1.0, 0.0))
+    drv, true_drv, gust, true_gust = _hidden(True, 5)
+    assert np.all(drv == true_drv) and np.all(gust == true_gust)
+    drv, true_drv, gust, true_gust = _hidden(False, 12)  # in progress: the true remaining schedule
+    assert np.all(drv == true_drv) and np.all(gust == true_gust)
+
+
+@pytest.mark.parametrize("env_id", [trailer_env.V0_IDS[1], V1])
+def test_one_sample_is_the_base_policy(env_id):
+    env = _env(env_id)
+    oracle = OracleController(env.unwrapped.config, horizon=4, samples=1)
+    obs, _ = env.reset(seed=20_000_001)
+    oracle.bind(env)
+    for _ in range(10):
+        a, _ = oracle.predict(obs)
+        assert np.array_equal(a, oracle.base.predict(obs)[0])
+        obs, *_ = env.step(a)
+
+
+def test_deterministic_across_instances():
+    runs = []
+    for _ in range(2):
+        env = _env(V1)
+        oracle = OracleController(env.unwrapped.config, horizon=4, samples=8, seed=3)
+        obs, _ = env.reset(seed=20_000_002)
+        oracle.bind(env)
+        actions = []
+        for _ in range(8):
+            a, _ = oracle.predict(obs)
+            actions.append(a)
+            obs, *_ = env.step(a)
+        runs.append(np.array(actions))
+        assert np.ptp(oracle.last_scores) > 0.0  # the candidates differ
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_suite_reproduces_itself(tmp_path):
+    out = tmp_path / "oracle.json"
+    first = run_oracle_suite(V1, [20_000_000], out, with_base=False, **TINY)
+    stored = json.loads(out.read_text())
+    cfg = gym.make(V1).unwrapped.config
+    assert stored["code_version"] == code_version(cfg, OracleController(cfg, **TINY).base)
+    again = run_oracle_suite(V1, [20_000_000], None, with_base=False, **TINY)
+    assert [e["return"] for e in again["episodes"]] == [e["return"] for e in stored["episodes"]]
+    assert first["episodes"][0].keys() >= {"seed", "return", "length", "termination", "jackknife_class"}
+
+
+@pytest.mark.slow
+def test_stored_results_are_reproduced():
+    stored = json.loads(STORED.read_text())
+    s = stored["settings"]
+    cfg = gym.make(stored["env_id"]).unwrapped.config
+    base = OracleController(cfg, horizon=1, samples=1).base
+    assert stored["code_version"] == code_version(cfg, base), f"stale: regenerate with {stored['command']}"
+    episodes = stored["episodes"][:2]
+    again = run_oracle_suite(
+        stored["env_id"], [e["seed"] for e in episodes], None, clairvoyant=stored["mode"] != "oracle",
+        with_base=False, horizon=s["horizon"], samples=s["samples"], noise_std=tuple(s["noise_std"]),
+        beta=s["beta"], seed=s["seed"], warm_start=s["warm_start"],
+    )  # fmt: skip
+    assert [e["return"] for e in again["episodes"]] == [e["return"] for e in episodes]
