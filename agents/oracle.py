@@ -33,8 +33,9 @@ Sensor noise
 
 Settings and cost (one core, compiled kernel; see ``docs/oracle.md`` for the measurements)
     defaults ``horizon=25`` (2.5 s), ``samples=96``, ``noise_std`` 0.3 on steering and 0.5 on
-    each brake channel, ``beta=0.8``.  Measured cost: about 1.4 s per 300-step episode on
-    ``TractorTrailerNonlinear-v0`` and 3.4 s on ``TractorTrailerNonlinear-v1`` (one core).
+    each brake channel, ``beta=0.8``: 7500 batch steps of 96 rows per 300-step episode, about
+    2.5-3 s of CPU on one core on ``TractorTrailerNonlinear-v0`` and ``-v1`` alike (70 % in the
+    step kernel, 20 % in the base LQR); the cost is linear in ``horizon * samples``.
 
 Determinism
     The residuals come from the controller's own generator, re-seeded at every :meth:`bind`
@@ -282,6 +283,10 @@ class OracleController:
         obs = np.asarray(observation)
         if obs.ndim == 2 and obs.shape[0] != 1:
             raise ValueError("OracleController controls one env: pass one observation")
+        if self.env is not None and not np.array_equal(
+            obs.reshape(-1), _unwrapped(self.env).core.last_obs[0]
+        ):
+            raise ValueError("the observation is not the bound env's current one (bind(env) after reset)")
         action = self.plan()[0].copy()
         return (action[None, :] if obs.ndim == 2 else action), state
 
@@ -340,7 +345,8 @@ def run_oracle_suite(
     atomically) to ``out_path`` (``None``: only return them).
 
     Each episode: ``seed``, ``return``, ``length``, ``termination``, ``jackknife_class`` (and,
-    with ``with_base``, ``base_return``: the base policy alone on the same seed).  ``settings``
+    with ``with_base``, ``base_return`` and ``base_termination``: the base policy alone on the
+    same seed).  ``settings``
     go to :class:`OracleController`.
     """
     import gymnasium as gym
@@ -357,7 +363,8 @@ def run_oracle_suite(
         ep = {"seed": int(seed), **_episode(env, oracle, seed, bind=True)}
         seconds.append(time.process_time() - t0)
         if with_base:
-            ep["base_return"] = _episode(env, oracle.base, seed, bind=False)["return"]
+            b = _episode(env, oracle.base, seed, bind=False)
+            ep.update(base_return=b["return"], base_termination=b["termination"])
         episodes.append(ep)
     env.close()
     returns = [e["return"] for e in episodes]

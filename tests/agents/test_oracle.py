@@ -14,7 +14,8 @@ import trailer_env
 from agents.oracle import OracleController, code_version, run_oracle_suite
 
 V1 = "trailer_env/TractorTrailerNonlinear-v1"
-STORED = Path(__file__).resolve().parents[2] / "docs/benchmark/TractorTrailerNonlinear-v1/oracle_test_seeds.json"
+ROOT = Path(__file__).resolve().parents[2]
+STORED = ROOT / "docs/benchmark/TractorTrailerNonlinear-v1/oracle_test_seeds.json"
 TINY = {"horizon": 3, "samples": 4}
 
 
