@@ -14,8 +14,7 @@ import trailer_env
 from agents.oracle import OracleController, code_version, run_oracle_suite
 
 V1 = "trailer_env/TractorTrailerNonlinear-v1"
-ROOT = Path(__file__).resolve().parents[2]
-STORED = ROOT / "docs/benchmark/TractorTrailerNonlinear-v1/oracle_test_seeds.json"
+STORED = Path(__file__).resolve().parents[2] / "docs/benchmark/TractorTrailerNonlinear-v1"
 TINY = {"horizon": 3, "samples": 4}
 
 
@@ -107,9 +106,13 @@ def test_suite_reproduces_itself(tmp_path):
     assert first["episodes"][0].keys() >= {"seed", "return", "length", "termination", "jackknife_class"}
 
 
-@pytest.mark.slow
-def test_stored_results_are_reproduced():
-    stored = json.loads(STORED.read_text())
+@pytest.mark.parametrize(
+    "name",
+    ["oracle_test_seeds.json", pytest.param("oracle_clairvoyant_test_seeds.json", marks=pytest.mark.slow)],
+)
+def test_stored_results_are_reproduced(name):
+    # about 10 s per file: the first two stored seeds at the stored settings, returns exactly
+    stored = json.loads((STORED / name).read_text())
     s = stored["settings"]
     cfg = gym.make(stored["env_id"]).unwrapped.config
     base = OracleController(cfg, horizon=1, samples=1).base
