@@ -10,6 +10,11 @@ from trailer_env.physics.kinematics import body_points
 from trailer_env.physics.road import centreline
 
 WINDOW = 60.0  # [m] half-width of the view around the tractor
+AXLE_GROUPS = ("steer", "drive", "trailer")  #: the axle groups, front to rear (lock bits 1, 2, 4)
+#: axle colours: no braking, braking, locked
+AXLE_COLOURS = {"free": "0.15", "braked": "tab:orange", "locked": "magenta"}
+#: colours of the drawing (a GIF writer keeps them in its palette even where few pixels have them)
+COLOURS = ("0.4", "k", "tab:red", "tab:blue", "tab:orange", "magenta", "tab:green")
 
 
 def _import_mpl():
@@ -34,6 +39,78 @@ def _pose(env: Any) -> tuple[float, float, float, float]:
     grid = np.arange(xr.size) * core.cfg.road_ds
     x0, y0, h0 = (np.interp(st["s"], grid, a) for a in (xr, yr, hr))
     return x0 - st["ey"] * np.sin(h0), y0 + st["ey"] * np.cos(h0), h0 + st["epsi"], st["psi"]
+
+
+def _brake_state(env: Any) -> dict[str, Any] | None:
+    """The brakes of the last step (``None`` before the first step, and on v0 when no braking
+    event acts): per axle group its applied share of friction and whether it locked, the
+    driver's braking flag and target pressures (v0: the event's demand), and the stability
+    system's channels (``yaw_moment`` [N m], ``trailer_brake``, ``brake_release``; ``None``
+    when steering only)."""
+    from trailer_env.envs.layout import R
+    from trailer_env.physics.nonlinear import NLInput
+
+    core = env.core
+    if core.t[0] == 0:
+        return None
+    if core.cfg.brake_model != "pneumatic":  # v0: one axle group at its demand (1 = locked)
+        if core.res[0, R.BRAKING] < 0.5:
+            return None
+        pressure = [0.0, 0.0, 0.0]
+        pressure[int(core.arrays.brake[0, 2]) - int(NLInput.BRAKE_FRONT)] = float(core.arrays.brake[0, 3])
+        groups = {g: {"use": x, "locked": x >= 1.0} for g, x in zip(AXLE_GROUPS, pressure, strict=True)}
+        return {"groups": groups, "driver": True, "driver_pressure": tuple(pressure), "esc": None}
+    res, locked = core.res[0], int(core.res[0, R.LOCKED])
+    use = (res[R.BRAKE_USE_FRONT], res[R.BRAKE_USE_DRIVE], res[R.BRAKE_USE_TRAILER])
+    groups = {
+        g: {"use": float(u), "locked": bool(locked & (1 << j))}
+        for j, (g, u) in enumerate(zip(AXLE_GROUPS, use, strict=True))
+    }
+    esc = None
+    if core.cfg.actuation == "brakes":
+        a = core.arrays.act[0]
+        esc = {
+            "yaw_moment": float(res[R.YAW_MOMENT]),
+            "trailer_brake": float(np.clip(a[2], 0.0, 1.0)),
+            "brake_release": float(np.clip(-a[3], 0.0, 1.0)),
+        }
+    driver = tuple(float(x) for x in core.arrays.drv[0, 2:5])
+    return {"groups": groups, "driver": bool(res[R.BRAKING] > 0.5), "driver_pressure": driver, "esc": esc}
+
+
+def _axle_colour(group: dict[str, Any] | None) -> str:
+    if group is None or (group["use"] < 0.02 and not group["locked"]):
+        return AXLE_COLOURS["free"]
+    return AXLE_COLOURS["locked" if group["locked"] else "braked"]
+
+
+def _captions(brakes: dict[str, Any]) -> list[tuple[str, str]]:
+    """The brake lines of the caption, ``(text, colour)`` each."""
+    lines = []
+    if brakes["driver"]:
+        on = [f"{g} {p:.1f}" for g, p in zip(AXLE_GROUPS, brakes["driver_pressure"], strict=True) if p > 0]
+        lines.append(("driver brakes: " + ", ".join(on) + "  (lock-up at 1)", "k"))
+    parts = []
+    for g, st in brakes["groups"].items():
+        if st["locked"]:
+            parts.append(f"{g} LOCKED")
+        elif st["use"] >= 0.02:
+            parts.append(f"{g} {st['use']:.2f}")
+    if parts:
+        locked = any(st["locked"] for st in brakes["groups"].values())
+        lines.append(("axles: " + ", ".join(parts), "magenta" if locked else "tab:orange"))
+    esc = brakes["esc"]
+    if esc is not None:
+        acts = []
+        if abs(esc["yaw_moment"]) >= 100.0:
+            acts.append(f"yaw moment {esc['yaw_moment'] / 1000:+.1f} kN m")
+        if esc["trailer_brake"] > 0.01:
+            acts.append(f"trailer brake {esc['trailer_brake']:.2f}")
+        if esc["brake_release"] > 0.01:
+            acts.append(f"release {esc['brake_release']:.2f}")
+        if acts:
+            lines.append(("stability system: " + ", ".join(acts), "tab:green"))
+    return lines
 
 
 def render_frame(env: Any, renderer: Any, trail: list) -> tuple[np.ndarray, Any]:
@@ -81,6 +158,21 @@ def render_frame(env: Any, renderer: Any, trail: list) -> tuple[np.ndarray, Any]
         p.trailer_width,
         "tab:blue",
     )
+    brakes = _brake_state(env)
+    for key, group, (ux, uy) in (
+        ("front_axle", "steer", (c1, s1)),
+        ("rear_axle", "drive", (c1, s1)),
+        ("trailer_axle", "trailer", (c2, s2)),
+    ):
+        ax_x, ax_y = (float(v) for v in pts[key])
+        col = _axle_colour(None if brakes is None else brakes["groups"][group])
+        half_w = 0.5 * w + 0.3
+        ax.plot(
+            [ax_x + uy * half_w, ax_x - uy * half_w],
+            [ax_y - ux * half_w, ax_y + ux * half_w],
+            color=col,
+            lw=4,
+        )
     tr = np.array(trail)
     ax.plot(tr[:, 0], tr[:, 1], color="k", lw=1)
     ax.plot(*pts["hitch"], "ko", ms=3)
@@ -97,6 +189,8 @@ def render_frame(env: Any, renderer: Any, trail: list) -> tuple[np.ndarray, Any]
         va="top",
         fontsize=9,
     )
+    for j, (text, colour) in enumerate(_captions(brakes) if brakes is not None else []):
+        ax.text(0.02, 0.92 - 0.045 * j, text, transform=ax.transAxes, va="top", fontsize=9, color=colour)
     canvas.draw()
     frame = np.asarray(canvas.buffer_rgba())[..., :3].copy()
     return frame, renderer
