@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import json
 import math
 import sys
 from collections.abc import Sequence
@@ -151,12 +152,13 @@ def run_bench(args: argparse.Namespace) -> int:
 # evaluate
 # ---------------------------------------------------------------------------------------------
 def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """``evaluate --env ID --controller NAME|PATH --seed S --out DIR [--scenario NAME]``."""
+    """``evaluate --env ID --controller NAME|PATH --seed S --out DIR [--scenario NAME]
+    [--options JSON] [--gif PATH [--gif-every K]]``."""
     p = subparsers.add_parser(
         "evaluate",
         help="one episode of a controller: time series, trajectory, episode.csv",
         description="Run one episode (reset(seed=S), or a named scenario) and write episode.csv, "
-        "metrics.json, timeseries.png and trajectory.png to DIR.",
+        "metrics.json, timeseries.png and trajectory.png to DIR (and an animated GIF with --gif).",
     )
     p.add_argument("--env", required=True, type=_env_id)
     p.add_argument("--controller", required=True, help="zero, pd, lqr, ppo, or a PPO run dir / model zip")
@@ -164,6 +166,14 @@ def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None, help="a benchmark scenario name (uses its options)")
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--json", action="store_true", help="print the episode metrics as JSON")
+    p.add_argument(
+        "--options",
+        default=None,
+        help='reset options as a JSON object, e.g. \'{"speed": 22, "brake": [5, 4, "drive", 1.0]}\' '
+        "(over a scenario's options)",
+    )
+    p.add_argument("--gif", type=Path, default=None, help="also write an animated GIF of the episode")
+    p.add_argument("--gif-every", type=int, default=2, help="a GIF frame every K steps (default 2)")
     p.set_defaults(handler=run_evaluate)
     return p
 
@@ -226,8 +236,13 @@ def episode_events(draw: dict[str, Any]) -> list[tuple[str, float, float]]:
     if draw.get("gust") is not None:
         start, duration, force = draw["gust"][:3]
         events.append((f"gust {force / 1000:+.1f} kN", float(start), float(start + duration)))
-    if draw.get("brake") is not None:
-        start, duration, axle, demand = draw["brake"][:4]
+    b = draw.get("brake")
+    if isinstance(b, dict):  # v1: the pneumatic driver's target pressures per axle group
+        groups = [g for g, x in zip(("front", "drive", "trailer"), b["pressure"], strict=True) if x > 0]
+        label = f"braking {'+'.join(groups) or 'none'} {max(b['pressure']):.2f}"
+        events.append((label, float(b["start"]), float(b["start"] + b["duration"])))
+    elif b is not None:
+        start, duration, axle, demand = b[:4]
         events.append((f"braking {axle} {demand:.2f}", float(start), float(start + duration)))
     return events
 
@@ -237,17 +252,25 @@ def run_evaluate(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     from agents.evaluation import run_episode, unwrapped
+    from agents.gif import FrameRecorder, parse_options, write_gif
     from agents.loading import load_controller
     from agents.runner import atomic_write, dumps, measure
     from agents.scenarios import check_scenario
 
     sc = None if args.scenario is None else check_scenario(args.scenario, args.env)
+    user_options = None if args.options is None else parse_options(args.options)
+    if args.gif is not None and args.gif_every < 1:
+        raise ValueError(f"--gif-every {args.gif_every} must be a positive integer")
     ctrl = load_controller(args.controller, args.env)
-    env = gym.make(args.env)
+    env = gym.make(args.env, render_mode=None if args.gif is None else "rgb_array")
+    if args.gif is not None:
+        env = FrameRecorder(env, args.gif_every)
     u = unwrapped(env)
     options, seed = None, args.seed
     if sc is not None:
         options = sc.options(u.config)
+    if user_options is not None:
+        options = {**(options or {}), **user_options}
     rec = run_episode(env, ctrl, seed, options)
     metrics = measure(env, rec)
     out: Path = args.out
@@ -292,6 +315,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
                 "controller": args.controller,
                 "seed": seed,
                 "scenario": args.scenario,
+                "options": None if args.options is None else json.loads(args.options),
                 "metrics": metrics,
             }
         ),
@@ -315,6 +339,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
             f"{metrics['peak_articulation_deg']:.2f} deg"
         )
         print(f"wrote {out / 'episode.csv'}, metrics.json, timeseries.png, trajectory.png")
+    if isinstance(env, FrameRecorder):
+        write_gif(args.gif, env.frames, args.gif_every * dt)
+        if not args.json:
+            print(f"wrote {args.gif} ({len(env.frames)} frames)")
     env.close()
     return 0
 
