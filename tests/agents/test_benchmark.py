@@ -332,11 +332,18 @@ def _check_table_against_aggregate(rows: dict[str, dict[str, str]], agg: dict) -
     return checked
 
 
+def _published_dirs() -> list:
+    """The published benchmark runs (directories with an aggregate.json; both v0 ids at least)."""
+    dirs = [d for d in sorted((DOCS / "benchmark").iterdir()) if (d / "aggregate.json").exists()]
+    assert {"TractorTrailer-v0", "TractorTrailerNonlinear-v0"} <= {d.name for d in dirs}
+    return dirs
+
+
 def test_markdown_table_equals_aggregate_json(tmp_path):
     """Once the steer-rate column showed 100x aggregate.json (every *_rate was taken for a %)."""
     from agents.report import markdown
 
-    for env_dir in sorted((DOCS / "benchmark").iterdir()):
+    for env_dir in _published_dirs():
         agg = json.loads((env_dir / "aggregate.json").read_text())
         md = markdown(agg, f"trailer_env/{env_dir.name}")
         assert _check_table_against_aggregate(_suite_table(md), agg) == len(agg) * len(TABLE_KEYS)
@@ -345,7 +352,7 @@ def test_markdown_table_equals_aggregate_json(tmp_path):
 
 def test_published_benchmark_doc_tables_equal_aggregate_json():
     doc = (DOCS / "benchmark.md").read_text()
-    for env_dir in sorted((DOCS / "benchmark").iterdir()):
+    for env_dir in _published_dirs():
         section = doc[doc.index(f"### trailer_env/{env_dir.name}:") :]
         agg = json.loads((env_dir / "aggregate.json").read_text())
         _check_table_against_aggregate(_suite_table(section), agg)
