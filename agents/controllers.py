@@ -141,9 +141,18 @@ CONTROLLERS = {"zero": ZeroController, "pd": PDController}
 
 
 def make_controller(name: str, env_config: TrailerEnvConfig | None = None, **kwargs: Any) -> Controller:
-    """Controller called ``name`` ("zero", "pd") for an environment configuration."""
+    """Controller called ``name`` ("zero", "pd", "lqr", "esc") for an environment configuration."""
+    if name.lower() in ("lqr", "esc"):  # imported here: both modules import this one
+        if name.lower() == "lqr":
+            from agents.lqr import LQRController
+
+            return LQRController(env_config, **kwargs)
+        from agents.esc import ESCController
+
+        return ESCController(env_config, **kwargs)
     try:
         cls = CONTROLLERS[name.lower()]
     except KeyError:
-        raise KeyError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}") from None
+        known = ", ".join([*CONTROLLERS, "lqr", "esc"])
+        raise KeyError(f"unknown controller {name!r}; known: {known}") from None
     return cls(env_config, **kwargs)

@@ -65,6 +65,9 @@ def run_episode(
 ) -> dict[str, Any]:
     """One recorded episode: ``obs (T+1, n)``, ``actions (T,)``, ``rewards (T,)``, ``infos`` (T+1)."""
     obs, info = env.reset(seed=int(seed), options=options)
+    bind = getattr(controller, "bind", None)
+    if callable(bind):  # controllers that plan on the env's model (e.g. a sampling MPC)
+        bind(env)
     observations, actions, rewards, infos = [obs], [], [], [info]
     state, start = None, True
     while True:

@@ -1,4 +1,4 @@
-"""Controllers of the benchmark by name or path: ``zero``, ``pd``, ``lqr``, the shipped PPO models, runs.
+"""Controllers of the benchmark by name or path: ``zero``, ``pd``, ``lqr``, ``esc``, shipped PPO models, runs.
 
 :func:`load_controller` gives a ``predict`` object; the shipped baselines are in
 :data:`SHIPPED_MODEL_DIR` (``agents/models/``).
@@ -20,7 +20,7 @@ if TYPE_CHECKING:
     from agents.residual import ResidualPolicy
 
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models"
-CONTROLLER_NAMES = ("zero", "pd", "lqr", "ppo", "ppo_linear")
+CONTROLLER_NAMES = ("zero", "pd", "lqr", "esc", "ppo", "ppo_linear")
 
 
 def _env_config(env_id: str, env_kwargs: dict[str, Any] | None = None) -> TrailerEnvConfig:
@@ -87,7 +87,9 @@ SHIPPED_MODELS = {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo
 
 
 def load_controller(name_or_path: str, env_id: str, env_kwargs: dict[str, Any] | None = None) -> Any:
-    """A ``predict`` object: ``zero``, ``pd``, ``lqr``, ``ppo`` (shipped model) or a PPO path.
+    """A ``predict`` object: ``zero``, ``pd``, ``lqr``, ``esc`` (:mod:`agents.esc`: the LQR
+    plus stability-control braking; the LQR on ids without brake channels), ``ppo`` (shipped
+    model) or a PPO path.
 
     ``ppo`` (or ``ppo_nonlinear``) loads the main baseline ``agents/models/ppo_nonlinear.zip``,
     ``ppo_linear`` the one trained on the linear variant, each with its sibling
@@ -105,6 +107,10 @@ def load_controller(name_or_path: str, env_id: str, env_kwargs: dict[str, Any] |
         from agents.lqr import LQRController
 
         return LQRController(cfg)
+    if key.lower() == "esc":
+        from agents.esc import ESCController
+
+        return ESCController(cfg)
     if key.lower() in SHIPPED_MODELS:
         stem = SHIPPED_MODELS[key.lower()]
         zp = SHIPPED_MODEL_DIR / f"{stem}.zip"
