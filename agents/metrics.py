@@ -71,6 +71,11 @@ __all__ = [
     "NUMERIC_METRICS",
     "BOOTSTRAP_RESAMPLES",
     "BOOTSTRAP_SEED",
+    "cvar",
+    "wilson_ci",
+    "gap_closed",
+    "rate_summary",
+    "group_figures",
 ]
 
 BOOTSTRAP_RESAMPLES = 2000
@@ -282,4 +287,73 @@ def aggregate(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["jackknife_classes"] = dict(
         sorted(Counter(str(r["jackknife_class"]) for r in rows if r["jackknife"]).items())
     )
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# v1 additions: tail risk, rate intervals, gap to the oracle, strata
+# ---------------------------------------------------------------------------------------------
+CVAR_FRACTION = 0.1  #: share of the worst returns in :func:`cvar`
+GAP_TOL = 1e-9  #: |R_oracle - R_lqr| at or below this: ``gap_closed`` is None
+
+
+def cvar(x: Sequence[float] | np.ndarray, fraction: float = CVAR_FRACTION) -> float:
+    """Conditional value at risk of returns: the mean of the worst ``ceil(fraction n)`` of ``n``
+    values (NaNs dropped; NaN for no values).  ``cvar10`` is ``fraction = 0.1``."""
+    arr = np.asarray(x, dtype=np.float64)
+    arr = np.sort(arr[np.isfinite(arr)])
+    if arr.size == 0:
+        return math.nan
+    k = max(1, math.ceil(fraction * arr.size - 1e-9))
+    return float(arr[:k].mean())
+
+
+def wilson_ci(successes: int, n: int, level: float = 0.95) -> list[float]:
+    """Wilson score interval ``[lo, hi]`` of a rate ``successes / n`` (NaNs for ``n = 0``)."""
+    if n <= 0:
+        return [math.nan, math.nan]
+    z = float(stats.norm.ppf(0.5 + 0.5 * level))
+    p = successes / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / den
+    lo = 0.0 if successes <= 0 else max(0.0, centre - half)  # exact ends (no rounding off 0 and 1)
+    hi = 1.0 if successes >= n else min(1.0, centre + half)
+    return [lo, hi]
+
+
+def gap_closed(r: float | None, r_lqr: float | None, r_oracle: float | None) -> float | None:
+    """``(R - R_lqr) / (R_oracle - R_lqr)``: the share of the LQR-to-oracle gap a controller closes
+    (1: as good as the oracle, 0: as good as the LQR).  None when a value is missing or not
+    finite, or when the denominator is at most :data:`GAP_TOL` in magnitude."""
+    vals = (r, r_lqr, r_oracle)
+    if any(v is None or not math.isfinite(float(v)) for v in vals):
+        return None
+    den = float(r_oracle) - float(r_lqr)  # type: ignore[arg-type]
+    if abs(den) <= GAP_TOL:
+        return None
+    return (float(r) - float(r_lqr)) / den  # type: ignore[arg-type]
+
+
+def rate_summary(flags: Sequence[bool]) -> dict[str, Any]:
+    """``{rate, ci95 (Wilson), count, episodes}`` of boolean per-episode flags."""
+    n = len(flags)
+    k = int(sum(bool(f) for f in flags))
+    return {"rate": k / n if n else math.nan, "ci95": wilson_ci(k, n), "count": k, "episodes": n}
+
+
+def group_figures(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Figures of one group of episodes (a stratum): episodes, return mean with bootstrap CI and
+    CVaR10, and success / jackknife / lane-departure rates with Wilson intervals."""
+    ret = np.array([float(r["return"]) for r in rows], dtype=np.float64)
+    out: dict[str, Any] = {
+        "episodes": len(rows),
+        "return_mean": _mean(ret),
+        "return_ci95": bootstrap_ci(ret),
+        "cvar10": cvar(ret),
+    }
+    for key in ("success", "jackknife", "lane_departure"):
+        s = rate_summary([bool(r[key]) for r in rows])
+        out[key + "_rate"] = s["rate"]
+        out[key + "_rate_ci95"] = s["ci95"]
     return out
