@@ -82,9 +82,14 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--controllers",
         default=["zero", "pd", "lqr"],
         type=_name_list,
-        help="comma-separated: zero, pd, lqr, ppo, or paths to PPO run dirs / model zips",
+        help="comma-separated: zero, pd, lqr, esc, ppo, or paths to PPO run dirs / model zips",
     )
-    p.add_argument("--episodes", type=_episodes, default=100, help="random test episodes (default 100)")
+    p.add_argument(
+        "--episodes",
+        type=_episodes,
+        default=None,
+        help="random test episodes (default 100 on the v0 ids, 1000 on the v1 ids)",
+    )
     p.add_argument(
         "--scenarios",
         default=None,
@@ -99,8 +104,24 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="skip the PNG plots (and remove bars.png, returns_box.png of an earlier run in DIR)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="worker processes, one controller each at a time (default 1; results do not depend on it)",
+    )
+    p.add_argument(
+        "--no-jackknife-suite",
+        action="store_true",
+        help="skip the scripted jackknife suite (run by default on the nonlinear v1 id)",
+    )
     p.set_defaults(handler=run_bench)
     return p
+
+
+def default_episodes(env_id: str) -> int:
+    """Random test episodes of ``bench`` without ``--episodes``: 100 (v0 ids), 1000 (v1 ids)."""
+    return 1000 if env_id in trailer_env.V1_IDS else 100
 
 
 def run_bench(args: argparse.Namespace) -> int:
@@ -120,21 +141,24 @@ def run_bench(args: argparse.Namespace) -> int:
         label, _, path = name.partition("=")  # LABEL=PATH names a run directory or model
         if path:
             name = path
-        elif name.lower() in ("zero", "pd", "lqr", "ppo", "ppo_linear", "ppo_nonlinear"):
+        elif name.lower() in ("zero", "pd", "lqr", "esc", "ppo", "ppo_linear", "ppo_nonlinear"):
             label = name
         else:
             label = Path(name).stem
             if label == "model":
                 label = Path(name).resolve().parent.name
         controllers[label] = load_controller(name, args.env)
+    episodes = default_episodes(args.env) if args.episodes is None else args.episodes
     result = run_benchmark(
         args.env,
         controllers,
-        args.episodes,
+        episodes,
         scen,
         args.out,
         progress=not args.no_progress,
         plots=not args.no_plots,
+        jackknife_suite=False if args.no_jackknife_suite else None,
+        jobs=max(1, args.jobs),
     )
     if args.json:
         sys.stdout.write(dumps(result))

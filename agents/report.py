@@ -30,11 +30,13 @@ CSV_COLUMNS = (
 ) + tuple(k for k in NUMERIC_METRICS if k != "length")
 
 
-def episodes_csv(rows: list[dict[str, Any]]) -> str:
-    """The text of ``episodes.csv``: one row per episode, :data:`CSV_COLUMNS`."""
+def episodes_csv(rows: list[dict[str, Any]], stratum: bool = False) -> str:
+    """The text of ``episodes.csv``: one row per episode, :data:`CSV_COLUMNS` (and, with
+    ``stratum``, a last ``stratum`` column: the v1 ids' test episodes)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(CSV_COLUMNS)
+    cols = CSV_COLUMNS + (("stratum",) if stratum else ())
+    w.writerow(cols)
     for r in rows:
         w.writerow(
             [
@@ -43,7 +45,7 @@ def episodes_csv(rows: list[dict[str, Any]]) -> str:
                     if r.get(c) is None or (isinstance(r.get(c), float) and not math.isfinite(r[c]))
                     else (f"{r[c]:.6g}" if isinstance(r[c], float) else r[c])
                 )
-                for c in CSV_COLUMNS
+                for c in cols
             ]
         )
     return buf.getvalue()
@@ -166,6 +168,10 @@ def markdown(result: dict[str, Any], env_id: str) -> str:
                     f"{m['peak_articulation_deg']:.2f} | {'n/a' if ra is None else f'{ra:.3f}'} | "
                     f"{m['offtracking']:.3f} | {m['steer_rate']:.3f} |"
                 )
+    if any("strata" in e for e in result.values()):  # the v1 ids
+        from agents.bench_v1 import strata_lines
+
+        lines += strata_lines(result)
     return "\n".join(lines) + "\n"
 
 

@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
 import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 import trailer_env
+from agents import bench_v1
 from agents.evaluation import run_episode, unwrapped
 from agents.metrics import aggregate, episode_metrics, paired_comparison
 from agents.report import PLOT_FILES, episodes_csv, markdown, write_plots
@@ -32,6 +36,7 @@ from agents.scenarios import (
     scenario_names,
     test_seeds,
 )
+from agents.strata import stratum
 from trailer_env._io import atomic_write as _atomic_write
 
 
@@ -76,6 +81,96 @@ def dumps(obj: Any) -> str:
     return json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n"
 
 
+_ROW_KEYS = ("controller", "kind", "scenario", "seed")
+
+
+@dataclass(frozen=True)
+class _Job:
+    """What every controller runs: the test seeds, the scenarios, the jackknife suite."""
+
+    env_id: str
+    seeds: list[int]
+    names: list[str]
+    scen_opts: dict[str, dict[str, Any]]
+    v1: bool
+    jackknife: bool
+
+
+def _controller_episodes(
+    job: _Job, cname: str, ctrl: Any, bar: Any = None
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """``(rows, suite records)`` of one controller: test seeds, scenarios, jackknife suite."""
+    env = gym.make(job.env_id)
+    rows: list[dict[str, Any]] = []
+    try:
+        for s in job.seeds:
+            rec = run_episode(env, ctrl, s)
+            m = measure(env, rec)
+            if job.v1:
+                m["stratum"] = stratum(rec["infos"][0]["episode_draw"])
+            rows.append({"controller": cname, "kind": "test", "scenario": "", "seed": s, **m})
+            if bar is not None:
+                bar.update(1)
+        for n in job.names:
+            sc = SCENARIOS[n]
+            m = measure(env, run_episode(env, ctrl, sc.seed, job.scen_opts[n]))
+            rows.append({"controller": cname, "kind": "scenario", "scenario": n, "seed": sc.seed, **m})
+            if bar is not None:
+                bar.update(1)
+        recs = bench_v1.suite_records(env, ctrl, bar) if job.jackknife else []
+    finally:
+        env.close()
+    return rows, recs
+
+
+_FORKED: dict[str, Any] = {}  #: the controllers, inherited by forked workers
+
+
+def _forked_worker(job: _Job, cname: str) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    return _controller_episodes(job, cname, _FORKED[cname])
+
+
+def _run_all(
+    job: _Job, controllers: dict[str, Any], progress: bool, jobs: int
+) -> dict[str, tuple[list[dict[str, Any]], list[dict[str, Any]]]]:
+    """Every controller's episodes, serially or in ``jobs`` forked worker processes."""
+    from tqdm import tqdm
+
+    n_suite = len(bench_v1.jks.cases(_config(job.env_id))) if job.jackknife else 0
+    per = len(job.seeds) + len(job.names) + n_suite
+    workers = min(int(jobs), len(controllers))
+    if workers <= 1 or "fork" not in mp.get_all_start_methods():
+        bar = tqdm(total=len(controllers) * per, file=sys.stderr, disable=not progress,
+                   desc=job.env_id.split("/")[-1], unit="ep")  # fmt: skip
+        try:
+            return {c: _controller_episodes(job, c, ctrl, bar) for c, ctrl in controllers.items()}
+        finally:
+            bar.close()
+    _FORKED.clear()
+    _FORKED.update(controllers)
+    out: dict[str, tuple[list[dict[str, Any]], list[dict[str, Any]]]] = {}
+    bar = tqdm(total=len(controllers), file=sys.stderr, disable=not progress,
+               desc=job.env_id.split("/")[-1] + f" ({workers} processes)", unit="controller")  # fmt: skip
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            futures = {c: pool.submit(_forked_worker, job, c) for c in controllers}
+            for c, f in futures.items():
+                out[c] = f.result()
+                bar.update(1)
+    finally:
+        bar.close()
+        _FORKED.clear()
+    return out
+
+
+def _config(env_id: str) -> Any:
+    env = gym.make(env_id)
+    try:
+        return unwrapped(env).config
+    finally:
+        env.close()
+
+
 def run_benchmark(
     env_id: str,
     controllers: dict[str, Any],
@@ -84,13 +179,25 @@ def run_benchmark(
     out_dir: str | Path,
     progress: bool = True,
     plots: bool = True,
+    jackknife_suite: bool | None = None,
+    jobs: int = 1,
 ) -> dict[str, Any]:
     """Run every controller on the test seeds and scenarios; write the files; return the aggregate.
 
-    :param controllers: ``{name: predict object}`` (e.g. from :func:`load_controller`)
+    :param controllers: ``{name: predict object}`` (e.g. from :func:`load_controller`); a
+        controller with a ``bind`` method gets ``bind(env)`` after every reset
     :param episodes: number of random test episodes (seeds :func:`test_seeds`)
     :param scenarios: scenario names (``None``: every scenario that applies to ``env_id``)
+    :param jackknife_suite: run the jackknife suite (``jackknife_suite.json``,
+        :mod:`agents.bench_v1`); ``None``: for the nonlinear v1 id only
+    :param jobs: worker processes, one controller at a time each (forked, so the controller
+        objects need not be picklable; every episode is its own seeded reset, so the numbers do
+        not depend on ``jobs``)
     :returns: ``{controller: {..., "scenarios": {name: metrics}}}`` (also ``aggregate.json``)
+
+    On the v1 ids the test episodes also get their ``stratum`` (:func:`agents.strata.stratum`
+    of the reset's episode draw) and every entry the figures of
+    :func:`agents.bench_v1.add_random_suite_figures`.
     """
     if env_id not in trailer_env.ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; choose one of {list(trailer_env.ENV_IDS)}")
@@ -100,54 +207,48 @@ def run_benchmark(
     names = scenario_names(env_id) if scenarios is None else list(scenarios)
     for n in names:
         check_scenario(n, env_id)
+    v1 = env_id in trailer_env.V1_IDS
+    if jackknife_suite is None:
+        jackknife_suite = env_id == trailer_env.V1_IDS[1]
+    elif jackknife_suite and env_id != trailer_env.V1_IDS[1]:
+        raise ValueError(f"the jackknife suite needs {trailer_env.V1_IDS[1]}, not {env_id}")
     if episodes == 0 and not names:
         raise ValueError("nothing to run: --episodes 0 and no scenarios (give episodes >= 1 or scenarios)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    from tqdm import tqdm
 
     env = gym.make(env_id)
     cfg = unwrapped(env).config
+    env.close()
     scen_opts = {n: SCENARIOS[n].options(cfg) for n in names}
+    job = _Job(env_id, seeds, names, scen_opts, v1, bool(jackknife_suite))
+    per_ctrl = _run_all(job, controllers, progress, jobs)
     rows: list[dict[str, Any]] = []
     result: dict[str, Any] = {}
-    bar = tqdm(
-        total=len(controllers) * (len(seeds) + len(names)),
-        file=sys.stderr,
-        disable=not progress,
-        desc=env_id.split("/")[-1],
-        unit="ep",
-    )
-    try:
-        for cname, ctrl in controllers.items():
-            test_rows = []
-            for s in seeds:
-                m = measure(env, run_episode(env, ctrl, s))
-                test_rows.append(m)
-                rows.append({"controller": cname, "kind": "test", "scenario": "", "seed": s, **m})
-                bar.update(1)
-            entry: dict[str, Any] = {
-                "env_id": env_id,
-                "test_seeds": {"first": seeds[0] if seeds else None, "count": len(seeds)},
-            }
-            entry.update(aggregate(test_rows))
-            entry["scenarios"] = {}
-            for n in names:
-                sc = SCENARIOS[n]
-                m = measure(env, run_episode(env, ctrl, sc.seed, scen_opts[n]))
-                rows.append({"controller": cname, "kind": "scenario", "scenario": n, "seed": sc.seed, **m})
-                entry["scenarios"][n] = m
-                bar.update(1)
-            result[cname] = entry
-    finally:
-        bar.close()
-        env.close()
+    for cname, (crows, _) in per_ctrl.items():
+        rows.extend(crows)
+        test_rows = [{k: v for k, v in r.items() if k not in _ROW_KEYS} for r in crows if r["kind"] == "test"]
+        entry: dict[str, Any] = {
+            "env_id": env_id,
+            "test_seeds": {"first": seeds[0] if seeds else None, "count": len(seeds)},
+        }
+        entry.update(aggregate(test_rows))
+        entry["scenarios"] = {
+            r["scenario"]: {k: v for k, v in r.items() if k not in _ROW_KEYS}
+            for r in crows
+            if r["kind"] == "scenario"
+        }
+        result[cname] = entry
+    records = {c: recs for c, (_, recs) in per_ctrl.items()}
+    suite_out = bench_v1.suite_result(cfg, records) if jackknife_suite else None
     ref = PAIRED_REFERENCE if PAIRED_REFERENCE in result else None
     if ref is not None:
         ret = {c: [r["return"] for r in rows if r["controller"] == c and r["kind"] == "test"] for c in result}
         for cname in result:
             if cname != ref:
                 result[cname]["vs_" + ref] = paired_comparison(ret[cname], ret[ref])
+    if v1:
+        bench_v1.add_random_suite_figures(result, rows)
     result = _clean(result)
     suite = {
         "env_id": env_id,
@@ -174,11 +275,21 @@ def run_benchmark(
     }
     atomic_write(out / "aggregate.json", dumps(result))
     atomic_write(out / "suite.json", dumps(suite))
-    atomic_write(out / "episodes.csv", episodes_csv(rows))
+    atomic_write(out / "episodes.csv", episodes_csv(rows, stratum=v1))
     atomic_write(out / "aggregate.md", markdown(result, env_id))
-    if plots:
-        write_plots(result, rows, out)
-    else:  # no stale plots of an earlier run beside the new results
-        for name in PLOT_FILES:
+    if suite_out is not None:
+        suite_out = _clean(suite_out)
+        atomic_write(out / "jackknife_suite.json", dumps(suite_out))
+        atomic_write(out / "jackknife_suite.md", "\n".join(bench_v1.jackknife_lines(suite_out)[1:]) + "\n")
+    else:  # no stale suite of an earlier run beside the new results
+        for name in ("jackknife_suite.json", "jackknife_suite.md"):
             (out / name).unlink(missing_ok=True)
+    stale = list(PLOT_FILES) + list(bench_v1.V1_PLOT_FILES)
+    if plots:
+        written = write_plots(result, rows, out)
+        if v1:
+            written += bench_v1.write_v1_plots(result, suite_out, out)
+        stale = [n for n in stale if out / n not in written]
+    for name in stale:  # no stale plots of an earlier run beside the new results
+        (out / name).unlink(missing_ok=True)
     return result
