@@ -274,7 +274,9 @@ def write_v1_plots(result: dict[str, Any], suite: dict[str, Any] | None, out: Pa
     plt.close(fig)
     if suite is not None:
         ctr = suite["controllers"]
-        fig, axes = plt.subplots(1, len(ctr), figsize=(3.2 * len(ctr), 3.2), squeeze=False)
+        fig, axes = plt.subplots(
+            1, len(ctr), figsize=(3.4 * len(ctr) + 1.0, 3.4), squeeze=False, layout="constrained"
+        )
         for ax, (c, d) in zip(axes[0], ctr.items(), strict=True):
             hm = d["summary"]["heatmap_jackknife_rate"]
             grid = np.array([[hm.get(f"mu{mu:g}_R{r:g}", np.nan) for r in jks.RADII] for mu in jks.MUS])
