@@ -64,12 +64,32 @@ def _truck(cfg: TrailerEnvConfig) -> trk.Truck:
     return trk.TRUCKS[cfg.preset]
 
 
+QUIET = {"gust": None, "ey0": 0.0, "epsi0": 0.0, "psi0": 0.0}  #: no gust, no initial offsets
+
+
+def brake_in_turn(
+    speed: float, mu: float, radius: float, payload: trk.Payload, axle: str = "drive"
+) -> dict[str, Any]:
+    """Reset options of one brake-in-a-turn case: a constant bend of ``radius`` after a 30 m
+    straight, and a panic application of ``axle`` from :data:`BRAKE_START` for
+    :data:`BRAKE_DURATION` s."""
+    return {
+        **QUIET,
+        "speed": speed,
+        "mu": mu,
+        "curvature": 1.0 / radius,
+        "payload_mass": payload.mass,
+        "payload_cg": payload.cg,
+        "payload_length": payload.length,
+        "brake": (BRAKE_START, BRAKE_DURATION, axle, 1.0),
+    }
+
+
 def cases(cfg: TrailerEnvConfig) -> list[dict[str, Any]]:
     """Every case of the suite: ``{name, kind, seed, options, trigger, ...parameters}``."""
     truck = _truck(cfg)
     full = trk.uniform(truck)
     out: list[dict[str, Any]] = []
-    quiet = {"gust": None, "ey0": 0.0, "epsi0": 0.0, "psi0": 0.0}
     for load in LOADS:
         pl = trk.empty(truck) if load == "empty" else full
         for axle in LOCK_AXLES:
@@ -87,16 +107,7 @@ def cases(cfg: TrailerEnvConfig) -> list[dict[str, Any]]:
                                 "speed": speed,
                                 "bend_feasible": speed**2 / radius <= mu * G,
                                 "trigger": BRAKE_START,
-                                "options": {
-                                    **quiet,
-                                    "speed": speed,
-                                    "mu": mu,
-                                    "curvature": 1.0 / radius,
-                                    "payload_mass": pl.mass,
-                                    "payload_cg": pl.cg,
-                                    "payload_length": pl.length,
-                                    "brake": (BRAKE_START, BRAKE_DURATION, axle, 1.0),
-                                },
+                                "options": brake_in_turn(speed, mu, radius, pl, axle),
                             }
                         )
     t = truck.trailer
@@ -122,7 +133,7 @@ def cases(cfg: TrailerEnvConfig) -> list[dict[str, Any]]:
                         "bend_feasible": True,
                         "trigger": 0.0,
                         "options": {
-                            **quiet,
+                            **QUIET,
                             "psi0": 0.02,
                             "speed": speed,
                             "mu": SWAY_MU,

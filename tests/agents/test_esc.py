@@ -12,21 +12,15 @@ import trailer_env
 from agents.controllers import make_controller
 from agents.esc import ESCController
 from agents.evaluation import run_episode
+from agents.jackknife_suite import brake_in_turn
 from agents.loading import load_controller
 from agents.lqr import LQRController
+from trailer_env.envs.config import V1_SETTINGS
+from trailer_env.physics import truck as trk
 
 LIN_V1, NL_V1 = trailer_env.V1_IDS
-BRAKE_IN_TURN = {
-    "speed": 22.0,
-    "mu": 0.5,
-    "curvature": 1 / 300,
-    "payload_mass": 0.0,
-    "brake": (5.0, 4.0, "drive", 1.0),
-    "gust": None,
-    "ey0": 0.0,
-    "epsi0": 0.0,
-    "psi0": 0.0,
-}
+#: the scripted brake in a turn of tests/envs/test_v1.py: empty, 22 m/s, mu 0.5, R 300 m, drive lock from 5 s
+BRAKE_IN_TURN = brake_in_turn(22.0, 0.5, 300.0, trk.empty(trk.TRUCKS[V1_SETTINGS["preset"]]))
 
 
 @pytest.fixture(scope="module")
