@@ -260,7 +260,9 @@ def episode_events(draw: dict[str, Any]) -> list[tuple[str, float, float]]:
     if draw.get("gust") is not None:
         start, duration, force = draw["gust"][:3]
         events.append((f"gust {force / 1000:+.1f} kN", float(start), float(start + duration)))
-    b = draw.get("brake")
+    from trailer_env.envs.episode import brake_event
+
+    b = brake_event(draw) if "brake_start" in draw else draw.get("brake")
     if isinstance(b, dict):  # v1: the pneumatic driver's target pressures per axle group
         groups = [g for g, x in zip(("front", "drive", "trailer"), b["pressure"], strict=True) if x > 0]
         label = f"braking {'+'.join(groups) or 'none'} {max(b['pressure']):.2f}"

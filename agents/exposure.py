@@ -95,7 +95,9 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def _brake_kind(draw: dict[str, Any]) -> str:
-    b = draw.get("brake")
+    from trailer_env.envs.episode import brake_event
+
+    b = brake_event(draw)
     if not b:
         return "no braking"
     lock = b.get("lock_axle")

@@ -92,7 +92,7 @@ class SB3VecEnvAdapter(VecEnv):
                 "t": round(time.time() - self._t0, 6),
             }
             if term_codes is not None:
-                d["termination"] = int(term_codes[i])
+                d["termination"] = str(term_codes[i])
             self._ep_ret[i] = 0.0
             self._ep_len[i] = 0
         learner_reward = reward

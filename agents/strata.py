@@ -29,6 +29,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from trailer_env.envs.episode import brake_event
+
 __all__ = ["stratum", "STRATA", "PRECEDENCE", "LOW_MU", "GUST_ACCEL", "HARD_BEND_ACCEL"]
 
 LOW_MU = 0.3  #: [-] friction below this is "low_mu"
@@ -59,7 +61,7 @@ def _num(x: Any, default: float = 0.0) -> float:
 
 def stratum(draw: dict[str, Any]) -> str:
     """The stratum of an episode from its draw (``info["episode_draw"]`` at reset)."""
-    brake = draw.get("brake")
+    brake = brake_event(draw)
     if brake and brake.get("lock_axle"):
         return "axle_lock"
     if draw.get("above_critical_speed"):

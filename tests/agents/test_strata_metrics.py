@@ -14,11 +14,15 @@ EASY = {
     "mu": 0.8,
     "speed": 20.0,
     "gust_per_trailer_mass": None,
-    "brake": None,
+    "brake_start": None,
+    "brake_duration": None,
+    "brake_pressure": None,
+    "lock_axle": None,
+    "brake_in_bend": None,
     "above_critical_speed": False,
     "sharpest_bend": 0.001,  # 0.4 m/s^2 at 20 m/s
 }
-BRAKE = {"start": 5.0, "duration": 3.0, "pressure": (0.4, 0.4, 0.4), "lock_axle": None, "in_bend": False}
+BRAKE = {"brake_start": 5.0, "brake_duration": 3.0, "brake_pressure": (0.4, 0.4, 0.4), "lock_axle": None}
 
 
 def draw(**kw):
@@ -32,14 +36,14 @@ def draw(**kw):
         (draw(sharpest_bend=0.003), "hard_bend"),  # 1.2 m/s^2 > 0.1 g
         (draw(gust_per_trailer_mass=-1.5), "gust_light_trailer"),
         (draw(gust_per_trailer_mass=0.7, sharpest_bend=0.003), "hard_bend"),  # weak gust
-        (draw(brake=BRAKE), "braking"),
+        (draw(**BRAKE), "braking"),
         (draw(mu=0.25), "low_mu"),
-        (draw(mu=0.25, brake=BRAKE), "low_mu"),  # low_mu > braking
+        (draw(mu=0.25, **BRAKE), "low_mu"),  # low_mu > braking
         (draw(load_class="rear"), "sway_load"),
         (draw(load_class="rear", mu=0.1), "sway_load"),  # sway_load > low_mu
         (draw(load_class="rear", above_critical_speed=True), "above_critical_speed"),
-        (draw(brake={**BRAKE, "lock_axle": "drive"}, above_critical_speed=True), "axle_lock"),
-        (draw(brake={**BRAKE, "lock_axle": "trailer"}, mu=0.1), "axle_lock"),
+        (draw(**{**BRAKE, "lock_axle": "drive"}, above_critical_speed=True), "axle_lock"),
+        (draw(**{**BRAKE, "lock_axle": "trailer"}, mu=0.1), "axle_lock"),
     ],
 )
 def test_stratum_of_hand_built_draws(d, name):

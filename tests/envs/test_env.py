@@ -530,6 +530,12 @@ def _random_episodes(env_id, n_episodes, num_envs, seed=0):
         for k, v in d.items():
             if k.startswith("_") or k.startswith("final"):
                 continue
+            if isinstance(v, dict):  # state, episode_draw: dicts of arrays, as Gymnasium's vector infos
+                assert "_" + k in d and all(f"_{sub}" in v for sub in v if not sub.startswith("_"))
+                check_info(
+                    {sk: sv for sk, sv in v.items() if not isinstance(sv, np.ndarray) or sv.dtype != object}
+                )
+                continue
             v = np.asarray(v)
             if v.dtype.kind == "f":
                 if k == "mu" and MODEL[env_id] == "linear":
@@ -547,7 +553,8 @@ def _random_episodes(env_id, n_episodes, num_envs, seed=0):
             check_info(info["final_info"])
             for i in np.nonzero(info["_final_obs"])[0]:
                 assert np.all(np.isfinite(info["final_obs"][i]))
-        np.add.at(reasons, info["termination"][te], 1)
+        codes = np.array([TERMINATION_NAMES.index(t) for t in info["termination"]])
+        np.add.at(reasons, codes[te], 1)
         done_eps += int(np.sum(te | tr))
         steps += 1
     return done_eps, reasons
@@ -618,3 +625,38 @@ def test_cheap_uniform_draw_is_generator_uniform():
     ]:
         for _ in range(2000):
             assert a.uniform(lo, hi) == lo + (hi - lo) * b.random()
+
+
+@pytest.mark.parametrize(
+    "env_id", ["trailer_env/TractorTrailerNonlinear-v0", "trailer_env/TractorTrailerNonlinear-v1"]
+)
+@pytest.mark.parametrize("mode", [gym.vector.AutoresetMode.NEXT_STEP, gym.vector.AutoresetMode.SAME_STEP])
+def test_native_vector_env_equals_gymnasium_sync_mode(env_id, mode):
+    """Same seeds, same autoreset mode: the native batched env and Gymnasium's SyncVectorEnv of
+    the single env give the same episodes (observations, rewards, flags, across autoresets) and
+    infos of the same names and types (termination names with their _masks)."""
+    n = 3
+    kw = {"lane_limit": 0.6} if env_id.endswith("v0") else {}  # episodes that end and restart
+    native = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw
+    )
+    sync = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kw
+    )
+    assert native.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"] == mode
+    o1, i1 = native.reset(seed=11)
+    o2, i2 = sync.reset(seed=11)
+    assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(3)
+    ends = 0
+    for _ in range(120):
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        s1, s2 = native.step(a), sync.step(a)
+        for x, y in zip(s1[:4], s2[:4], strict=True):
+            assert np.array_equal(x, y)
+        inf1, inf2 = s1[4], s2[4]
+        stepped = inf2.get("_termination", np.zeros(n, bool))
+        assert np.array_equal(inf1["_termination"], stepped)
+        assert list(inf1["termination"][stepped]) == list(inf2["termination"][stepped])
+        ends += int(np.sum(s1[2] | s1[3]))
+    assert ends >= 2

@@ -107,7 +107,11 @@ def test_single_and_vector_env_report_the_same_termination(env_id):
         if term:
             break
     assert term and info["termination"] == "lane_departure"
-    assert vinfo["termination"][0] == layout.Termination.LANE_DEPARTURE
+    # same-step autoreset: the finished step's info is in final_info, the top level is the reset's
+    assert (
+        vinfo["final_info"]["termination"][0] == "lane_departure" and vinfo["final_info"]["_termination"][0]
+    )
+    assert not vinfo["_termination"][0]
     keys = set(layout.STEP_INFO) | (set(layout.V1_STEP_INFO) if env.unwrapped.config.v1_features else set())
     assert set(info) - {"state", "episode_draw", "t"} == keys | {"jackknife_class"}
     assert set(layout.STEP_INFO) | {"jackknife_class"} <= set(vinfo)

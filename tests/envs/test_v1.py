@@ -246,7 +246,9 @@ def test_info_has_the_draw_and_the_safety_cost():
         "mu_class",
         "critical_speed",
         "steady_offtracking",
-        "brake",
+        "brake_start",
+        "brake_pressure",
+        "lock_axle",
         "gust_per_trailer_mass",
     ):
         assert key in d

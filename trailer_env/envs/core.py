@@ -403,6 +403,7 @@ class BatchCore:
         a.ay[i] = 0.0
         a.ax[i] = 0.0
         a.brk[i] = 0.0
+        a.res[i, _OBSERVED_SLOTS] = 0.0  # the first observation reads no result of an earlier episode
         a.hist_len[i] = 0
 
     # ------------------------------------------------------------------------------ v1 reset
@@ -443,8 +444,11 @@ class BatchCore:
         drv = (0.0, 0.0, 0.0, 0.0, 0.0) if brake is None else (brake.start, brake.duration, *brake.pressure)
         if "brake" in opts:
             drv = _brake_option(opts["brake"])
-            scripted = {"start": drv[0], "duration": drv[1], "pressure": drv[2:], "lock_axle": None}
-            info["brake"] = None if drv[1] == 0.0 else {**scripted, "in_bend": None}
+            scripted = None if drv[1] == 0.0 else v1draw.BrakeEvent(drv[0], drv[1], drv[2:], None, False)
+            info.update(v1draw.brake_info(scripted))
+            if scripted is not None:  # a scripted panic application: the group beyond lock-up
+                locked = [g for g, x in zip(v1draw.AXLE_GROUPS, drv[2:], strict=True) if x >= 1.0]
+                info.update(lock_axle=locked[0] if locked else None, brake_in_bend=None)
         info.update(speed=speed, mu=mu, gust=gust)
         self.K[i] = road[: self.n_grid]
         self.params[i] = vehicle
@@ -504,22 +508,26 @@ class BatchCore:
         return out
 
     # ------------------------------------------------------------------------------ step
-    def _run(self) -> None:
+    def _run(self, skip: np.ndarray | None = None) -> None:
         if self._noisy:
-            self._kern(*self.arrays._replace(noise=self._noise(self._all)))
+            idx = self._all if skip is None else np.nonzero(~skip)[0]
+            self._kern(*self.arrays._replace(noise=self._noise(idx)))
         else:
             self._kern(*self._args)
 
-    def step(self, actions: np.ndarray):
+    def step(self, actions: np.ndarray, skip: np.ndarray | None = None):
         """Advance every env one control step (:func:`trailer_env.envs.kernels.step_row`).
 
-        Returns ``obs, reward, terminated`` (arrays over the batch).
+        ``skip``: envs about to be reset instead (their result is discarded and their random
+        generators are not drawn from). Returns ``obs, reward, terminated`` (arrays over the batch).
         """
         self._act[:] = actions
-        self._run()
+        self._run(skip)
         res = self.res
         reason = res[:, R.TERMINATION].astype(np.int64)
         terminated = reason > 0
+        if skip is not None:
+            terminated &= ~skip
         self.cls[:] = 0
         for i in np.nonzero(terminated)[0]:
             self.cls[i] = self._end_class(int(i), int(reason[i]))
@@ -579,6 +587,8 @@ class BatchCore:
 
 
 _TERMINATION, _BRAKING, _REWARD = int(R.TERMINATION), int(R.BRAKING), int(R.REWARD)
+#: result slots the observation reads (the brake entries of v1)
+_OBSERVED_SLOTS = [int(R.BRAKING), int(R.BRAKE_USE_FRONT), int(R.BRAKE_USE_DRIVE), int(R.BRAKE_USE_TRAILER)]
 
 
 def _opt_float(opts: dict[str, Any], key: str, default: float, lo: float, hi: float, unit: str) -> float:

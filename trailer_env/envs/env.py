@@ -21,6 +21,7 @@ from trailer_env.envs.layout import (
     obs_layout,
     observation_table,
 )
+from trailer_env.physics import jackknife as jk
 
 
 def _make_config(config: TrailerEnvConfig | None, kwargs: dict[str, Any]) -> TrailerEnvConfig:
@@ -185,10 +186,19 @@ class TractorTrailerVectorEnv(VectorEnv):
     """Native batched version of :class:`TractorTrailerEnv` (numpy arrays over ``num_envs``).
 
     Same physics and task code as the single env (one :class:`BatchCore`); sub-env ``i`` is
-    seeded with ``seed + i`` as Gymnasium's sync vector env does, so it is step for step equal
-    to a single env reset with that seed.  Autoreset mode: same step (the returned observation
-    of a finished sub-env is its new episode's first; ``info["final_obs"]`` and
-    ``info["final_info"]`` hold the last ones).  Truncation at ``max_episode_steps``.
+    seeded with ``seed + i`` as Gymnasium's vector envs do, so it is step for step equal to a
+    single env reset with that seed, and to ``gym.make_vec(id, vectorization_mode="sync")``
+    with the same autoreset mode.
+
+    Infos follow Gymnasium's vector conventions: every key of the single env's info, with the
+    same name and type (``termination`` and ``jackknife_class`` as names, ``state`` and
+    ``episode_draw`` as dicts of arrays), each with its ``_key`` mask of the sub-envs that have it.
+
+    :param autoreset_mode: ``AutoresetMode.SAME_STEP`` (default: the returned observation of a
+        finished sub-env is its new episode's first; ``info["final_obs"]`` and
+        ``info["final_info"]`` hold the last ones, masked by ``_final_obs``/``_final_info``) or
+        ``AutoresetMode.NEXT_STEP`` (Gymnasium's default: the step after an episode's end resets
+        that sub-env and returns its first observation with reward 0).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": [], "render_fps": 10}
@@ -198,12 +208,18 @@ class TractorTrailerVectorEnv(VectorEnv):
         num_envs: int = 1,
         max_episode_steps: int | None = 300,
         config: TrailerEnvConfig | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
         **kwargs: Any,
     ):
         kwargs.pop("render_mode", None)
         self.config = _make_config(config, kwargs)
         if int(num_envs) < 1:
             raise ValueError(f"num_envs={num_envs!r} must be >= 1")
+        modes = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
+        mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        if mode not in modes:
+            raise ValueError(f"autoreset_mode={autoreset_mode!r}; choose one of {[m.value for m in modes]}")
+        self.autoreset_mode = mode
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps
         self.core = BatchCore(self.config, self.num_envs, max_episode_steps)
@@ -217,9 +233,12 @@ class TractorTrailerVectorEnv(VectorEnv):
             np.tile(lo, (self.num_envs, 1)), np.tile(hi, (self.num_envs, 1)), dtype=np.float32
         )
         self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, n_act), dtype=np.float32)
-        self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.config.dt)))
+        self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.config.dt)), autoreset_mode=mode)
         self.obs_index = obs_layout(self.config)
         self._ready = False
+        self._pending = np.zeros(self.num_envs, dtype=bool)  #: NEXT_STEP: sub-envs to reset next step
+        self._draws: dict[str, np.ndarray] = {}  #: episode_draw as arrays, updated at each reset
+        self._all = np.ones(self.num_envs, dtype=bool)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
@@ -229,53 +248,106 @@ class TractorTrailerVectorEnv(VectorEnv):
             self.core.rngs = [np.random.default_rng(s) for s in seeds]
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seeds[0])
         for i in range(self.num_envs):
-            self.core.reset_one(i, options)
+            self._reset_sub(i, options)
+        self._pending[:] = False
         self._ready = True
-        return self.core.last_obs.copy(), self._infos(None)
+        return self.core.last_obs.copy(), self._infos(None, self._all)
+
+    def _reset_sub(self, i: int, options: dict[str, Any] | None) -> None:
+        """Reset sub-env ``i`` and record its draw in the ``episode_draw`` arrays."""
+        self.core.reset_one(i, options)
+        for key, val in self.core.episode[i].items():
+            arr = self._draws.get(key)
+            numeric = isinstance(val, (int, float)) and not isinstance(val, bool)
+            if arr is None:
+                arr = (
+                    np.full(self.num_envs, np.nan) if numeric else np.full(self.num_envs, None, dtype=object)
+                )
+                self._draws[key] = arr
+            elif arr.dtype != object and not numeric and val is not None:
+                arr = self._draws[key] = arr.astype(object)  # a key that is not always a number
+            if arr.dtype == object:
+                arr[i] = val
+            else:
+                arr[i] = np.nan if val is None else val
 
     def step(self, actions: Any):
         if not self._ready:
             raise RuntimeError("step() called before reset(): call reset()")
         a = _check_action(actions, (self.num_envs, self.core.n_act))
-        obs, reward, terminated = self.core.step(a)
+        pending = self._pending.copy()
+        obs, reward, terminated = self.core.step(a, skip=pending if pending.any() else None)
         obs, reward, info = obs.copy(), reward.copy(), self.core.step_info()
         truncated = (
             np.zeros(self.num_envs, dtype=bool)
             if self.max_episode_steps is None
             else (self.core.t >= self.max_episode_steps) & ~terminated
         )
-        infos = self._infos(info)
-        done = np.nonzero(terminated | truncated)[0]
-        if done.size:
+        done = terminated | truncated
+        if pending.any():  # NEXT_STEP: these sub-envs were not stepped; reset them now
+            for i in np.nonzero(pending)[0]:
+                self._reset_sub(int(i), None)
+                obs[i] = self.core.last_obs[i]
+            reward[pending] = 0.0
+            terminated[pending] = False
+            truncated[pending] = False
+            done = terminated | truncated
+        infos = self._infos(info, ~pending)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._pending = done.copy()
+            return obs, reward.astype(np.float64), terminated, truncated, infos
+        idx = np.nonzero(done)[0]
+        if idx.size:
             final_obs = np.empty(self.num_envs, dtype=object)
-            for i in done:
+            for i in idx:
                 final_obs[i] = obs[i].copy()
             infos["final_obs"] = final_obs
-            infos["_final_obs"] = terminated | truncated
-            infos["final_info"] = {
-                k: v.copy()
-                for k, v in infos.items()
-                if not k.startswith("final") and not k.startswith("_final")
-            }
-            infos["_final_info"] = terminated | truncated
-            obs = obs.copy()
-            for i in done:
-                self.core.reset_one(int(i), None)
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = _masked({k: v for k, v in infos.items() if not k.startswith("_")}, done)
+            infos["_final_info"] = done.copy()
+            for i in idx:
+                self._reset_sub(int(i), None)
                 obs[i] = self.core.last_obs[i]
-        return obs.copy(), reward.astype(np.float64), terminated, truncated, infos
+            # the restarted sub-envs' infos are their reset infos, as in Gymnasium's vector envs
+            infos.update(self._infos(None, self._all))
+            for key in info:
+                infos["_" + key] = ~done
+        return obs, reward.astype(np.float64), terminated, truncated, infos
 
-    def _infos(self, info: dict[str, np.ndarray] | None) -> dict[str, Any]:
+    def _infos(self, info: dict[str, np.ndarray] | None, stepped: np.ndarray) -> dict[str, Any]:
+        """Vector infos: the single env's keys as arrays, each with its ``_key`` mask."""
         out: dict[str, Any] = {}
         if info is not None:
-            out.update(info)  # fresh arrays from BatchCore.step_info
-        for key, arr in self.core.episode_arrays.items():
-            out[key] = arr.copy()
+            info = dict(info)
+            info["termination"] = np.array(TERMINATION_NAMES, dtype=object)[info["termination"]]
+            info["jackknife_class"] = np.array(_EVENT_NAME_LIST, dtype=object)[info["jackknife_class"]]
+            for key, arr in info.items():
+                out[key] = arr
+                out["_" + key] = stepped.copy()
         z = self.core.z.copy()  # one copy; the named states are its columns
-        for k, v in self.core.true_state_of(z).items():
-            out[f"state_{k}"] = v
+        out["state"] = {k: v for k, v in self.core.true_state_of(z).items()}
+        out["state"].update({"_" + k: self._all.copy() for k in list(out["state"])})
+        out["_state"] = self._all.copy()
+        out["episode_draw"] = {k: v.copy() for k, v in self._draws.items()}
+        out["episode_draw"].update({"_" + k: self._all.copy() for k in self._draws})
+        out["_episode_draw"] = self._all.copy()
+        out["t"] = self.core.t * self.config.dt
+        out["_t"] = self._all.copy()
         return out
 
     @staticmethod
     def termination_name(code: int) -> str:
-        """Name of a ``info['termination']`` code."""
+        """Name of a termination code (:class:`~trailer_env.envs.layout.Termination`)."""
         return TERMINATION_NAMES[int(code)]
+
+
+def _masked(infos: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    """A copy of vector ``infos`` whose ``_key`` masks are ``mask`` (the finished sub-envs)."""
+    out: dict[str, Any] = {}
+    for k, v in infos.items():
+        out[k] = _masked(v, mask) if isinstance(v, dict) else (v.copy() if isinstance(v, np.ndarray) else v)
+        out["_" + k] = mask.copy()
+    return out
+
+
+_EVENT_NAME_LIST = [jk.EVENT_NAMES[e] for e in sorted(jk.EVENT_NAMES)]

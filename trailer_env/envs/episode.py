@@ -49,6 +49,7 @@ LOAD_CLASSES = ("empty", "light", "normal", "rear")
 MU_CLASS_NAMES = ("dry", "wet", "snow", "ice")
 AXLE_GROUPS = ("front", "drive", "trailer")
 MIN_PAYLOAD_LENGTH = 0.5  #: [m] shortest payload slab (a concentrated load)
+BRAKE_KEYS = ("brake_start", "brake_duration", "brake_pressure", "lock_axle", "brake_in_bend")
 BEND_FLATTEN = 0.8  #: bends that fail the offtracking check are scaled by this until they pass
 
 
@@ -104,15 +105,7 @@ class EpisodeDraw:
             "speed": self.speed,
             "gust": self.gust,
             "gust_per_trailer_mass": None if self.gust is None else self.gust[2] / self.vehicle.m2,
-            "brake": None
-            if b is None
-            else {
-                "start": b.start,
-                "duration": b.duration,
-                "pressure": b.pressure,
-                "lock_axle": b.lock_axle,
-                "in_bend": b.in_bend,
-            },
+            **brake_info(b),
             "articulation_bias": self.articulation_bias,
             "critical_speed": self.critical_speed,
             "critical_mode": self.critical_mode,
@@ -121,6 +114,33 @@ class EpisodeDraw:
             "steady_offtracking": self.steady_offtracking,
             "bends_flattened": self.bends_flattened,
         }
+
+
+def brake_info(b: BrakeEvent | None) -> dict[str, Any]:
+    """The driver's braking as flat info keys (``None`` values when there is none), so that
+    every episode's draw has the same keys and types (Gymnasium's vector infos need that)."""
+    if b is None:
+        return {k: None for k in BRAKE_KEYS}
+    return {
+        "brake_start": b.start,
+        "brake_duration": b.duration,
+        "brake_pressure": b.pressure,
+        "lock_axle": b.lock_axle,
+        "brake_in_bend": b.in_bend,
+    }
+
+
+def brake_event(draw: dict[str, Any]) -> dict[str, Any] | None:
+    """The braking of a draw record (``info["episode_draw"]``) as one dict, or ``None``."""
+    if draw.get("brake_start") is None:
+        return None
+    return {
+        "start": draw["brake_start"],
+        "duration": draw["brake_duration"],
+        "pressure": draw["brake_pressure"],
+        "lock_axle": draw.get("lock_axle"),
+        "in_bend": draw.get("brake_in_bend"),
+    }
 
 
 def _choice(rng: np.random.Generator, probs: tuple[float, ...]) -> int:
