@@ -43,8 +43,9 @@ Determinism
     actions whatever ran before it.
 
 Stored results: :func:`run_oracle_suite` and ``python -m agents.oracle --env ID --episodes N
---out PATH [--clairvoyant]``; each file carries :func:`code_version`, so a benchmark can tell
-when it is stale.
+--out PATH [--clairvoyant] [--jobs J]``; each file carries :func:`code_version` and the
+runner's per-episode metrics rows, so ``trailer-env bench`` reuses the episodes of a current
+file (:func:`stored_rows`) and tells a stale one.
 """
 
 from __future__ import annotations
@@ -75,6 +76,10 @@ __all__ = [
     "default_base",
     "code_version",
     "run_oracle_suite",
+    "settings_of",
+    "stored_path",
+    "stored_rows",
+    "regenerate_command",
     "main",
     "STATIC_FIELDS",
     "DYNAMIC_FIELDS",
@@ -332,6 +337,86 @@ def _episode(env: Any, controller: Any, seed: int, bind: bool) -> dict[str, Any]
     }
 
 
+def _plain(x: Any) -> Any:
+    """JSON-ready (numpy scalars -> Python; non-finite floats kept: Python's json reads them back)."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.floating):
+        return float(x)
+    return x
+
+
+def settings_of(oracle: OracleController) -> dict[str, Any]:
+    """The settings stored with the results (and compared before they are reused)."""
+    return {
+        "horizon": oracle.horizon,
+        "samples": oracle.samples,
+        "noise_std": oracle.noise_std.tolist(),
+        "beta": oracle.beta,
+        "seed": oracle.seed,
+        "warm_start": oracle.warm_start,
+        "base": type(oracle.base).__name__,
+    }
+
+
+def _suite_part(
+    env_id: str,
+    seeds: list[int],
+    clairvoyant: bool,
+    with_base: bool,
+    settings: dict[str, Any],
+    warm: int | None = None,
+) -> list[tuple[dict[str, Any], float]]:
+    """``(episode, cpu seconds)`` per seed: the benchmark runner's episode and metrics row.
+
+    ``env.reset`` keeps the previous episode's last actuator commands and results (``act``,
+    ``hist``, ``res`` of the core), which reach the first observation; the benchmark runs the
+    seeds in order on one env, so a part that starts later first runs the oracle on the seed
+    before it (``warm``, discarded) to start from the same state."""
+    import gymnasium as gym
+
+    import trailer_env
+    from agents.evaluation import run_episode
+    from agents.runner import measure
+    from agents.strata import stratum
+
+    env, base_env = gym.make(env_id), gym.make(env_id)
+    oracle = OracleController(_unwrapped(env).config, clairvoyant=clairvoyant, **settings)
+    v1 = env_id in trailer_env.V1_IDS
+    out = []
+    try:
+        if warm is not None:
+            run_episode(env, oracle, int(warm))
+        for seed in seeds:
+            t0 = time.process_time()
+            rec = run_episode(env, oracle, int(seed))
+            m = measure(env, rec)
+            if v1:
+                m["stratum"] = stratum(rec["infos"][0]["episode_draw"])
+            seconds = time.process_time() - t0
+            ep: dict[str, Any] = {"seed": int(seed)}
+            ep.update({k: m[k] for k in ("return", "length", "termination", "jackknife_class", "success")})
+            if v1:
+                ep["stratum"] = m["stratum"]
+            ep["metrics"] = _plain(m)
+            if with_base:  # on its own env: the oracle's env runs the seeds in order
+                b = _episode(base_env, oracle.base, seed, bind=False)
+                ep.update(base_return=b["return"], base_termination=b["termination"])
+            out.append((_plain(ep), seconds))
+    finally:
+        env.close()
+        base_env.close()
+    return out
+
+
 def run_oracle_suite(
     env_id: str,
     seeds: list[int],
@@ -339,15 +424,20 @@ def run_oracle_suite(
     clairvoyant: bool = False,
     command: str | None = None,
     with_base: bool = True,
+    jobs: int = 1,
     **settings: Any,
 ) -> dict[str, Any]:
     """Run the oracle on one episode per seed of ``env_id`` and write the results (JSON,
     atomically) to ``out_path`` (``None``: only return them).
 
-    Each episode: ``seed``, ``return``, ``length``, ``termination``, ``jackknife_class`` (and,
-    with ``with_base``, ``base_return`` and ``base_termination``: the base policy alone on the
-    same seed).  ``settings``
-    go to :class:`OracleController`.
+    Each episode: ``seed``, ``return``, ``length``, ``termination``, ``jackknife_class``,
+    ``success``, ``stratum`` (v1 ids), ``metrics`` (the benchmark runner's per-episode row,
+    :func:`agents.runner.measure` plus the stratum, so that ``trailer-env bench`` can reuse
+    the episode unchanged) and, with ``with_base``, ``base_return`` and ``base_termination``
+    (the base policy alone on the same seed).  ``jobs`` worker processes (forked) share the
+    seeds in contiguous parts, each preceded by the seed before it (see :func:`_suite_part`), so
+    the results do not depend on ``jobs`` and equal the benchmark's in-order episodes.
+    ``settings`` go to :class:`OracleController`.
     """
     import gymnasium as gym
 
@@ -356,32 +446,41 @@ def run_oracle_suite(
 
     env = gym.make(env_id)
     cfg = _unwrapped(env).config
-    oracle = OracleController(cfg, clairvoyant=clairvoyant, **settings)
-    episodes, seconds = [], []
-    for seed in seeds:
-        t0 = time.process_time()
-        ep = {"seed": int(seed), **_episode(env, oracle, seed, bind=True)}
-        seconds.append(time.process_time() - t0)
-        if with_base:
-            b = _episode(env, oracle.base, seed, bind=False)
-            ep.update(base_return=b["return"], base_termination=b["termination"])
-        episodes.append(ep)
     env.close()
+    oracle = OracleController(cfg, clairvoyant=clairvoyant, **settings)
+    seeds = [int(s) for s in seeds]
+    workers = max(1, min(int(jobs), len(seeds)))
+    if workers == 1:
+        parts = [_suite_part(env_id, seeds, clairvoyant, with_base, settings)]
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        edges = [round(k * len(seeds) / workers) for k in range(workers + 1)]
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            futures = [
+                pool.submit(
+                    _suite_part,
+                    env_id,
+                    seeds[a:b],
+                    clairvoyant,
+                    with_base,
+                    settings,
+                    seeds[a - 1] if a > 0 else None,
+                )  # fmt: skip
+                for a, b in zip(edges[:-1], edges[1:], strict=True)
+            ]
+            parts = [f.result() for f in futures]
+    by_seed = {ep["seed"]: (ep, sec) for part in parts for ep, sec in part}
+    episodes = [by_seed[s][0] for s in seeds]
+    seconds = [by_seed[s][1] for s in seeds]
     returns = [e["return"] for e in episodes]
     out: dict[str, Any] = {
         "env_id": env_id,
         "mode": oracle.mode,
         "command": command,
         "code_version": code_version(cfg, oracle.base),
-        "settings": {
-            "horizon": oracle.horizon,
-            "samples": oracle.samples,
-            "noise_std": oracle.noise_std.tolist(),
-            "beta": oracle.beta,
-            "seed": oracle.seed,
-            "warm_start": oracle.warm_start,
-            "base": type(oracle.base).__name__,
-        },
+        "settings": settings_of(oracle),
         "mean_return": float(np.mean(returns)) if returns else None,
         "cpu_seconds_per_episode": float(np.mean(seconds)) if seconds else None,
         "episodes": episodes,
@@ -391,6 +490,50 @@ def run_oracle_suite(
     if out_path is not None:
         atomic_write(out_path, json.dumps(out, indent=1) + "\n")
     return out
+
+
+STORED_DIR = Path(__file__).resolve().parents[1] / "docs" / "benchmark"
+
+
+def stored_path(env_id: str, mode: str, directory: str | Path | None = None) -> Path:
+    """Where the stored results of ``mode`` on ``env_id`` live:
+    ``docs/benchmark/<env name>/<mode>_test_seeds.json`` (or ``directory/<mode>_test_seeds.json``)."""
+    base = Path(directory) if directory is not None else STORED_DIR / env_id.split("/")[-1]
+    return base / f"{mode}_test_seeds.json"
+
+
+def regenerate_command(env_id: str, mode: str, episodes: int) -> str:
+    """The command that writes the stored results of ``mode`` for ``episodes`` test seeds."""
+    rel = f"docs/benchmark/{env_id.split('/')[-1]}/{mode}_test_seeds.json"
+    flag = " --clairvoyant" if mode == "oracle_clairvoyant" else ""
+    return f"python -m agents.oracle --env {env_id} --episodes {episodes} --out {rel}{flag} --jobs 2"
+
+
+def stored_rows(
+    oracle: OracleController, env_id: str, directory: str | Path | None = None
+) -> tuple[dict[int, dict[str, Any]], str]:
+    """The per-episode metrics rows of the stored results that ``oracle`` would reproduce on
+    ``env_id``: ``({seed: row}, why)``; empty (``why`` says why) when the file is missing, is
+    for another env or mode, has another :func:`code_version` or other settings, or holds no
+    metrics rows."""
+    path = stored_path(env_id, oracle.mode, directory)
+    if not path.exists():
+        return {}, f"no stored results ({path.name})"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return {}, f"cannot read {path.name}: {exc}"
+    want = code_version(oracle.config, oracle.base)
+    if data.get("env_id") != env_id or data.get("mode") != oracle.mode:
+        return {}, f"{path.name} is for {data.get('env_id')} / {data.get('mode')}"
+    if data.get("code_version") != want:
+        return {}, f"{path.name} is stale (code version {data.get('code_version')}, the code is {want})"
+    if data.get("settings") != settings_of(oracle):
+        return {}, f"{path.name} has other settings ({data.get('settings')})"
+    rows = {int(e["seed"]): e["metrics"] for e in data.get("episodes", []) if "metrics" in e}
+    if not rows:
+        return {}, f"{path.name} holds no per-episode metrics"
+    return rows, f"code version {want}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -403,13 +546,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--horizon", type=int, default=25)
     p.add_argument("--samples", type=int, default=96)
     p.add_argument("--seed", type=int, default=0, help="residual generator seed")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (results do not depend on it)")
     args = p.parse_args(argv)
     argv_used = sys.argv[1:] if argv is None else argv
     command = " ".join(["python", "-m", "agents.oracle", *(shlex.quote(x) for x in argv_used)])
     seeds = [args.seed_base + k for k in range(args.episodes)]
     out = run_oracle_suite(
         args.env, seeds, args.out, clairvoyant=args.clairvoyant, command=command,
-        horizon=args.horizon, samples=args.samples, seed=args.seed,
+        horizon=args.horizon, samples=args.samples, seed=args.seed, jobs=args.jobs,
     )  # fmt: skip
     print(f"{out['mode']} {args.env}: mean return {out['mean_return']:.2f} over {len(seeds)} episodes")
     return 0
