@@ -83,7 +83,8 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--controllers",
         default=["zero", "pd", "lqr"],
         type=_name_list,
-        help="comma-separated: zero, pd, lqr, esc, ppo, or paths to PPO run dirs / model zips",
+        help="comma-separated: zero, pd, lqr, esc, oracle, oracle_clairvoyant (nonlinear ids), ppo, "
+        "or paths to PPO run dirs / model zips",
     )
     p.add_argument(
         "--episodes",
@@ -116,6 +117,17 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
         action="store_true",
         help="skip the scripted jackknife suite (run by default on the nonlinear v1 id)",
     )
+    p.add_argument(
+        "--no-oracle-run",
+        action="store_true",
+        help="oracle / oracle_clairvoyant: only reuse stored results (error, naming the command "
+        "that regenerates them, when they do not cover every test episode)",
+    )
+    p.add_argument(
+        "--no-oracle-reuse",
+        action="store_true",
+        help="oracle / oracle_clairvoyant: run every episode, ignoring stored results",
+    )
     p.set_defaults(handler=run_bench)
     return p
 
@@ -142,7 +154,8 @@ def run_bench(args: argparse.Namespace) -> int:
         label, _, path = name.partition("=")  # LABEL=PATH names a run directory or model
         if path:
             name = path
-        elif name.lower() in ("zero", "pd", "lqr", "esc", "ppo", "ppo_linear", "ppo_nonlinear"):
+        elif name.lower() in ("zero", "pd", "lqr", "esc", "oracle", "oracle_clairvoyant", "ppo", "ppo_linear",
+                              "ppo_nonlinear"):  # fmt: skip
             label = name
         else:
             label = Path(name).stem
@@ -160,6 +173,8 @@ def run_bench(args: argparse.Namespace) -> int:
         plots=not args.no_plots,
         jackknife_suite=False if args.no_jackknife_suite else None,
         jobs=max(1, args.jobs),
+        oracle_reuse=not args.no_oracle_reuse,
+        oracle_run=not args.no_oracle_run,
     )
     if args.json:
         sys.stdout.write(dumps(result))

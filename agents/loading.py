@@ -20,7 +20,9 @@ if TYPE_CHECKING:
     from agents.residual import ResidualPolicy
 
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models"
-CONTROLLER_NAMES = ("zero", "pd", "lqr", "esc", "ppo", "ppo_linear")
+CONTROLLER_NAMES = ("zero", "pd", "lqr", "esc", "oracle", "oracle_clairvoyant", "ppo", "ppo_linear")
+#: the sampling MPC of :mod:`agents.oracle`, on the nonlinear ids (v0 and v1) only
+ORACLE_NAMES = ("oracle", "oracle_clairvoyant")
 
 
 def _env_config(env_id: str, env_kwargs: dict[str, Any] | None = None) -> TrailerEnvConfig:
@@ -88,8 +90,10 @@ SHIPPED_MODELS = {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo
 
 def load_controller(name_or_path: str, env_id: str, env_kwargs: dict[str, Any] | None = None) -> Any:
     """A ``predict`` object: ``zero``, ``pd``, ``lqr``, ``esc`` (:mod:`agents.esc`: the LQR
-    plus stability-control braking; the LQR on ids without brake channels), ``ppo`` (shipped
-    model) or a PPO path.
+    plus stability-control braking; the LQR on ids without brake channels), ``oracle`` /
+    ``oracle_clairvoyant`` (:class:`agents.oracle.OracleController` at its default settings,
+    nonlinear ids only; it needs ``bind(env)`` after each reset, which the runner does),
+    ``ppo`` (shipped model) or a PPO path.
 
     ``ppo`` (or ``ppo_nonlinear``) loads the main baseline ``agents/models/ppo_nonlinear.zip``,
     ``ppo_linear`` the one trained on the linear variant, each with its sibling
@@ -111,6 +115,16 @@ def load_controller(name_or_path: str, env_id: str, env_kwargs: dict[str, Any] |
         from agents.esc import ESCController
 
         return ESCController(cfg)
+    if key.lower() in ORACLE_NAMES:
+        import trailer_env
+        from agents.oracle import OracleController
+
+        nonlinear = (trailer_env.V0_IDS[1], trailer_env.V1_IDS[1])
+        if env_id not in nonlinear:
+            raise ValueError(
+                f"controller {key.lower()!r} is for the nonlinear ids ({', '.join(nonlinear)}), not {env_id}"
+            )
+        return OracleController(cfg, clairvoyant=key.lower() == "oracle_clairvoyant")
     if key.lower() in SHIPPED_MODELS:
         stem = SHIPPED_MODELS[key.lower()]
         zp = SHIPPED_MODEL_DIR / f"{stem}.zip"

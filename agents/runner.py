@@ -16,7 +16,7 @@ import math
 import multiprocessing as mp
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -94,6 +94,10 @@ class _Job:
     scen_opts: dict[str, dict[str, Any]]
     v1: bool
     jackknife: bool
+    #: controller -> {test seed: metrics row} taken from stored results instead of running
+    stored: dict[str, dict[int, dict[str, Any]]] = field(default_factory=dict)
+    #: controllers left out of the jackknife suite (the oracles: see :func:`run_benchmark`)
+    no_suite: frozenset[str] = frozenset()
 
 
 def _controller_episodes(
@@ -102,8 +106,21 @@ def _controller_episodes(
     """``(rows, suite records)`` of one controller: test seeds, scenarios, jackknife suite."""
     env = gym.make(job.env_id)
     rows: list[dict[str, Any]] = []
+    stored = job.stored.get(cname, {})
+    # env.reset keeps the last episode's actuator commands (they reach the first observation):
+    # after reused episodes, the seed before is run again so that the env is where it would be
+    skipped = False
     try:
-        for s in job.seeds:
+        for k, s in enumerate(job.seeds):
+            if s in stored:
+                rows.append({"controller": cname, "kind": "test", "scenario": "", "seed": s, **stored[s]})
+                skipped = True
+                if bar is not None:
+                    bar.update(1)
+                continue
+            if skipped:
+                run_episode(env, ctrl, job.seeds[k - 1])
+                skipped = False
             rec = run_episode(env, ctrl, s)
             m = measure(env, rec)
             if job.v1:
@@ -111,13 +128,15 @@ def _controller_episodes(
             rows.append({"controller": cname, "kind": "test", "scenario": "", "seed": s, **m})
             if bar is not None:
                 bar.update(1)
+        if skipped and job.names:
+            run_episode(env, ctrl, job.seeds[-1])
         for n in job.names:
             sc = SCENARIOS[n]
             m = measure(env, run_episode(env, ctrl, sc.seed, job.scen_opts[n]))
             rows.append({"controller": cname, "kind": "scenario", "scenario": n, "seed": sc.seed, **m})
             if bar is not None:
                 bar.update(1)
-        recs = bench_v1.suite_records(env, ctrl, bar) if job.jackknife else []
+        recs = bench_v1.suite_records(env, ctrl, bar) if job.jackknife and cname not in job.no_suite else []
     finally:
         env.close()
     return rows, recs
@@ -137,10 +156,11 @@ def _run_all(
     from tqdm import tqdm
 
     n_suite = len(bench_v1.jks.cases(_config(job.env_id))) if job.jackknife else 0
-    per = len(job.seeds) + len(job.names) + n_suite
+    per = len(job.seeds) + len(job.names)
+    total = sum(per + (0 if c in job.no_suite else n_suite) for c in controllers)
     workers = min(int(jobs), len(controllers))
     if workers <= 1 or "fork" not in mp.get_all_start_methods():
-        bar = tqdm(total=len(controllers) * per, file=sys.stderr, disable=not progress,
+        bar = tqdm(total=total, file=sys.stderr, disable=not progress,
                    desc=job.env_id.split("/")[-1], unit="ep")  # fmt: skip
         try:
             return {c: _controller_episodes(job, c, ctrl, bar) for c, ctrl in controllers.items()}
@@ -171,6 +191,45 @@ def _config(env_id: str) -> Any:
         env.close()
 
 
+def _oracle_rows(
+    env_id: str,
+    controllers: dict[str, Any],
+    seeds: list[int],
+    names: list[str],
+    reuse: bool,
+    run: bool,
+    directory: str | Path | None,
+) -> tuple[dict[str, dict[int, dict[str, Any]]], frozenset[str]]:
+    """The stored test rows of the oracle controllers, and the controllers left out of the
+    jackknife suite (the oracles when they are not to run)."""
+    from agents import oracle as oracle_mod
+
+    stored: dict[str, dict[int, dict[str, Any]]] = {}
+    oracles = [c for c, ctrl in controllers.items() if isinstance(ctrl, oracle_mod.OracleController)]
+    for cname in oracles:
+        ctrl = controllers[cname]
+        rows, why = oracle_mod.stored_rows(ctrl, env_id, directory) if reuse else ({}, "reuse switched off")
+        have = {s: rows[s] for s in seeds if s in rows}
+        missing = len(seeds) - len(have)
+        if have:
+            print(f"{cname}: stored results reused ({len(have)} episodes, {why})", file=sys.stderr)
+        else:
+            print(f"{cname}: stored results not used: {why}", file=sys.stderr)
+        if (missing or names) and not run:
+            raise ValueError(
+                f"{cname}: {missing} test episode(s) and {len(names)} scenario(s) not covered by "
+                f"stored results ({why}); regenerate them with: "
+                f"{oracle_mod.regenerate_command(env_id, ctrl.mode, len(seeds))}"
+            )
+        if have and missing:
+            print(
+                f"{cname}: running the {missing} test episodes the stored results do not cover",
+                file=sys.stderr,
+            )
+        stored[cname] = have
+    return stored, frozenset(() if run else oracles)
+
+
 def run_benchmark(
     env_id: str,
     controllers: dict[str, Any],
@@ -181,6 +240,9 @@ def run_benchmark(
     plots: bool = True,
     jackknife_suite: bool | None = None,
     jobs: int = 1,
+    oracle_reuse: bool = True,
+    oracle_run: bool = True,
+    oracle_dir: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run every controller on the test seeds and scenarios; write the files; return the aggregate.
 
@@ -193,6 +255,15 @@ def run_benchmark(
     :param jobs: worker processes, one controller at a time each (forked, so the controller
         objects need not be picklable; every episode is its own seeded reset, so the numbers do
         not depend on ``jobs``)
+    :param oracle_reuse: for an :class:`agents.oracle.OracleController` (``oracle``,
+        ``oracle_clairvoyant``), take the test episodes that its stored results cover
+        (:func:`agents.oracle.stored_rows`: same env, mode, code version and settings) from the
+        file instead of running them (one line on stderr says so); the aggregate is the same
+    :param oracle_run: run the oracle episodes the stored results do not cover and the oracles
+        on the jackknife suite (204 scripted episodes, about 3 s each per mode: no stored
+        results for it); ``False``: raise ``ValueError`` naming the command that regenerates
+        the stored results when they do not cover every test episode (or scenarios are asked
+        for), and leave the oracles out of the jackknife suite
     :returns: ``{controller: {..., "scenarios": {name: metrics}}}`` (also ``aggregate.json``)
 
     On the v1 ids the test episodes also get their ``stratum`` (:func:`agents.strata.stratum`
@@ -221,7 +292,8 @@ def run_benchmark(
     cfg = unwrapped(env).config
     env.close()
     scen_opts = {n: SCENARIOS[n].options(cfg) for n in names}
-    job = _Job(env_id, seeds, names, scen_opts, v1, bool(jackknife_suite))
+    stored, no_suite = _oracle_rows(env_id, controllers, seeds, names, oracle_reuse, oracle_run, oracle_dir)
+    job = _Job(env_id, seeds, names, scen_opts, v1, bool(jackknife_suite), stored, no_suite)
     per_ctrl = _run_all(job, controllers, progress, jobs)
     rows: list[dict[str, Any]] = []
     result: dict[str, Any] = {}
@@ -239,7 +311,7 @@ def run_benchmark(
             if r["kind"] == "scenario"
         }
         result[cname] = entry
-    records = {c: recs for c, (_, recs) in per_ctrl.items()}
+    records = {c: recs for c, (_, recs) in per_ctrl.items() if c not in no_suite}
     suite_out = bench_v1.suite_result(cfg, records) if jackknife_suite else None
     ref = PAIRED_REFERENCE if PAIRED_REFERENCE in result else None
     if ref is not None:

@@ -124,3 +124,61 @@ def test_stored_results_are_reproduced(name):
         beta=s["beta"], seed=s["seed"], warm_start=s["warm_start"],
     )  # fmt: skip
     assert [e["return"] for e in again["episodes"]] == [e["return"] for e in episodes]
+    assert [e["metrics"] for e in again["episodes"]] == [e["metrics"] for e in episodes]
+
+
+# --- the benchmark reuses stored results --------------------------------------------------------
+def _bench(tmp_path, name, episodes, **kwargs):
+    from agents.lqr import LQRController
+    from agents.runner import run_benchmark
+
+    cfg = gym.make(V1).unwrapped.config
+    controllers = {"lqr": LQRController(cfg), "oracle": OracleController(cfg, **TINY)}
+    out = tmp_path / name
+    run_benchmark(V1, controllers, episodes, [], out, progress=False, plots=False, jackknife_suite=False,
+                  oracle_dir=tmp_path, **kwargs)  # fmt: skip
+    return (out / "aggregate.json").read_text(), (out / "episodes.csv").read_text()
+
+
+def test_bench_reuses_stored_results_identically(tmp_path, capsys):
+    seeds = [20_000_000, 20_000_001]
+    run_oracle_suite(V1, seeds, tmp_path / "oracle_test_seeds.json", with_base=False, **TINY)
+    ran = _bench(tmp_path, "ran", 2, oracle_reuse=False)
+    assert "stored results not used: reuse switched off" in capsys.readouterr().err
+    reused = _bench(tmp_path, "reused", 2, oracle_run=False)
+    err = capsys.readouterr().err
+    cfg = gym.make(V1).unwrapped.config
+    version = code_version(cfg, OracleController(cfg, **TINY).base)
+    assert f"oracle: stored results reused (2 episodes, code version {version})" in err
+    assert reused == ran
+    # a third seed past the stored ones is run (after the second is replayed for the env state)
+    ran3 = _bench(tmp_path, "ran3", 3, oracle_reuse=False)
+    part = _bench(tmp_path, "part", 3)
+    assert "running the 1 test episodes the stored results do not cover" in capsys.readouterr().err
+    assert part == ran3
+    with pytest.raises(ValueError, match="python -m agents.oracle --env trailer_env/TractorTrailerNonlinear-v1"):
+        _bench(tmp_path, "strict", 3, oracle_run=False)
+
+
+def test_bench_does_not_reuse_stale_or_other_settings(tmp_path, capsys):
+    path = tmp_path / "oracle_test_seeds.json"
+    data = run_oracle_suite(V1, [20_000_000], path, with_base=False, **TINY)
+    path.write_text(json.dumps({**data, "code_version": "0" * 16}))
+    ran = _bench(tmp_path, "stale", 1)
+    assert "stored results not used: oracle_test_seeds.json is stale" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="is stale.*regenerate them with: python -m agents.oracle"):
+        _bench(tmp_path, "strict", 1, oracle_run=False)
+    path.write_text(json.dumps({**data, "settings": {**data["settings"], "samples": 5}}))
+    assert _bench(tmp_path, "other", 1) == ran
+    assert "has other settings" in capsys.readouterr().err
+
+
+def test_load_controller_oracles():
+    from agents.loading import load_controller
+
+    for name, clair in (("oracle", False), ("oracle_clairvoyant", True)):
+        for env_id in (trailer_env.V0_IDS[1], V1):
+            ctrl = load_controller(name, env_id)
+            assert isinstance(ctrl, OracleController) and ctrl.clairvoyant is clair
+        with pytest.raises(ValueError, match="nonlinear ids"):
+            load_controller(name, trailer_env.V1_IDS[0])
