@@ -156,7 +156,7 @@ def test_bench_reuses_stored_results_identically(tmp_path, capsys):
     part = _bench(tmp_path, "part", 3)
     assert "running the 1 test episodes the stored results do not cover" in capsys.readouterr().err
     assert part == ran3
-    with pytest.raises(ValueError, match="python -m agents.oracle --env trailer_env/TractorTrailerNonlinear-v1"):
+    with pytest.raises(ValueError, match="regenerate them with: python -m agents.oracle --env " + V1):
         _bench(tmp_path, "strict", 3, oracle_run=False)
 
 
