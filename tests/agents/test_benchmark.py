@@ -453,3 +453,20 @@ def test_bench_scenarios_only(tmp_path, capsys):
     md = (out / "aggregate.md").read_text()
     assert md.startswith("## trailer_env/TractorTrailer-v0: no held-out test episodes (scenarios only)")
     assert "| iso-lane-change | lqr |" in md and "Paired" not in md
+
+
+def test_published_oracle_run_tables_equal_aggregate_json():
+    """The 100-episode v1 run with the oracles (a sub-directory: the 1000-episode run stays the
+    main one): its aggregate.md is current and benchmark.md shows its numbers."""
+    from agents.report import markdown
+
+    env_dir = DOCS / "benchmark" / "TractorTrailerNonlinear-v1" / "with_oracle"
+    agg = json.loads((env_dir / "aggregate.json").read_text())
+    assert {"esc", "lqr", "oracle", "oracle_clairvoyant"} <= set(agg)
+    md = markdown(agg, "trailer_env/TractorTrailerNonlinear-v1")
+    assert (env_dir / "aggregate.md").read_text() == md
+    doc = (DOCS / "benchmark.md").read_text()
+    heading = "### trailer_env/TractorTrailerNonlinear-v1: 100 held-out test episodes"
+    section = doc[doc.index(heading) :]
+    assert _check_table_against_aggregate(_suite_table(section), agg) == len(agg) * len(TABLE_KEYS)
+    assert agg["oracle"]["gap_closed"] is not None and agg["esc"]["oracle_feasible_success"] is not None
