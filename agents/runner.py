@@ -128,7 +128,8 @@ def _controller_episodes(
             rows.append({"controller": cname, "kind": "test", "scenario": "", "seed": s, **m})
             if bar is not None:
                 bar.update(1)
-        if skipped and job.names:
+        suite = job.jackknife and cname not in job.no_suite
+        if skipped and (job.names or suite):
             run_episode(env, ctrl, job.seeds[-1])
         for n in job.names:
             sc = SCENARIOS[n]
@@ -136,7 +137,7 @@ def _controller_episodes(
             rows.append({"controller": cname, "kind": "scenario", "scenario": n, "seed": sc.seed, **m})
             if bar is not None:
                 bar.update(1)
-        recs = bench_v1.suite_records(env, ctrl, bar) if job.jackknife and cname not in job.no_suite else []
+        recs = bench_v1.suite_records(env, ctrl, bar) if suite else []
     finally:
         env.close()
     return rows, recs
