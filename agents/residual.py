@@ -14,7 +14,7 @@ from typing import Any, cast
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-BASES = ("none", "lqr")
+BASES = ("none", "lqr", "esc")
 
 
 def make_base(name: str, env_config: Any) -> Any | None:
@@ -25,6 +25,10 @@ def make_base(name: str, env_config: Any) -> Any | None:
         from agents.lqr import LQRController
 
         return LQRController(env_config)
+    if name == "esc":  # the classical stability system (v1 brake channels; the LQR on v0)
+        from agents.esc import ESCController
+
+        return ESCController(env_config)
     raise ValueError(f"residual base {name!r}; choose one of {BASES}")
 
 

@@ -82,8 +82,9 @@ class Args:
     net_arch: str = "64,64"
     """Hidden layer sizes of the policy and value MLPs, comma separated."""
     residual: str = "lqr"
-    """Base controller under a residual policy: "none" (plain PPO) or "lqr" (PPO learns a
-    bounded correction to the LQR's action, see agents/residual.py)."""
+    """Base controller under a residual policy: "none" (plain PPO), "lqr" (PPO learns a
+    bounded correction to the LQR's action, see agents/residual.py) or "esc" (to the classical
+    stability system's action on every channel of a v1 id)."""
     residual_scale: float = 0.2
     """Authority of the residual correction: action = clip(base + scale * ppo, -1, 1)."""
     log_std_init: float = -1.0

@@ -101,3 +101,26 @@ def test_residual_training_run_loads_as_residual(tmp_path):
     assert a.shape == (1,) and np.all(np.abs(a) <= 1)
     evals = json.loads((run / "eval.json").read_text())
     assert set(evals["controllers"]) == {"ppo", "zero", "pd", "lqr"}
+
+
+def test_esc_base_composes_on_every_v1_channel():
+    """A zero correction on the esc base is the esc action itself, on all four channels."""
+    import gymnasium as gym
+
+    from agents.esc import ESCController
+    from agents.residual import ResidualPolicy, make_base
+
+    env = gym.make("trailer_env/TractorTrailerNonlinear-v1")
+    obs, _ = env.reset(seed=1_000_003, options={"brake": (0.0, 3.0, "drive", 1.0)})
+    for _ in range(12):  # into the locked braking: esc releases
+        obs, *_ = env.step(env.unwrapped.neutral_action)
+    base = make_base("esc", env.unwrapped.config)
+    assert isinstance(base, ESCController)
+
+    class Zero:
+        def predict(self, o, state=None, episode_start=None, deterministic=True):
+            return np.zeros((4,), np.float32), state
+
+    got, _ = ResidualPolicy(Zero(), base, 0.2).predict(obs)
+    want, _ = base.predict(obs)
+    assert got.shape == (4,) and np.array_equal(got, want) and want[3] < 0  # the release acts
