@@ -62,22 +62,24 @@ def outcome(info: dict[str, Any]) -> str:
 def run(
     env_id: str, controller: Any, seeds: list[int], env_kwargs: dict[str, Any] | None = None
 ) -> list[dict]:
-    """One episode per seed: ``[{seed, outcome, return, length, draw}]``."""
+    """One episode per seed (:func:`agents.evaluation.run_episode`): ``[{seed, outcome, return,
+    length, draw}]``."""
+    from agents.evaluation import run_episode
+
     env = gym.make(env_id, **(env_kwargs or {}))
     rows = []
     try:
         for s in seeds:
-            obs, info = env.reset(seed=s)
-            draw = info["episode_draw"]
-            ret, n = 0.0, 0
-            while True:
-                a, _ = controller.predict(obs, deterministic=True)
-                obs, r, term, trunc, info = env.step(a)
-                ret += float(r)
-                n += 1
-                if term or trunc:
-                    break
-            rows.append({"seed": s, "outcome": outcome(info), "return": ret, "length": n, "draw": draw})
+            rec = run_episode(env, controller, s)
+            rows.append(
+                {
+                    "seed": s,
+                    "outcome": outcome(rec["infos"][-1]),
+                    "return": sum(rec["rewards"].tolist()),  # sequential sum, as accumulated
+                    "length": len(rec["rewards"]),
+                    "draw": rec["infos"][0]["episode_draw"],
+                }
+            )
     finally:
         env.close()
     return rows

@@ -204,7 +204,7 @@ def test_stratified_draws_follow_their_probabilities_and_are_feasible():
     cfg = TrailerEnvConfig(model="nonlinear", **V1_SETTINGS)
     rng = np.random.default_rng(0)
     n = 600
-    draws = [ep.draw_episode(rng, cfg, truck.US_5AXLE_53FT_VAN, 2000.0, 30.0) for _ in range(n)]
+    draws = [ep.draw_episode(rng, cfg, truck.US_5AXLE_53FT_VAN, 2000.0) for _ in range(n)]
     for key, names, probs in (
         ("load_class", ep.LOAD_CLASSES, cfg.load_class_probs),
         ("mu_class", ep.MU_CLASS_NAMES, cfg.mu_class_probs),

@@ -32,7 +32,6 @@ channel can undo, sway loads that braking can slow below their critical speed).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -207,14 +206,11 @@ def _bend_entry_time(road: np.ndarray, ds: float, speed: float) -> float | None:
     return k * ds / speed
 
 
-def draw_episode(
-    rng: np.random.Generator, cfg: Any, truck: trk.Truck, road_length: float, horizon: float
-) -> EpisodeDraw:
+def draw_episode(rng: np.random.Generator, cfg: Any, truck: trk.Truck, road_length: float) -> EpisodeDraw:
     """One v1 episode (draw order in the module docstring).
 
     :param cfg: the env configuration (:class:`~trailer_env.envs.config.TrailerEnvConfig`)
     :param road_length: [m] road to generate
-    :param horizon: [s] episode length (braking events start inside ``event_window`` and it)
     """
     # 1. load
     cls = LOAD_CLASSES[_choice(rng, cfg.load_class_probs)]
@@ -270,7 +266,6 @@ def draw_episode(
     )
     # 8. sensor bias
     bias = cfg.articulation_bias + cfg.articulation_bias_max * (2.0 * rng.random() - 1.0)
-    del horizon  # the event window already lies inside the episode
     return EpisodeDraw(
         load_class=cls,
         payload=load,
@@ -300,7 +295,3 @@ def lane_limit(lane_width: float = 3.65, vehicle_width: float = 2.59, tolerance:
     if not (lane_width > vehicle_width > 0 and tolerance >= 0):
         raise ValueError(f"lane_width {lane_width!r} must exceed vehicle_width {vehicle_width!r} > 0")
     return 0.5 * lane_width - 0.5 * vehicle_width + tolerance
-
-
-def math_isclose(a: float, b: float) -> bool:  # pragma: no cover - tiny helper for docs
-    return math.isclose(a, b)
