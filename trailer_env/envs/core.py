@@ -412,7 +412,8 @@ class BatchCore:
         reset options and set the arrays."""
         cfg, a = self.cfg, self.arrays
         assert self.truck is not None
-        d = v1draw.draw_episode(self.rngs[i], cfg, self.truck, self.n_grid * cfg.road_ds)
+        horizon = (self.max_steps or 300) * cfg.dt
+        d = v1draw.draw_episode(self.rngs[i], cfg, self.truck, self.n_grid * cfg.road_ds, horizon)
         info = d.info()
         speed = _opt_float(opts, "speed", d.speed, 1.0, 45.0, "m/s")
         mu = _opt_float(opts, "mu", d.mu, 0.05, 1.5, "-")

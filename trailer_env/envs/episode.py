@@ -206,11 +206,15 @@ def _bend_entry_time(road: np.ndarray, ds: float, speed: float) -> float | None:
     return k * ds / speed
 
 
-def draw_episode(rng: np.random.Generator, cfg: Any, truck: trk.Truck, road_length: float) -> EpisodeDraw:
+def draw_episode(
+    rng: np.random.Generator, cfg: Any, truck: trk.Truck, road_length: float, horizon: float | None = None
+) -> EpisodeDraw:
     """One v1 episode (draw order in the module docstring).
 
     :param cfg: the env configuration (:class:`~trailer_env.envs.config.TrailerEnvConfig`)
     :param road_length: [m] road to generate
+    :param horizon: [s] episode length; not needed by the draws (the event window lies inside
+        every episode)
     """
     # 1. load
     cls = LOAD_CLASSES[_choice(rng, cfg.load_class_probs)]
