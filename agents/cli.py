@@ -99,6 +99,13 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="comma-separated scenario names, 'all' (default: all that apply) or 'none'",
     )
     p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument(
+        "--split",
+        choices=("test", "validation"),
+        default="test",
+        help="random-suite seeds: test (20_000_000 + k, the published tables) or validation "
+        "(10_000_000 + k, for model and hyperparameter choice; no jackknife suite)",
+    )
     p.add_argument("--json", action="store_true", help="also print aggregate.json alone on stdout")
     p.add_argument(
         "--no-plots",
@@ -175,6 +182,7 @@ def run_bench(args: argparse.Namespace) -> int:
         jobs=max(1, args.jobs),
         oracle_reuse=not args.no_oracle_reuse,
         oracle_run=not args.no_oracle_run,
+        split=args.split,
     )
     if args.json:
         sys.stdout.write(dumps(result))

@@ -31,6 +31,7 @@ from agents.report import PLOT_FILES, episodes_csv, markdown, write_plots
 from agents.scenarios import (
     PAIRED_REFERENCE,
     SCENARIOS,
+    SPLIT_SEED_BASE,
     TEST_SEED_BASE,
     check_scenario,
     scenario_names,
@@ -98,6 +99,8 @@ class _Job:
     stored: dict[str, dict[int, dict[str, Any]]] = field(default_factory=dict)
     #: controllers left out of the jackknife suite (the oracles: see :func:`run_benchmark`)
     no_suite: frozenset[str] = frozenset()
+    #: controller -> its jackknife-suite records taken from stored results instead of running
+    stored_suite: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
 
 
 def _controller_episodes(
@@ -129,7 +132,7 @@ def _controller_episodes(
             if bar is not None:
                 bar.update(1)
         suite = job.jackknife and cname not in job.no_suite
-        if skipped and (job.names or suite):
+        if skipped and (job.names or (suite and cname not in job.stored_suite)):
             run_episode(env, ctrl, job.seeds[-1])
         for n in job.names:
             sc = SCENARIOS[n]
@@ -137,7 +140,12 @@ def _controller_episodes(
             rows.append({"controller": cname, "kind": "scenario", "scenario": n, "seed": sc.seed, **m})
             if bar is not None:
                 bar.update(1)
-        recs = bench_v1.suite_records(env, ctrl, bar) if suite else []
+        if suite and cname in job.stored_suite:
+            recs = job.stored_suite[cname]
+            if bar is not None:
+                bar.update(len(recs))
+        else:
+            recs = bench_v1.suite_records(env, ctrl, bar) if suite else []
     finally:
         env.close()
     return rows, recs
@@ -200,12 +208,15 @@ def _oracle_rows(
     reuse: bool,
     run: bool,
     directory: str | Path | None,
-) -> tuple[dict[str, dict[int, dict[str, Any]]], frozenset[str]]:
-    """The stored test rows of the oracle controllers, and the controllers left out of the
-    jackknife suite (the oracles when they are not to run)."""
+    suite: bool = False,
+) -> tuple[dict[str, dict[int, dict[str, Any]]], dict[str, list[dict[str, Any]]], frozenset[str]]:
+    """The stored test rows of the oracle controllers, their stored jackknife-suite records
+    (with ``suite``), and the controllers left out of the jackknife suite (the oracles without
+    stored suite records when they are not to run)."""
     from agents import oracle as oracle_mod
 
     stored: dict[str, dict[int, dict[str, Any]]] = {}
+    stored_suite: dict[str, list[dict[str, Any]]] = {}
     oracles = [c for c, ctrl in controllers.items() if isinstance(ctrl, oracle_mod.OracleController)]
     for cname in oracles:
         ctrl = controllers[cname]
@@ -228,7 +239,23 @@ def _oracle_rows(
                 file=sys.stderr,
             )
         stored[cname] = have
-    return stored, frozenset(() if run else oracles)
+        if suite:
+            recs, why = (None, "reuse switched off")
+            if reuse:
+                recs, why = oracle_mod.stored_suite_records(ctrl, env_id, directory)
+            if recs is not None:
+                print(f"{cname}: stored jackknife-suite results reused ({len(recs)} cases, {why})",
+                      file=sys.stderr)  # fmt: skip
+                stored_suite[cname] = recs
+            else:
+                print(
+                    f"{cname}: stored jackknife-suite results not used: {why}"
+                    + ("" if run else "; left out of the suite (regenerate them with: "
+                       f"{oracle_mod.regenerate_suite_command(env_id, ctrl.mode)})"),
+                    file=sys.stderr,
+                )  # fmt: skip
+    no_suite = () if run else [c for c in oracles if c not in stored_suite]
+    return stored, stored_suite, frozenset(no_suite)
 
 
 def run_benchmark(
@@ -244,6 +271,7 @@ def run_benchmark(
     oracle_reuse: bool = True,
     oracle_run: bool = True,
     oracle_dir: str | Path | None = None,
+    split: str = "test",
 ) -> dict[str, Any]:
     """Run every controller on the test seeds and scenarios; write the files; return the aggregate.
 
@@ -259,12 +287,18 @@ def run_benchmark(
     :param oracle_reuse: for an :class:`agents.oracle.OracleController` (``oracle``,
         ``oracle_clairvoyant``), take the test episodes that its stored results cover
         (:func:`agents.oracle.stored_rows`: same env, mode, code version and settings) from the
-        file instead of running them (one line on stderr says so); the aggregate is the same
-    :param oracle_run: run the oracle episodes the stored results do not cover and the oracles
-        on the jackknife suite (204 scripted episodes, about 3 s each per mode: no stored
-        results for it); ``False``: raise ``ValueError`` naming the command that regenerates
-        the stored results when they do not cover every test episode (or scenarios are asked
-        for), and leave the oracles out of the jackknife suite
+        file instead of running them (one line on stderr says so), and their jackknife-suite
+        records from the stored suite results (:func:`agents.oracle.stored_suite_records`);
+        the aggregate and ``jackknife_suite.json`` are the same
+    :param oracle_run: run the oracle episodes the stored results do not cover, and the oracles
+        on the jackknife suite when no stored suite records match (204 scripted episodes,
+        about 3 s each per mode); ``False``: raise ``ValueError`` naming the command that
+        regenerates the stored results when they do not cover every test episode (or
+        scenarios are asked for), and leave an oracle without stored suite records out of the
+        jackknife suite
+    :param split: ``"test"`` (seeds ``20_000_000 + k``, the published tables) or
+        ``"validation"`` (``10_000_000 + k``, for choosing models and hyperparameters; no
+        jackknife suite unless asked for, since its scripted cases are test cases)
     :returns: ``{controller: {..., "scenarios": {name: metrics}}}`` (also ``aggregate.json``)
 
     On the v1 ids the test episodes also get their ``stratum`` (:func:`agents.strata.stratum`
@@ -275,13 +309,13 @@ def run_benchmark(
         raise ValueError(f"unknown env id {env_id!r}; choose one of {list(trailer_env.ENV_IDS)}")
     if not controllers:
         raise ValueError("no controllers given")
-    seeds = test_seeds(env_id, episodes)
+    seeds = test_seeds(env_id, episodes, split)
     names = scenario_names(env_id) if scenarios is None else list(scenarios)
     for n in names:
         check_scenario(n, env_id)
     v1 = env_id in trailer_env.V1_IDS
     if jackknife_suite is None:
-        jackknife_suite = env_id == trailer_env.V1_IDS[1]
+        jackknife_suite = env_id == trailer_env.V1_IDS[1] and split == "test"
     elif jackknife_suite and env_id != trailer_env.V1_IDS[1]:
         raise ValueError(f"the jackknife suite needs {trailer_env.V1_IDS[1]}, not {env_id}")
     if episodes == 0 and not names:
@@ -293,8 +327,10 @@ def run_benchmark(
     cfg = unwrapped(env).config
     env.close()
     scen_opts = {n: SCENARIOS[n].options(cfg) for n in names}
-    stored, no_suite = _oracle_rows(env_id, controllers, seeds, names, oracle_reuse, oracle_run, oracle_dir)
-    job = _Job(env_id, seeds, names, scen_opts, v1, bool(jackknife_suite), stored, no_suite)
+    stored, stored_suite, no_suite = _oracle_rows(
+        env_id, controllers, seeds, names, oracle_reuse, oracle_run, oracle_dir, bool(jackknife_suite)
+    )
+    job = _Job(env_id, seeds, names, scen_opts, v1, bool(jackknife_suite), stored, no_suite, stored_suite)
     per_ctrl = _run_all(job, controllers, progress, jobs)
     rows: list[dict[str, Any]] = []
     result: dict[str, Any] = {}
@@ -326,7 +362,8 @@ def run_benchmark(
     suite = {
         "env_id": env_id,
         "test_seeds": seeds,
-        "test_seed_base": TEST_SEED_BASE[env_id],
+        "test_seed_base": TEST_SEED_BASE[env_id] if split == "test" else SPLIT_SEED_BASE[split],
+        "split": split,
         "controllers": list(controllers),
         "scenarios": {
             n: {

@@ -46,13 +46,22 @@ MAX_TEST_EPISODES = 1_000_000
 PAIRED_REFERENCE = "lqr"
 
 
-def test_seeds(env_id: str, n: int) -> list[int]:
-    """The documented held-out test seeds of ``env_id``: ``TEST_SEED_BASE[env_id] + k``."""
+#: seed base of each split of the random suite: ``test`` (the benchmark tables) and
+#: ``validation`` (the seeds of ``train.py``'s ``eval.json``, for model and hyperparameter choice)
+SPLIT_SEED_BASE = {"test": 20_000_000, "validation": 10_000_000}
+
+
+def test_seeds(env_id: str, n: int, split: str = "test") -> list[int]:
+    """The documented held-out seeds of ``env_id``: ``TEST_SEED_BASE[env_id] + k`` (``split="test"``)
+    or the validation seeds ``10_000_000 + k`` (``split="validation"``)."""
     if env_id not in TEST_SEED_BASE:
         raise ValueError(f"unknown env id {env_id!r}; choose one of {list(TEST_SEED_BASE)}")
+    if split not in SPLIT_SEED_BASE:
+        raise ValueError(f"split {split!r}; choose one of {', '.join(SPLIT_SEED_BASE)}")
     if not (0 <= int(n) <= MAX_TEST_EPISODES):
         raise ValueError(f"episodes={n!r} must be in [0, {MAX_TEST_EPISODES}]")
-    return [TEST_SEED_BASE[env_id] + k for k in range(int(n))]
+    base = TEST_SEED_BASE[env_id] if split == "test" else SPLIT_SEED_BASE[split]
+    return [base + k for k in range(int(n))]
 
 
 # ---------------------------------------------------------------------------------------------

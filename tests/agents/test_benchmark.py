@@ -470,3 +470,25 @@ def test_published_oracle_run_tables_equal_aggregate_json():
     section = doc[doc.index(heading) :]
     assert _check_table_against_aggregate(_suite_table(section), agg) == len(agg) * len(TABLE_KEYS)
     assert agg["oracle"]["gap_closed"] is not None and agg["esc"]["oracle_feasible_success"] is not None
+
+
+def test_bench_validation_split_runs_the_validation_seeds(tmp_path, capsys):
+    """``--split validation``: the seeds of eval.json (10_000_000 + k), never the test seeds,
+    and the same returns as :func:`agents.evaluation.evaluate` on them."""
+    from agents.evaluation import eval_seeds, evaluate
+    from agents.lqr import LQRController
+
+    out = tmp_path / "val"
+    argv = ["bench", "--env", LINEAR, "--controllers", "lqr", "--episodes", "2", "--scenarios", "none"]
+    assert main([*argv, "--out", str(out), "--split", "validation", "--no-plots", "--json"]) == 0
+    capsys.readouterr()
+    suite = json.loads((out / "suite.json").read_text())
+    assert suite["split"] == "validation" and suite["test_seeds"] == eval_seeds(2)
+    assert suite["test_seed_base"] == 10_000_000
+    rows = list(csv.DictReader((out / "episodes.csv").open()))
+    assert [int(r["seed"]) for r in rows] == eval_seeds(2)
+    cfg = TrailerEnvConfig.from_kwargs()
+    want = evaluate(LQRController(cfg), LINEAR, eval_seeds(2))["returns"]
+    assert [float(r["return"]) for r in rows] == pytest.approx(want, rel=1e-5)  # CSV: 6 digits
+    assert main([*argv, "--out", str(out), "--split", "train"]) == 2
+    assert "invalid choice: 'train'" in capsys.readouterr().err
