@@ -56,6 +56,7 @@ import hashlib
 import importlib
 import inspect
 import json
+import os
 import shlex
 import sys
 import time
@@ -374,13 +375,15 @@ def _suite_part(
     with_base: bool,
     settings: dict[str, Any],
     warm: int | None = None,
+    partial: Path | None = None,
 ) -> list[tuple[dict[str, Any], float]]:
     """``(episode, cpu seconds)`` per seed: the benchmark runner's episode and metrics row.
 
     ``env.reset`` keeps the previous episode's last actuator commands and results (``act``,
     ``hist``, ``res`` of the core), which reach the first observation; the benchmark runs the
     seeds in order on one env, so a part that starts later first runs the oracle on the seed
-    before it (``warm``, discarded) to start from the same state."""
+    before it (``warm``, discarded) to start from the same state.  With ``partial``, every
+    finished episode is appended to that JSON-lines file at once (a resumed suite skips it)."""
     import gymnasium as gym
 
     import trailer_env
@@ -411,6 +414,11 @@ def _suite_part(
                 b = _episode(base_env, oracle.base, seed, bind=False)
                 ep.update(base_return=b["return"], base_termination=b["termination"])
             out.append((_plain(ep), seconds))
+            if partial is not None:
+                with open(partial, "a", encoding="utf-8") as fh:
+                    fh.write(json.dumps({"episode": out[-1][0], "seconds": seconds}) + "\n")
+                    fh.flush()
+                    os.fsync(fh.fileno())
     finally:
         env.close()
         base_env.close()
@@ -449,29 +457,50 @@ def run_oracle_suite(
     env.close()
     oracle = OracleController(cfg, clairvoyant=clairvoyant, **settings)
     seeds = [int(s) for s in seeds]
-    workers = max(1, min(int(jobs), len(seeds)))
-    if workers == 1:
-        parts = [_suite_part(env_id, seeds, clairvoyant, with_base, settings)]
+    version = code_version(cfg, oracle.base)
+    done, partials = _load_partials(out_path, oracle.mode, version, settings_of(oracle), with_base)
+    todo = [s for s in seeds if s not in done]
+    if done:
+        have = len(seeds) - len(todo)
+        print(f"[oracle] resuming: {have} of {len(seeds)} episodes already done", file=sys.stderr)
+
+    def part_file(first: int) -> Path | None:
+        if out_path is None:
+            return None
+        path = Path(f"{out_path}.partial-{first}.jsonl")
+        header = {"mode": oracle.mode, "code_version": version, "settings": settings_of(oracle)}
+        if not path.exists():
+            path.write_text(json.dumps({"header": header | {"with_base": with_base}}) + "\n")
+        partials.add(path)
+        return path
+
+    workers = max(1, min(int(jobs), len(todo)))
+    if not todo:
+        parts = []
+    elif workers == 1:
+        parts = [_suite_part(env_id, todo, clairvoyant, with_base, settings, None, part_file(todo[0]))]
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        edges = [round(k * len(seeds) / workers) for k in range(workers + 1)]
+        edges = [round(k * len(todo) / workers) for k in range(workers + 1)]
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
             futures = [
                 pool.submit(
                     _suite_part,
                     env_id,
-                    seeds[a:b],
+                    todo[a:b],
                     clairvoyant,
                     with_base,
                     settings,
-                    seeds[a - 1] if a > 0 else None,
+                    todo[a - 1] if a > 0 else None,
+                    part_file(todo[a]),
                 )  # fmt: skip
                 for a, b in zip(edges[:-1], edges[1:], strict=True)
             ]
             parts = [f.result() for f in futures]
     by_seed = {ep["seed"]: (ep, sec) for part in parts for ep, sec in part}
+    by_seed.update({s: v for s, v in done.items() if s not in by_seed})
     episodes = [by_seed[s][0] for s in seeds]
     seconds = [by_seed[s][1] for s in seeds]
     returns = [e["return"] for e in episodes]
@@ -489,6 +518,151 @@ def run_oracle_suite(
         out["mean_base_return"] = float(np.mean([e["base_return"] for e in episodes])) if episodes else None
     if out_path is not None:
         atomic_write(out_path, json.dumps(out, indent=1) + "\n")
+        for path in partials:
+            path.unlink(missing_ok=True)
+    return out
+
+
+def _load_partials(
+    out_path: str | Path | None, mode: str, version: str, settings: dict[str, Any], with_base: bool
+) -> tuple[dict[int, tuple[dict[str, Any], float]], set[Path]]:
+    """Episodes already finished by an interrupted run of the same suite (``<out>.partial-*.jsonl``
+    with the same mode, code version, settings and base runs), and those files.  A file of
+    other code or settings is left alone and not used; a truncated last line is ignored."""
+    if out_path is None:
+        return {}, set()
+    out = Path(out_path)
+    done: dict[int, tuple[dict[str, Any], float]] = {}
+    used: set[Path] = set()
+    want = {"mode": mode, "code_version": version, "settings": settings, "with_base": with_base}
+    for path in sorted(out.parent.glob(out.name + ".partial-*.jsonl")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        try:
+            header = json.loads(lines[0])["header"] if lines else None
+        except (ValueError, KeyError, TypeError):
+            header = None
+        if header != json.loads(json.dumps(want)):
+            print(f"[oracle] {path.name}: other code or settings, not resumed", file=sys.stderr)
+            continue
+        used.add(path)
+        for line in lines[1:]:
+            try:
+                rec = json.loads(line)
+            except ValueError:  # the line being written when the run stopped
+                continue
+            key = int(rec.get("key", rec["episode"].get("seed", -1)))
+            done[key] = (rec["episode"], float(rec["seconds"]))
+    return done, used
+
+
+def _suite_cases_part(
+    env_id: str, keys: list[int], clairvoyant: bool, settings: dict[str, Any], partial: Path | None
+) -> list[tuple[dict[str, Any], float]]:
+    """``(record, cpu seconds)`` of the oracle on the jackknife-suite cases numbered ``keys``
+    (:func:`agents.jackknife_suite.cases`), appended to ``partial`` as they finish."""
+    import gymnasium as gym
+
+    from agents import jackknife_suite as jks
+    from agents.evaluation import run_episode
+
+    env = gym.make(env_id)
+    u = _unwrapped(env)
+    oracle = OracleController(u.config, clairvoyant=clairvoyant, **settings)
+    cases = jks.cases(u.config)
+    out = []
+    try:
+        for k in keys:
+            c = cases[k]
+            t0 = time.process_time()
+            rec = run_episode(env, oracle, c["seed"], c["options"])
+            P = np.array(u.core.arrays.P[0], dtype=np.float64)
+            r = _plain(jks.episode_record(c, rec, P, int(u.core.tyre)))
+            seconds = time.process_time() - t0
+            out.append((r, seconds))
+            if partial is not None:
+                with open(partial, "a", encoding="utf-8") as fh:
+                    fh.write(json.dumps({"key": k, "episode": r, "seconds": seconds}) + "\n")
+                    fh.flush()
+                    os.fsync(fh.fileno())
+    finally:
+        env.close()
+    return out
+
+
+def run_oracle_jackknife_suite(
+    env_id: str,
+    out_path: str | Path | None,
+    clairvoyant: bool = False,
+    command: str | None = None,
+    jobs: int = 1,
+    **settings: Any,
+) -> dict[str, Any]:
+    """Run the oracle on every case of the jackknife suite and write its records (JSON,
+    atomically) to ``out_path``: what ``trailer-env bench`` reuses instead of running the
+    oracle there (:func:`stored_suite_records`).  Finished cases are kept in
+    ``<out>.partial-<k>.jsonl`` files until the results are written, so an interrupted run
+    resumes where it stopped.  The records do not depend on ``jobs``."""
+    import gymnasium as gym
+
+    import trailer_env  # noqa: F401  (registers the ids)
+    from agents import jackknife_suite as jks
+    from trailer_env._io import atomic_write
+
+    env = gym.make(env_id)
+    cfg = _unwrapped(env).config
+    env.close()
+    oracle = OracleController(cfg, clairvoyant=clairvoyant, **settings)
+    n = len(jks.cases(cfg))
+    version = code_version(cfg, oracle.base)
+    done, partials = _load_partials(out_path, oracle.mode, version, settings_of(oracle), False)
+    todo = [k for k in range(n) if k not in done]
+    if done:
+        print(f"[oracle] resuming: {n - len(todo)} of {n} suite cases already done", file=sys.stderr)
+
+    def part_file(first: int) -> Path | None:
+        if out_path is None:
+            return None
+        path = Path(f"{out_path}.partial-{first}.jsonl")
+        header = {"mode": oracle.mode, "code_version": version, "settings": settings_of(oracle)}
+        if not path.exists():
+            path.write_text(json.dumps({"header": header | {"with_base": False}}) + "\n")
+        partials.add(path)
+        return path
+
+    workers = max(1, min(int(jobs), len(todo)))
+    chunks = [todo[w::workers] for w in range(workers)] if todo else []  # interleaved: costs vary
+    parts: list[list[tuple[dict[str, Any], float]]] = []
+    if len(chunks) == 1:
+        parts = [_suite_cases_part(env_id, todo, clairvoyant, settings, part_file(todo[0]))]
+    elif chunks:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            futures = [
+                pool.submit(_suite_cases_part, env_id, ch, clairvoyant, settings, part_file(ch[0]))
+                for ch in chunks
+            ]
+            parts = [f.result() for f in futures]
+    by_key = dict(done)
+    for ch, part in zip(chunks, parts, strict=True):
+        by_key.update(zip(ch, part, strict=True))
+    records = [by_key[k][0] for k in range(n)]
+    seconds = [by_key[k][1] for k in range(n)]
+    out: dict[str, Any] = {
+        "env_id": env_id,
+        "mode": oracle.mode,
+        "command": command,
+        "code_version": version,
+        "settings": settings_of(oracle),
+        "cases": n,
+        "cpu_seconds_per_episode": float(np.mean(seconds)) if seconds else None,
+        "records": records,
+    }
+    if out_path is not None:
+        atomic_write(out_path, json.dumps(out, indent=1) + "\n")
+        for path in partials:
+            path.unlink(missing_ok=True)
     return out
 
 
@@ -500,6 +674,46 @@ def stored_path(env_id: str, mode: str, directory: str | Path | None = None) -> 
     ``docs/benchmark/<env name>/<mode>_test_seeds.json`` (or ``directory/<mode>_test_seeds.json``)."""
     base = Path(directory) if directory is not None else STORED_DIR / env_id.split("/")[-1]
     return base / f"{mode}_test_seeds.json"
+
+
+def stored_suite_path(env_id: str, mode: str, directory: str | Path | None = None) -> Path:
+    """Where the stored jackknife-suite records of ``mode`` live:
+    ``docs/benchmark/<env name>/<mode>_jackknife_suite.json`` (or in ``directory``)."""
+    return stored_path(env_id, mode, directory).with_name(f"{mode}_jackknife_suite.json")
+
+
+def regenerate_suite_command(env_id: str, mode: str) -> str:
+    """The command that writes the stored jackknife-suite records of ``mode``."""
+    rel = f"docs/benchmark/{env_id.split('/')[-1]}/{mode}_jackknife_suite.json"
+    flag = " --clairvoyant" if mode == "oracle_clairvoyant" else ""
+    return f"python -m agents.oracle --env {env_id} --jackknife-suite --out {rel}{flag} --jobs 2"
+
+
+def stored_suite_records(
+    oracle: OracleController, env_id: str, directory: str | Path | None = None
+) -> tuple[list[dict[str, Any]] | None, str]:
+    """The stored jackknife-suite records that ``oracle`` would reproduce on ``env_id``, or
+    ``None`` (``why`` says why: missing, other env, mode, code version, settings or cases)."""
+    from agents import jackknife_suite as jks
+
+    path = stored_suite_path(env_id, oracle.mode, directory)
+    if not path.exists():
+        return None, f"no stored results ({path.name})"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return None, f"cannot read {path.name}: {exc}"
+    want = code_version(oracle.config, oracle.base)
+    if data.get("env_id") != env_id or data.get("mode") != oracle.mode:
+        return None, f"{path.name} is for {data.get('env_id')} / {data.get('mode')}"
+    if data.get("code_version") != want:
+        return None, f"{path.name} is stale (code version {data.get('code_version')}, the code is {want})"
+    if data.get("settings") != settings_of(oracle):
+        return None, f"{path.name} has other settings ({data.get('settings')})"
+    records = data.get("records")
+    if not isinstance(records, list) or len(records) != len(jks.cases(oracle.config)):
+        return None, f"{path.name} does not hold one record per suite case"
+    return records, f"code version {want}"
 
 
 def regenerate_command(env_id: str, mode: str, episodes: int) -> str:
@@ -539,7 +753,12 @@ def stored_rows(
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.oracle", description=__doc__.split("\n")[0])
     p.add_argument("--env", required=True, help="env id, e.g. trailer_env/TractorTrailerNonlinear-v1")
-    p.add_argument("--episodes", type=int, required=True, help="test seeds 20_000_000 + k, k < N")
+    p.add_argument("--episodes", type=int, default=None, help="test seeds 20_000_000 + k, k < N")
+    p.add_argument(
+        "--jackknife-suite",
+        action="store_true",
+        help="run the scripted jackknife suite instead of the random test episodes",
+    )
     p.add_argument("--out", required=True, help="results JSON")
     p.add_argument("--clairvoyant", action="store_true", help="true future disturbances")
     p.add_argument("--seed-base", type=int, default=TEST_SEED_BASE)
@@ -550,6 +769,15 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     argv_used = sys.argv[1:] if argv is None else argv
     command = " ".join(["python", "-m", "agents.oracle", *(shlex.quote(x) for x in argv_used)])
+    if args.jackknife_suite:
+        res = run_oracle_jackknife_suite(
+            args.env, args.out, clairvoyant=args.clairvoyant, command=command, jobs=args.jobs,
+            horizon=args.horizon, samples=args.samples, seed=args.seed,
+        )  # fmt: skip
+        print(f"{res['mode']} {args.env}: {res['cases']} jackknife-suite cases written to {args.out}")
+        return 0
+    if args.episodes is None:
+        p.error("give --episodes N (random test episodes) or --jackknife-suite")
     seeds = [args.seed_base + k for k in range(args.episodes)]
     out = run_oracle_suite(
         args.env, seeds, args.out, clairvoyant=args.clairvoyant, command=command,

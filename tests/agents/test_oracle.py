@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import trailer_env
-from agents.oracle import OracleController, code_version, run_oracle_suite
+from agents.oracle import OracleController, code_version, run_oracle_suite, settings_of
 
 V1 = "trailer_env/TractorTrailerNonlinear-v1"
 STORED = Path(__file__).resolve().parents[2] / "docs/benchmark/TractorTrailerNonlinear-v1"
@@ -106,6 +106,36 @@ def test_suite_reproduces_itself(tmp_path):
     assert first["episodes"][0].keys() >= {"seed", "return", "length", "termination", "jackknife_class"}
 
 
+def test_interrupted_suite_resumes_from_its_partial_file(tmp_path, capsys):
+    """Each finished episode is on disk at once; a rerun skips it and gives the same file."""
+    seeds = [20_000_000, 20_000_001]
+    full = run_oracle_suite(V1, seeds, tmp_path / "full.json", with_base=False, **TINY)
+    assert not list(tmp_path.glob("*.partial-*"))  # removed once the results are written
+    # an interrupted run: the first episode's line, then a half-written second line
+    out = tmp_path / "resumed.json"
+    run_oracle_suite(V1, seeds[:1], out, with_base=False, **TINY)
+    part = tmp_path / "resumed.json.partial-20000000.jsonl"
+    cfg = gym.make(V1).unwrapped.config
+    oracle = OracleController(cfg, **TINY)
+    header = {"mode": "oracle", "code_version": code_version(cfg, oracle.base)}
+    header |= {"settings": json.loads(json.dumps(settings_of(oracle))), "with_base": False}
+    ep = json.loads(out.read_text())["episodes"][0]
+    part.write_text(
+        json.dumps({"header": header}) + "\n" + json.dumps({"episode": ep, "seconds": 1.0}) + '\n{"episo'
+    )
+    out.unlink()
+    capsys.readouterr()
+    resumed = run_oracle_suite(V1, seeds, out, with_base=False, **TINY)
+    assert "resuming: 1 of 2 episodes already done" in capsys.readouterr().err
+    assert [e["return"] for e in resumed["episodes"]] == [e["return"] for e in full["episodes"]]
+    assert resumed["episodes"] == full["episodes"]
+    assert not part.exists()
+    # a partial file of other settings is not used
+    part.write_text(json.dumps({"header": header | {"settings": {}}}) + "\n" + json.dumps({"episode": ep}))
+    run_oracle_suite(V1, seeds[:1], out, with_base=False, **TINY)
+    assert "other code or settings" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "name",
     ["oracle_test_seeds.json", pytest.param("oracle_clairvoyant_test_seeds.json", marks=pytest.mark.slow)],
@@ -182,3 +212,40 @@ def test_load_controller_oracles():
             assert isinstance(ctrl, OracleController) and ctrl.clairvoyant is clair
         with pytest.raises(ValueError, match="nonlinear ids"):
             load_controller(name, trailer_env.V1_IDS[0])
+
+
+def test_bench_reuses_stored_jackknife_suite_records(tmp_path, capsys, monkeypatch):
+    """Stored suite records of the oracle give the same jackknife_suite.json as running it."""
+    from agents import jackknife_suite as jks
+    from agents.lqr import LQRController
+    from agents.oracle import run_oracle_jackknife_suite, stored_suite_records
+    from agents.runner import run_benchmark
+
+    all_cases = jks.cases
+    monkeypatch.setattr(jks, "cases", lambda cfg: all_cases(cfg)[:2])  # two cases: a fast test
+    cfg = gym.make(V1).unwrapped.config
+    run_oracle_suite(V1, [20_000_000], tmp_path / "oracle_test_seeds.json", with_base=False, **TINY)
+    out = tmp_path / "oracle_jackknife_suite.json"
+    stored = run_oracle_jackknife_suite(V1, out, jobs=2, **TINY)
+    assert len(stored["records"]) == 2 and not list(tmp_path.glob("*.partial-*"))
+    one_job = run_oracle_jackknife_suite(V1, None, jobs=1, **TINY)
+    assert one_job["records"] == stored["records"]  # independent of the worker count
+
+    def suite(name, **kwargs):
+        controllers = {"lqr": LQRController(cfg), "oracle": OracleController(cfg, **TINY)}
+        d = tmp_path / name
+        run_benchmark(V1, controllers, 1, [], d, progress=False, plots=False, jackknife_suite=True,
+                      oracle_dir=tmp_path, **kwargs)  # fmt: skip
+        return json.loads((d / "jackknife_suite.json").read_text())
+
+    ran = suite("ran", oracle_reuse=False)
+    capsys.readouterr()
+    reused = suite("reused", oracle_run=False)
+    assert "stored jackknife-suite results reused (2 cases" in capsys.readouterr().err
+    assert reused == ran and "oracle" in reused["controllers"]
+    # stale records are not used; without running, the oracle is left out of the suite
+    out.write_text(json.dumps({**stored, "code_version": "0" * 16}))
+    assert stored_suite_records(OracleController(cfg, **TINY), V1, tmp_path)[0] is None
+    strict = suite("strict", oracle_run=False)
+    assert "oracle" not in strict["controllers"]
+    assert "--jackknife-suite" in capsys.readouterr().err
