@@ -9,8 +9,10 @@ were).  Per controller entry of ``aggregate.json``:
                              with Wilson intervals) plus ``gap_closed`` in that stratum
 ``gap_closed``               ``(R - R_lqr) / (R_oracle - R_lqr)`` of the mean test returns
                              (:func:`agents.metrics.gap_closed`); None without an ``oracle`` controller
-``oracle_feasible_success``  success rate on the test episodes the ``oracle`` controller survived
-                             (those shown to be survivable); None without an oracle result
+``oracle_feasible_success``  success rate on the test episodes the ``oracle_clairvoyant``
+                             controller survived (those shown to be survivable), or the ``oracle``
+                             when the clairvoyant one did not run; None without an oracle result
+``oracle_feasible_by``       which of the two defined the feasible episodes
 ``vs_esc``                   paired comparison of returns against ``esc`` (when it ran)
 
 The jackknife suite (:mod:`agents.jackknife_suite`) runs for the nonlinear v1 id and writes
@@ -35,6 +37,7 @@ from agents.strata import PRECEDENCE
 from trailer_env._io import atomic_write
 
 ORACLE = "oracle"  #: controller name whose returns define the top of ``gap_closed``
+CLAIRVOYANT = "oracle_clairvoyant"  #: its survival defines ``oracle_feasible`` when it ran
 LQR, ESC = "lqr", "esc"
 V1_PLOT_FILES = ("strata.png", "jackknife_heatmap.png")
 
@@ -51,7 +54,10 @@ def add_random_suite_figures(result: dict[str, Any], rows: list[dict[str, Any]])
         return float(np.mean([r["return"] for r in rs])) if rs else None
 
     lqr, oracle = by_ctrl.get(LQR), by_ctrl.get(ORACLE)
-    oracle_ok = [bool(r["success"]) for r in oracle] if oracle else None
+    # feasibility: the clairvoyant oracle's survival when it ran, else the ECU-mode oracle's
+    feasible_by = CLAIRVOYANT if by_ctrl.get(CLAIRVOYANT) else ORACLE
+    feasible = by_ctrl.get(feasible_by)
+    oracle_ok = [bool(r["success"]) for r in feasible] if feasible else None
     for c, rs in by_ctrl.items():
         e = result[c]
         e["cvar10"] = cvar([r["return"] for r in rs])
@@ -70,6 +76,7 @@ def add_random_suite_figures(result: dict[str, Any], rows: list[dict[str, Any]])
         if oracle_ok is not None and len(oracle_ok) == len(rs):
             ok = [r["success"] for r, o in zip(rs, oracle_ok, strict=True) if o]
             e["oracle_feasible_success"] = float(np.mean(ok)) if ok else None
+            e["oracle_feasible_by"] = feasible_by
         else:
             e["oracle_feasible_success"] = None
     if ESC in by_ctrl:
