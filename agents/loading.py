@@ -33,7 +33,7 @@ def _env_config(env_id: str, env_kwargs: dict[str, Any] | None = None) -> Traile
         env.close()
 
 
-def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str) -> Any:
+def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str, args_path: Path | None = None) -> Any:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -62,7 +62,7 @@ def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str) -> Any:
     else:
         env.close()
     policy: NormalizedPolicy | ResidualPolicy = NormalizedPolicy(model, vn)
-    meta = _residual_meta(model_path)
+    meta = _residual_meta(model_path, args_path)
     if meta is not None:
         from agents.residual import ResidualPolicy, make_base
 
@@ -72,9 +72,11 @@ def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str) -> Any:
     return policy
 
 
-def _residual_meta(model_path: Path) -> tuple[str, float] | None:
-    """``(base, scale)`` of a residual policy from the run's ``args.json`` or ``<stem>.json``."""
-    for cand in (model_path.with_suffix(".json"), model_path.with_name("args.json")):
+def _residual_meta(model_path: Path, args_path: Path | None = None) -> tuple[str, float] | None:
+    """``(base, scale)`` of a residual policy from ``args_path``, or the run's ``args.json`` or
+    ``<stem>.json`` beside the model."""
+    cands = (args_path,) if args_path is not None else ()
+    for cand in (*cands, model_path.with_suffix(".json"), model_path.with_name("args.json")):
         if cand.exists():
             try:
                 args = json.loads(cand.read_text()).get("args", {})
@@ -84,8 +86,32 @@ def _residual_meta(model_path: Path) -> tuple[str, float] | None:
     return None
 
 
-#: shipped baselines: ``ppo`` is the main one (trained on the nonlinear variant)
-SHIPPED_MODELS = {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo_linear": "ppo_linear"}
+#: shipped baselines per task version: ``ppo`` is the main one (trained on the nonlinear
+#: variant of that version), ``ppo_linear`` the one trained on the linear variant
+SHIPPED_MODELS = {
+    "v0": {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo_linear": "ppo_linear"},
+    "v1": {"ppo": "ppo_v1_nonlinear", "ppo_nonlinear": "ppo_v1_nonlinear", "ppo_linear": "ppo_v1_linear"},
+}
+
+
+def shipped_model_stem(name: str, env_id: str) -> str:
+    """File stem under ``agents/models/`` of the shipped model ``name`` for ``env_id``'s version."""
+    import trailer_env
+
+    version = "v1" if env_id in trailer_env.V1_IDS else "v0"
+    return SHIPPED_MODELS[version][name.lower()]
+
+
+def load_checkpoint(run_dir: str | Path, steps: int, env_id: str) -> Any:
+    """The policy of a ``train.py`` run's checkpoint after ``steps`` env steps (with its
+    VecNormalize statistics and the run's residual composition from ``args.json``)."""
+    from agents.training import checkpoint_paths
+
+    run = Path(run_dir)
+    zp, vn = checkpoint_paths(run / "checkpoints", int(steps))
+    if not zp.exists():
+        raise ValueError(f"run {run} has no checkpoint of {steps} steps ({zp.name})")
+    return _load_ppo(zp, vn if vn.exists() else None, env_id, run / "args.json")
 
 
 def load_controller(name_or_path: str, env_id: str, env_kwargs: dict[str, Any] | None = None) -> Any:
@@ -95,8 +121,10 @@ def load_controller(name_or_path: str, env_id: str, env_kwargs: dict[str, Any] |
     nonlinear ids only; it needs ``bind(env)`` after each reset, which the runner does),
     ``ppo`` (shipped model) or a PPO path.
 
-    ``ppo`` (or ``ppo_nonlinear``) loads the main baseline ``agents/models/ppo_nonlinear.zip``,
-    ``ppo_linear`` the one trained on the linear variant, each with its sibling
+    ``ppo`` (or ``ppo_nonlinear``) loads the main baseline of the id's version
+    (``agents/models/ppo_nonlinear.zip`` on the v0 ids, ``ppo_v1_nonlinear.zip`` on the v1
+    ids), ``ppo_linear`` the one trained on that version's linear variant
+    (``ppo_linear.zip``, ``ppo_v1_linear.zip``), each with its sibling
     ``<name>.vecnormalize.pkl`` and ``<name>.json`` (training arguments).  A path is a run
     directory of ``train.py`` (``model.zip`` and ``vecnormalize.pkl``) or a model ``.zip`` (with
     an optional sibling ``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl``).  Unusable files
@@ -125,8 +153,8 @@ def load_controller(name_or_path: str, env_id: str, env_kwargs: dict[str, Any] |
                 f"controller {key.lower()!r} is for the nonlinear ids ({', '.join(nonlinear)}), not {env_id}"
             )
         return OracleController(cfg, clairvoyant=key.lower() == "oracle_clairvoyant")
-    if key.lower() in SHIPPED_MODELS:
-        stem = SHIPPED_MODELS[key.lower()]
+    if key.lower() in SHIPPED_MODELS["v0"]:
+        stem = shipped_model_stem(key, env_id)
         zp = SHIPPED_MODEL_DIR / f"{stem}.zip"
         if zp.exists():
             return _load_ppo(zp, SHIPPED_MODEL_DIR / f"{stem}.vecnormalize.pkl", env_id)
