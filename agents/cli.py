@@ -1,7 +1,7 @@
 """The ``trailer-env`` console script (:func:`main`).
 
 Its subcommands: the physics ones of :mod:`trailer_env.cli` (analyze, simulate, figures,
-inertia) and those of this module: ``bench`` (the fixed benchmark), ``evaluate`` (one-episode
+inertia, pbs) and those of this module: ``bench`` (the fixed benchmark), ``evaluate`` (one-episode
 reports) and ``train`` (PPO training, ``train.py``'s arguments).  The controllers and the
 suite are imported lazily, so the physics subcommands do not need the agents' dependencies.
 """

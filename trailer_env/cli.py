@@ -1,4 +1,5 @@
-"""The physics subcommands of ``trailer-env``: analyse, simulate, make figures, pendulum inertias.
+"""The physics subcommands of ``trailer-env``: analyse, simulate, make figures, pendulum inertias,
+PBS-style measures.
 
 Subcommands are registered in :data:`SUBCOMMANDS` as ``(name, add_parser)`` pairs; an
 ``add_<name>_parser(subparsers)`` function builds the subcommand's parser and sets its handler
@@ -555,6 +556,65 @@ def run_inertia(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------
+# pbs
+# ---------------------------------------------------------------------------------------------
+def add_pbs_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``pbs [--preset NAME] [--speed U] [--json FILE]``."""
+    from trailer_env.analysis.nonlinear_manoeuvres import MAX_SPEED as NL_MAX_SPEED
+    from trailer_env.analysis.pbs_manoeuvres import SPEED
+    from trailer_env.physics.truck import TRUCKS
+
+    p = subparsers.add_parser(
+        "pbs",
+        help="PBS-style rearward amplification, offtracking, yaw damping over the payload range",
+        description="The ISO 14791 single lane change (tractor lateral acceleration a 0.4 Hz sine "
+        "of 0.15 g) and a pulse steer on the nonlinear model, for each load of a truck preset's "
+        "payload grid: rearward amplification, high-speed transient offtracking and yaw damping, "
+        "each against its limit (the table of docs/truck.md, printed as Markdown).",
+    )
+    p.add_argument(
+        "--preset", default="us-5axle-53ft-van", choices=list(TRUCKS), help="truck (default: %(default)s)"
+    )
+    p.add_argument(
+        "--speed",
+        type=lambda x: _number(x, "speed", 0.0, NL_MAX_SPEED, lo_open=True, unit="m/s"),
+        default=SPEED,
+        help=f"test speed [m/s], (0, {NL_MAX_SPEED:g}] (default {SPEED:.4g} = 88 km/h)",
+    )
+    p.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the table as JSON")
+    p.set_defaults(handler=run_pbs)
+    return p
+
+
+def run_pbs(args: argparse.Namespace) -> int:
+    """Handler of ``pbs``."""
+    from dataclasses import asdict
+
+    from trailer_env._io import atomic_write
+    from trailer_env.analysis import pbs
+    from trailer_env.physics.truck import TRUCKS
+
+    rows = pbs.pbs_table(TRUCKS[args.preset], args.speed)
+    print(f"{args.preset} at {args.speed:.4g} m/s ({3.6 * args.speed:.4g} km/h)\n")
+    print(pbs.markdown_table(rows), end="")
+    if args.json is not None:
+        limits = {
+            "rearward_amplification": pbs.RA_LIMIT,
+            "hsto": pbs.HSTO_LIMIT,
+            "yaw_damping": pbs.DAMPING_LIMIT,
+        }
+        report = {
+            "preset": args.preset,
+            "speed": args.speed,
+            "limits": {k: asdict(t) for k, t in limits.items()},
+            "rows": [{**asdict(r), "verdicts": r.verdicts()} for r in rows],
+        }
+        atomic_write(args.json, json.dumps(_json_safe(report), indent=2, allow_nan=False) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
 # main
 # ---------------------------------------------------------------------------------------------
 SUBCOMMANDS: list[tuple[str, AddParser]] = [
@@ -562,6 +622,7 @@ SUBCOMMANDS: list[tuple[str, AddParser]] = [
     ("simulate", add_simulate_parser),
     ("figures", add_figures_parser),
     ("inertia", add_inertia_parser),
+    ("pbs", add_pbs_parser),
 ]
 
 

@@ -10,12 +10,14 @@ rendering and the command line.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
 import pytest
 from scipy.signal import cont2discrete
 
+from trailer_env import cli
 from trailer_env.analysis import pbs
 from trailer_env.analysis import pbs_manoeuvres as man
 from trailer_env.analysis.manoeuvres import single_sine_steer
@@ -283,3 +285,39 @@ def test_markdown_table(table):
     assert "FAIL" in lines[1 + len(table)] and "one peak" in text
     for t in (pbs.RA_LIMIT, pbs.HSTO_LIMIT, pbs.DAMPING_LIMIT):
         assert f"- {t.label}: {t.source}" in text
+
+
+# ------------------------------------------------------------------------------ command line
+def test_cli_pbs_prints_the_table_and_writes_json(table, monkeypatch, tmp_path, capsys):
+    calls = []
+
+    def fake_table(truck, speed):
+        calls.append((truck.name, speed))
+        return table
+
+    monkeypatch.setattr(pbs, "pbs_table", fake_table)
+    out = tmp_path / "pbs.json"
+    assert cli.main(["pbs", "--preset", "us-5axle-53ft-van", "--json", str(out)]) == 0
+    assert calls == [("us-5axle-53ft-van", pytest.approx(88 / 3.6))]
+    printed = capsys.readouterr().out
+    assert pbs.markdown_table(table) in printed and f"wrote {out}" in printed
+    report = json.loads(out.read_text())
+    assert report["preset"] == "us-5axle-53ft-van" and report["speed"] == pytest.approx(88 / 3.6)
+    assert set(report["limits"]) == {"rearward_amplification", "hsto", "yaw_damping"}
+    assert len(report["rows"]) == len(table)
+    full = report["rows"][2]
+    assert full["zeta"] is None and full["verdicts"]["yaw_damping"] is True  # NaN -> null
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["pbs", "--preset", "thesis-mack"], ["thesis-mack", "us-5axle-53ft-van"]),
+        (["pbs", "--speed", "45"], ["45", "(0, 40] m/s"]),
+        (["pbs", "--speed", "fast"], ["'fast'", "not a number"]),
+    ],
+)
+def test_cli_pbs_bad_input_is_one_line(argv, words, capsys):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and all(w in err for w in words)
