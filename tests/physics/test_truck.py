@@ -140,10 +140,20 @@ def test_stability_table_covers_the_payload_range():
     assert heavy == sorted(heavy, reverse=True)
 
 
-def test_docs_truck_tables_are_generated_from_the_code():
+@pytest.mark.parametrize("name", ["truck", "pbs"])
+def test_docs_truck_tables_are_generated_from_the_code(name):
+    """Each generated block of docs/truck.md: the load cases and stability table of
+    ``physics/truck.py``, and the PBS-style table of ``analysis/pbs.py`` (about 4 s)."""
     from pathlib import Path
 
+    from trailer_env.analysis import pbs
+
+    generate = {
+        "truck": lambda: T.markdown_tables(TRUCK),
+        "pbs": lambda: pbs.markdown_table(pbs.pbs_table(TRUCK)),
+    }
     text = (Path(__file__).resolve().parents[2] / "docs" / "truck.md").read_text()
-    start, end = "<!-- generated: truck -->\n", "<!-- end generated -->"
-    block = text[text.index(start) + len(start) : text.index(end)]
-    assert block == T.markdown_tables(TRUCK)
+    start = f"<!-- generated: {name} -->\n"
+    begin = text.index(start) + len(start)
+    block = text[begin : text.index("<!-- end generated -->", begin)]
+    assert block == generate[name]()
