@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from agents.metrics import NUMERIC_METRICS
-from agents.scenarios import PAIRED_REFERENCE
+from agents.scenarios import PAIRED_REFERENCE, SPLIT_SEED_BASE
 from trailer_env._io import atomic_write
 
 CSV_COLUMNS = (
@@ -87,8 +87,11 @@ def _pval(p: float | None) -> str:
 def _suite_lines(result: dict[str, Any], env_id: str) -> list[str]:
     """The test-suite table, the jackknife classes and the paired comparison of :func:`markdown`."""
     any_entry = next(iter(result.values()))
+    first = any_entry["test_seeds"]["first"]
+    val = SPLIT_SEED_BASE["validation"]
+    kind = "validation" if first is not None and val <= first < SPLIT_SEED_BASE["test"] else "test"
     lines = [
-        f"## {env_id}: {any_entry['episodes']} held-out test episodes "
+        f"## {env_id}: {any_entry['episodes']} held-out {kind} episodes "
         f"(seeds {any_entry['test_seeds']['first']} + k)",
         "",
         "Mean [95% bootstrap CI]; rates in %.",

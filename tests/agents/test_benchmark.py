@@ -485,6 +485,7 @@ def test_bench_validation_split_runs_the_validation_seeds(tmp_path, capsys):
     suite = json.loads((out / "suite.json").read_text())
     assert suite["split"] == "validation" and suite["test_seeds"] == eval_seeds(2)
     assert suite["test_seed_base"] == 10_000_000
+    assert "2 held-out validation episodes (seeds 10000000 + k)" in (out / "aggregate.md").read_text()
     rows = list(csv.DictReader((out / "episodes.csv").open()))
     assert [int(r["seed"]) for r in rows] == eval_seeds(2)
     cfg = TrailerEnvConfig.from_kwargs()
