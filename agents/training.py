@@ -51,15 +51,16 @@ PROG = "train.py"
 
 @dataclass
 class Args:
-    env_id: str = "trailer_env/TractorTrailerNonlinear-v0"
-    """Gymnasium id of the environment to train on (``trailer_env/TractorTrailer-v0`` is the linear one)."""
+    env_id: str = "trailer_env/TractorTrailerNonlinear-v1"
+    """Gymnasium id of the environment to train on (``trailer_env/TractorTrailer-v1`` is the linear
+    one; the v0 ids are the thesis vehicle with steering only)."""
     env_kwargs: str = ""
     """JSON object of env settings (fields of trailer_env.envs.config.TrailerEnvConfig) for the
     training envs only, e.g. '{"speed_range": [16, 30]}'; eval.json always uses the env's defaults."""
-    total_timesteps: int = 8_000_000
+    total_timesteps: int = 16_000_000
     """Total env steps (over all sub-envs) to train for; with ``--resume`` the total including the
     steps already done."""
-    num_envs: int = 16
+    num_envs: int = 64
     """Number of sub-envs of the native batched env."""
     seed: int = 1
     """Seed of random, numpy, torch and the envs (sub-env i seeded seed * 1000 + i)."""
@@ -67,9 +68,9 @@ class Args:
     """Adam learning rate of PPO."""
     n_steps: int = 256
     """Steps per sub-env per rollout (rollout size = n_steps * num_envs)."""
-    batch_size: int = 1024
+    batch_size: int = 4096
     """Minibatch size of the PPO update."""
-    n_epochs: int = 10
+    n_epochs: int = 5
     """Epochs over each rollout in the PPO update."""
     gamma: float = 0.995
     """Discount factor."""
@@ -81,7 +82,7 @@ class Args:
     """Entropy bonus coefficient."""
     net_arch: str = "64,64"
     """Hidden layer sizes of the policy and value MLPs, comma separated."""
-    residual: str = "lqr"
+    residual: str = "none"
     """Base controller under a residual policy: "none" (plain PPO), "lqr" (PPO learns a
     bounded correction to the LQR's action, see agents/residual.py) or "esc" (to the classical
     stability system's action on every channel of a v1 id)."""
@@ -103,7 +104,7 @@ class Args:
     device: str = "cpu"
     """Torch device: cpu, cuda, cuda:N or auto (cuda if available, else cpu); cuda without a GPU
     is an error, not a silent fall-back to the CPU."""
-    checkpoint_freq: int = 100_000
+    checkpoint_freq: int = 1_000_000
     """Env steps between checkpoints (taken at the next rollout boundary)."""
     eval_episodes: int = 50
     """Held-out evaluation episodes per controller (seeds 10_000_000 + k)."""
@@ -546,7 +547,7 @@ def train(args: Args) -> dict[str, Any]:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    import trailer_env  # noqa: F401
+    import trailer_env
     from agents.controllers import make_controller
     from agents.evaluation import NormalizedPolicy, eval_seeds, evaluate, unwrapped
     from agents.residual import ResidualPolicy, ResidualVecEnv, make_base
@@ -640,6 +641,8 @@ def train(args: Args) -> dict[str, Any]:
         "pd": make_controller("pd", cfg),
         "lqr": make_base("lqr", cfg),
     }
+    if args.env_id in trailer_env.V1_IDS:  # the classical stability system of the brake channels
+        controllers["esc"] = make_base("esc", cfg)
     evals = {
         "env_id": args.env_id,
         "episodes": len(seeds),

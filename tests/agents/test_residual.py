@@ -70,6 +70,8 @@ def test_residual_training_run_loads_as_residual(tmp_path):
         [
             sys.executable,
             str(ROOT / "train.py"),
+            "--env-id",
+            NONLINEAR,
             "--residual",
             "lqr",
             "--total-timesteps",

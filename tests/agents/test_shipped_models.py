@@ -1,7 +1,8 @@
-"""The shipped PPO baselines load and act in both env ids."""
+"""The shipped PPO baselines load and act: the v0 ones on the v0 ids, the v1 ones on the v1 ids."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import gymnasium as gym
@@ -49,3 +50,57 @@ def test_corrupt_shipped_style_file_is_a_clear_error(tmp_path):
     bad.write_bytes(b"PK\x03\x04 truncated")
     with pytest.raises(ValueError, match="ppo_nonlinear.zip"):
         load_controller(str(bad), trailer_env.ENV_IDS[1])
+
+
+V1_STEMS = {
+    "ppo_v1_nonlinear": trailer_env.V1_IDS[1],
+    "ppo_v1_nonlinear_seed2": trailer_env.V1_IDS[1],
+    "ppo_v1_nonlinear_seed3": trailer_env.V1_IDS[1],
+    "ppo_v1_linear": trailer_env.V1_IDS[0],
+}
+
+
+@pytest.mark.parametrize("stem", sorted(V1_STEMS))
+def test_shipped_v1_files_complete(stem):
+    for suffix in (".zip", ".vecnormalize.pkl", ".json", ".eval.json"):
+        assert (SHIPPED_MODEL_DIR / f"{stem}{suffix}").is_file()
+    meta = json.loads((SHIPPED_MODEL_DIR / f"{stem}.json").read_text())
+    assert meta["args"]["env_id"] == V1_STEMS[stem]
+    # the same configuration as python train.py's defaults, apart from the seed and the env id
+    from agents.training import Args
+
+    defaults = dataclasses.asdict(Args())
+    differ = {k for k, v in meta["args"].items() if k in defaults and defaults[k] != v}
+    assert differ <= {"seed", "env_id", "out_dir", "exp_name"}, differ
+    want_seed = {"ppo_v1_nonlinear_seed2": 2, "ppo_v1_nonlinear_seed3": 3}.get(stem, 1)
+    assert meta["args"]["seed"] == want_seed
+
+
+@pytest.mark.parametrize("name", ["ppo", "ppo_linear"])
+@pytest.mark.parametrize("env_id", trailer_env.V1_IDS)
+def test_shipped_v1_model_acts_on_every_channel(name, env_id):
+    """``ppo`` on a v1 id is the v1 baseline (every action channel), not the v0 steer policy."""
+    pol = load_controller(name, env_id)
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=20_000_001, options={"gust": None, "speed": 20.0, "curvature": 0.0})
+    total = 0.0
+    for _ in range(100):
+        a, _ = pol.predict(obs, deterministic=True)
+        assert a.shape == env.action_space.shape and a.dtype == np.float32
+        assert env.action_space.contains(a)
+        obs, r, te, tr, info = env.step(a)
+        total += r
+        assert not te, info["termination"]
+    assert total > 50.0
+
+
+def test_shipped_v1_model_reproduces_its_eval_json():
+    """The main v1 baseline's deterministic returns on three of its validation seeds are the
+    ones stored with it (bit for bit: same seeds, same model, same env code)."""
+    from agents.evaluation import evaluate
+
+    stored = json.loads((SHIPPED_MODEL_DIR / "ppo_v1_nonlinear.eval.json").read_text())
+    ppo = stored["controllers"]["ppo"]
+    seeds = ppo["seeds"][:3]
+    again = evaluate(load_controller("ppo", trailer_env.V1_IDS[1]), trailer_env.V1_IDS[1], seeds)
+    assert again["returns"] == ppo["returns"][:3]

@@ -16,6 +16,7 @@ from agents.controllers import PDController, ZeroController, make_controller
 
 ROOT = Path(__file__).resolve().parents[2]
 LINEAR, NONLINEAR = trailer_env.V0_IDS
+LINEAR_V1, NONLINEAR_V1 = trailer_env.V1_IDS  # train.py's default is the nonlinear v1 id
 TINY = [
     "--total-timesteps",
     "256",
@@ -47,7 +48,7 @@ def run_dir(tmp_path_factory) -> Path:
 
 
 def test_run_directory_complete(run_dir):
-    assert run_dir.name.startswith("trailer_env_TractorTrailerNonlinear-v0__ppo__1__")
+    assert run_dir.name.startswith("trailer_env_TractorTrailerNonlinear-v1__ppo__1__")
     for name in ("model.zip", "vecnormalize.pkl", "args.json", "eval.json"):
         assert (run_dir / name).is_file(), name
     assert list((run_dir / "checkpoints").glob("rl_model_*_steps.zip"))
@@ -56,6 +57,7 @@ def test_run_directory_complete(run_dir):
     assert args["args"]["total_timesteps"] == 256 and args["train_seeds"] == [1000, 1001]
     ev = json.loads((run_dir / "eval.json").read_text())
     assert ev["seeds"] == [10_000_000, 10_000_001] and ev["num_timesteps"] == 256
+    assert list(ev["controllers"]) == ["ppo", "zero", "pd", "lqr", "esc"]  # esc: the v1 ids
     for name in ("ppo", "zero", "pd"):
         r = ev["controllers"][name]
         for key in ("mean_return", "success_rate", "jackknife_rate", "lane_departure_rate"):
@@ -72,7 +74,7 @@ def test_resume_continues_step_count(run_dir):
     assert json.loads((run_dir / "eval.json").read_text())["num_timesteps"] == 512
 
 
-@pytest.mark.parametrize("env_id", [LINEAR, NONLINEAR])
+@pytest.mark.parametrize("env_id", [LINEAR_V1, NONLINEAR_V1])
 def test_saved_model_predicts_valid_actions(run_dir, env_id):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -87,7 +89,7 @@ def test_saved_model_predicts_valid_actions(run_dir, env_id):
     obs, _ = env.reset(seed=1_000_123)
     for _ in range(20):
         a, _ = policy.predict(obs, deterministic=True)
-        assert a.shape == (1,) and np.all(np.abs(a) <= 1.0)
+        assert a.shape == env.action_space.shape and env.action_space.contains(a)
         obs, _, term, trunc, _ = env.step(a)
         if term or trunc:
             break
@@ -180,14 +182,14 @@ def test_env_kwargs_parsed_and_checked():
         (["--resume", "no/such/run"], r"--resume 'no/such/run' is not a run directory \(no args.json"),
         (["--hyperparams-yaml", "missing.yml"], r"--hyperparams-yaml 'missing.yml': No such file"),
         (["--hyperparams-yaml", "bad.yml"], r"'bad.yml' is not valid YAML"),
-        (["--hyperparams-yaml", "other.yml"], r"no section for 'trailer_env/TractorTrailerNonlinear-v0'"),
+        (["--hyperparams-yaml", "other.yml"], r"no section for 'trailer_env/TractorTrailerNonlinear-v1'"),
         (["--hyperparams-yaml", "badval.yml"], r"n_steps='many' is not a int"),
         (["--env-id", "CartPole-v1"], r"'CartPole-v1' is not a trailer-env id; choose one of trailer_env/Tr"),
         (["--total-timesteps", "-5"], r"--total-timesteps -5 is out of range: allowed \[1, "),
         (["--device", "gpu"], r"--device 'gpu' is not a torch device; use cpu, cuda, cuda:N or auto"),
         (["--learning-rate", "-0.001"], r"--learning-rate -0.001 is out of range: allowed \(0, 1\]"),
         (["--learning-rate", "nan"], r"--learning-rate nan is out of range"),
-        (["--batch-size", "1000"], r"--batch-size 1000 does not divide .* = 4096 .*e.g. --batch-size 1024"),
+        (["--batch-size", "1000"], r"--batch-size 1000 does not divide .* = 16384 .*e.g. --batch-size 1024"),
         (["--batch-size", "1"], r"--batch-size 1 is out of range: allowed \[2, "),
         (["--n-steps", "0"], r"--n-steps 0 is out of range"),
         (["--gamma", "1.5"], r"--gamma 1.5 is out of range: allowed \(0, 1\]"),
@@ -295,7 +297,7 @@ def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
         "speed_range": [11, 12]
     }
     # evaluation on the default distribution: speeds outside the training range occur
-    env = gym.make(NONLINEAR)
+    env = gym.make(NONLINEAR_V1)
     speeds = [env.reset(seed=s)[1]["episode_draw"]["speed"] for s in ev["seeds"]]
     assert ev["controllers"]["ppo"]["seeds"] == ev["seeds"] and max(speeds) > 12.0
 
