@@ -86,6 +86,23 @@ def _eval_level(task: tuple[str, str, list[int]]) -> dict[str, Any]:
     return _summary(evaluate(load_controller(name, env_id), env_id, seeds))
 
 
+def _oracle_level(path: str, seeds: list[int], ap: argparse.ArgumentParser) -> dict[str, Any]:
+    """``{mode: level}`` of an oracle results file on ``seeds`` (all of them must be in it)."""
+    data = json.loads(Path(path).read_text())
+    by_seed = {int(e["seed"]): e for e in data["episodes"]}
+    missing = [s for s in seeds if s not in by_seed]
+    if missing:
+        ap.error(f"--oracle {path} misses {len(missing)} of the seeds (first {missing[0]})")
+    eps = [by_seed[s] for s in seeds]
+    return {
+        data["mode"]: {
+            "mean_return": float(np.mean([e["return"] for e in eps])),
+            "success_rate": float(np.mean([bool(e["success"]) for e in eps])),
+            "jackknife_rate": float(np.mean([e["termination"] == "jackknife" for e in eps])),
+        }
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
@@ -96,6 +113,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", required=True, type=Path)
     ap.add_argument("--out", default=None, type=Path, help="PNG of the curves")
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument(
+        "--replot",
+        action="store_true",
+        help="take the curves and levels from an existing --json file (add --oracle's level) and plot",
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes {args.episodes} must be >= 1")
@@ -104,6 +126,14 @@ def main(argv: list[str] | None = None) -> int:
     from agents.evaluation import eval_seeds
 
     seeds = eval_seeds(args.episodes)
+    if args.replot:
+        data = json.loads(args.json.read_text())
+        if args.oracle:
+            data["levels"].update(_oracle_level(args.oracle, eval_seeds(data["seeds"]["count"]), ap))
+            args.json.write_text(json.dumps(data, indent=1) + "\n")
+        if args.out is not None:
+            plot(data, args.out)
+        return 0
     env_ids = {json.loads((r / "args.json").read_text())["args"]["env_id"] for r in args.runs}
     if len(env_ids) != 1:
         ap.error(f"the runs are on different env ids: {sorted(env_ids)}")
@@ -121,19 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         evals = [_eval_checkpoint(t) for t in tasks]
         levels = {n: _eval_level(t) for n, t in zip(level_names, level_tasks, strict=True)}
     if args.oracle:
-        data = json.loads(Path(args.oracle).read_text())
-        by_seed = {int(e["seed"]): e for e in data["episodes"]}
-        missing = [s for s in seeds if s not in by_seed]
-        if missing:
-            ap.error(f"--oracle {args.oracle} misses {len(missing)} of the seeds (first {missing[0]})")
-        eps = [by_seed[s] for s in seeds]
-        levels[data["mode"]] = {
-            "mean_return": float(np.mean([e["return"] for e in eps])),
-            "success_rate": float(np.mean([bool(e["success"]) for e in eps])),
-            "jackknife_rate": float(np.mean([e["termination"] == "jackknife" for e in eps])),
-            "returns": [float(e["return"]) for e in eps],
-        }
-
+        levels.update(_oracle_level(args.oracle, seeds, ap))
     out: dict[str, Any] = {"env_id": env_id, "seeds": {"first": seeds[0], "count": len(seeds)}}
     out["levels"] = {n: {k: v for k, v in lv.items() if k != "returns"} for n, lv in levels.items()}
     out["runs"] = {}
@@ -204,7 +222,7 @@ def plot(data: dict[str, Any], path: Path) -> None:
         title=data["env_id"],
     )
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="center right")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name("." + path.name + ".tmp.png")
     fig.savefig(tmp)

@@ -1,6 +1,6 @@
 """Does a ``train.py`` run rebuild a shipped model?  Weights, VecNormalize statistics, eval returns.
 
-Usage: ``python benchmarks/rebuild_check.py RUN_DIR [--shipped ppo_v1_nonlinear]``
+Usage: ``python benchmarks/rebuild_check.py RUN_DIR [--shipped ppo_v1_nonlinear | --against RUN_DIR2]``
 
 Compares the run's ``model.zip`` (every policy tensor), ``vecnormalize.pkl`` (observation mean
 and variance, return variance, counts) and ``eval.json`` (every controller's per-episode
@@ -62,21 +62,29 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--shipped", default="ppo_v1_nonlinear", help="stem under agents/models/")
+    ap.add_argument("--against", type=Path, default=None, help="another run directory instead")
     args = ap.parse_args(argv)
-    stem = ROOT / "agents" / "models" / args.shipped
     run = args.run_dir
+    if args.against is not None:
+        other = args.against
+        files = (other / "model.zip", other / "vecnormalize.pkl", other / "eval.json")
+        target = other.name
+    else:
+        stem = ROOT / "agents" / "models" / args.shipped
+        files = (stem.with_suffix(".zip"), Path(f"{stem}.vecnormalize.pkl"), Path(f"{stem}.eval.json"))
+        target = f"agents/models/{args.shipped}"
     missing = [p for p in (run / "model.zip", run / "vecnormalize.pkl", run / "eval.json") if not p.exists()]
     if missing:
         ap.error(f"{run} is not a finished run directory (missing {', '.join(p.name for p in missing)})")
     rows = {
-        "policy weights": weights_diff(run / "model.zip", stem.with_suffix(".zip")),
-        "VecNormalize statistics": vecnorm_diff(run / "vecnormalize.pkl", Path(f"{stem}.vecnormalize.pkl")),
-        "eval.json returns": eval_diff(run / "eval.json", Path(f"{stem}.eval.json")),
+        "policy weights": weights_diff(run / "model.zip", files[0]),
+        "VecNormalize statistics": vecnorm_diff(run / "vecnormalize.pkl", files[1]),
+        "eval.json returns": eval_diff(run / "eval.json", files[2]),
     }
     for name, d in rows.items():
         print(f"{name:26s} {'identical' if d == 0.0 else f'max abs difference {d:.3g}'}")
     same = all(d == 0.0 for d in rows.values())
-    print(f"{run.name} {'rebuilds' if same else 'does not rebuild'} agents/models/{args.shipped} bit for bit")
+    print(f"{run.name} {'rebuilds' if same else 'does not rebuild'} {target} bit for bit")
     return 0 if same else 1
 
 

@@ -331,3 +331,20 @@ def test_trailer_offset_shaping_changes_only_the_learner_reward():
     assert eps0 == eps1 and len(eps0) > 0  # episode statistics are the env's return
     with pytest.raises(ValueError, match="trailer_offset_weight"):
         make_sb3_vec_env(NONLINEAR, num_envs=1, trailer_offset_weight=-1.0)
+
+
+def test_same_seed_same_model_in_another_process(tmp_path):
+    """Two train.py processes with the same arguments give the same weights, VecNormalize
+    statistics and eval returns, bit for bit (benchmarks/rebuild_check.py); another seed not."""
+    args = ["--total-timesteps", "512", "--num-envs", "2", "--n-steps", "128", "--batch-size", "64",
+            "--eval-episodes", "1"]  # fmt: skip
+    runs = []
+    for name, seed in (("a", "5"), ("b", "5"), ("c", "6")):
+        _train(*args, "--seed", seed, "--out-dir", str(tmp_path / name))
+        (run,) = list((tmp_path / name).iterdir())
+        runs.append(run)
+    check = [sys.executable, str(ROOT / "benchmarks" / "rebuild_check.py")]
+    same = subprocess.run([*check, str(runs[0]), "--against", str(runs[1])], capture_output=True, text=True)
+    assert same.returncode == 0 and same.stdout.count("identical") == 3, same.stdout + same.stderr
+    other = subprocess.run([*check, str(runs[0]), "--against", str(runs[2])], capture_output=True, text=True)
+    assert other.returncode == 1 and "max abs difference" in other.stdout, other.stdout + other.stderr
