@@ -157,6 +157,29 @@ def test_stored_results_are_reproduced(name):
     assert [e["metrics"] for e in again["episodes"]] == [e["metrics"] for e in episodes]
 
 
+@pytest.mark.parametrize(
+    "name",
+    [
+        "oracle_jackknife_suite.json",
+        pytest.param("oracle_clairvoyant_jackknife_suite.json", marks=pytest.mark.slow),
+    ],
+)
+def test_stored_jackknife_suite_records_are_reproduced(name):
+    # two stored cases (a drive-axle and a trailer-axle lock) rerun at the stored settings
+    from agents.oracle import _suite_cases_part
+
+    stored = json.loads((STORED / name).read_text())
+    s = stored["settings"]
+    cfg = gym.make(stored["env_id"]).unwrapped.config
+    base = OracleController(cfg, horizon=1, samples=1).base
+    assert stored["code_version"] == code_version(cfg, base), f"stale: regenerate with {stored['command']}"
+    keys = [0, 1]
+    settings = {"horizon": s["horizon"], "samples": s["samples"], "noise_std": tuple(s["noise_std"]),
+                "beta": s["beta"], "seed": s["seed"], "warm_start": s["warm_start"]}  # fmt: skip
+    again = _suite_cases_part(stored["env_id"], keys, stored["mode"] != "oracle", settings, None)
+    assert [r for r, _ in again] == [stored["records"][k] for k in keys]
+
+
 # --- the benchmark reuses stored results --------------------------------------------------------
 def _bench(tmp_path, name, episodes, **kwargs):
     from agents.lqr import LQRController
