@@ -455,21 +455,22 @@ def test_bench_scenarios_only(tmp_path, capsys):
     assert "| iso-lane-change | lqr |" in md and "Paired" not in md
 
 
-def test_published_oracle_run_tables_equal_aggregate_json():
-    """The 100-episode v1 run with the oracles (a sub-directory: the 1000-episode run stays the
-    main one): its aggregate.md is current and benchmark.md shows its numbers."""
-    from agents.report import markdown
-
-    env_dir = DOCS / "benchmark" / "TractorTrailerNonlinear-v1" / "with_oracle"
+def test_published_v1_run_has_every_controller_and_the_oracle_figures():
+    """The published 1000-episode v1 run holds the classical controllers, the shipped PPO
+    baselines and the oracles (from their stored results), so gap_closed and
+    oracle_feasible_success are filled in, and its oracle rows are the stored ones."""
+    env_dir = DOCS / "benchmark" / "TractorTrailerNonlinear-v1"
     agg = json.loads((env_dir / "aggregate.json").read_text())
-    assert {"esc", "lqr", "oracle", "oracle_clairvoyant"} <= set(agg)
-    md = markdown(agg, "trailer_env/TractorTrailerNonlinear-v1")
-    assert (env_dir / "aggregate.md").read_text() == md
-    doc = (DOCS / "benchmark.md").read_text()
-    heading = "### trailer_env/TractorTrailerNonlinear-v1: 100 held-out test episodes"
-    section = doc[doc.index(heading) :]
-    assert _check_table_against_aggregate(_suite_table(section), agg) == len(agg) * len(TABLE_KEYS)
-    assert agg["oracle"]["gap_closed"] is not None and agg["esc"]["oracle_feasible_success"] is not None
+    assert {"zero", "pd", "lqr", "esc", "ppo", "ppo_linear", "oracle"} <= set(agg)
+    assert all(agg[c]["episodes"] == 1000 for c in agg)
+    for c in agg:
+        assert agg[c]["gap_closed"] is not None and agg[c]["oracle_feasible_success"] is not None, c
+    stored = json.loads((env_dir / "oracle_test_seeds.json").read_text())
+    mean = sum(e["return"] for e in stored["episodes"]) / len(stored["episodes"])
+    assert agg["oracle"]["return_mean"] == pytest.approx(mean, abs=1e-9)
+    suite = json.loads((env_dir / "jackknife_suite.json").read_text())
+    assert {"esc", "ppo", "oracle"} <= set(suite["controllers"])
+    assert not (env_dir / "with_oracle").exists()  # the 100-episode run it replaces
 
 
 def test_bench_validation_split_runs_the_validation_seeds(tmp_path, capsys):
