@@ -66,14 +66,14 @@ def _load_ppo(model_path: Path, vecnorm_path: Path | None, env_id: str, args_pat
     if meta is not None:
         from agents.residual import ResidualPolicy, make_base
 
-        base_name, scale = meta
+        base_name, scale, brake_scale = meta
         if base_name != "none":
-            policy = ResidualPolicy(policy, make_base(base_name, _env_config(env_id)), scale)
+            policy = ResidualPolicy(policy, make_base(base_name, _env_config(env_id)), scale, brake_scale)
     return policy
 
 
-def _residual_meta(model_path: Path, args_path: Path | None = None) -> tuple[str, float] | None:
-    """``(base, scale)`` of a residual policy from ``args_path``, or the run's ``args.json`` or
+def _residual_meta(model_path: Path, args_path: Path | None = None) -> tuple[str, float, float] | None:
+    """``(base, scale, brake scale)`` of a residual policy from ``args_path``, or the run's ``args.json`` or
     ``<stem>.json`` beside the model."""
     cands = (args_path,) if args_path is not None else ()
     for cand in (*cands, model_path.with_suffix(".json"), model_path.with_name("args.json")):
@@ -82,7 +82,11 @@ def _residual_meta(model_path: Path, args_path: Path | None = None) -> tuple[str
                 args = json.loads(cand.read_text()).get("args", {})
             except (OSError, ValueError) as exc:
                 raise ValueError(f"cannot read training arguments {cand}: {exc}") from None
-            return str(args.get("residual", "none")), float(args.get("residual_scale", 0.5))
+            return (
+                str(args.get("residual", "none")),
+                float(args.get("residual_scale", 0.5)),
+                float(args.get("residual_brake_scale", 0.0)),
+            )
     return None
 
 

@@ -32,14 +32,27 @@ def make_base(name: str, env_config: Any) -> Any | None:
     raise ValueError(f"residual base {name!r}; choose one of {BASES}")
 
 
+def channel_scales(scale: float, brake_scale: float, n_actions: int) -> np.ndarray:
+    """Per-channel authority of the correction: ``scale`` on the steer channel (channel 0) and
+    ``brake_scale`` on the other (brake) channels of a v1 id; ``brake_scale = 0``: ``scale``
+    on every channel."""
+    if not (np.isfinite(scale) and 0.0 < scale <= 2.0):
+        raise ValueError(f"residual scale {scale!r} must be in (0, 2]")
+    if not (np.isfinite(brake_scale) and 0.0 <= brake_scale <= 2.0):
+        raise ValueError(f"residual brake scale {brake_scale!r} must be in [0, 2] (0: the steer channel's)")
+    out = np.full(int(n_actions), float(scale), np.float32)
+    if brake_scale > 0.0:
+        out[1:] = float(brake_scale)
+    return out
+
+
 class ResidualVecEnv(VecEnvWrapper):
     """SB3 vec-env wrapper: the agent's action is a correction to ``base``'s action."""
 
-    def __init__(self, venv: Any, base: Any, scale: float):
+    def __init__(self, venv: Any, base: Any, scale: float, brake_scale: float = 0.0):
         super().__init__(venv)
-        if not (np.isfinite(scale) and 0.0 < scale <= 2.0):
-            raise ValueError(f"residual scale {scale!r} must be in (0, 2]")
-        self.base, self.scale = base, float(scale)
+        self.base = base
+        self.scale = channel_scales(scale, brake_scale, int(np.prod(venv.action_space.shape)))
         self._obs: Any = None  # the wrapped VecEnv's observation (an array for our Box space)
 
     def reset(self) -> np.ndarray:
@@ -66,8 +79,10 @@ class ResidualVecEnv(VecEnvWrapper):
 class ResidualPolicy:
     """``predict`` of base + scale * learned correction (same composition as training)."""
 
-    def __init__(self, learned: Any, base: Any, scale: float):
-        self.learned, self.base, self.scale = learned, base, float(scale)
+    def __init__(self, learned: Any, base: Any, scale: float, brake_scale: float = 0.0):
+        channel_scales(scale, brake_scale, 1)  # checks both
+        self.learned, self.base = learned, base
+        self.scale, self.brake_scale = float(scale), float(brake_scale)
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
@@ -77,8 +92,11 @@ class ResidualPolicy:
             obs, state=state, episode_start=episode_start, deterministic=deterministic
         )
         base, _ = self.base.predict(obs)
+        scale: Any = self.scale
+        if self.brake_scale > 0.0:
+            scale = channel_scales(self.scale, self.brake_scale, np.shape(corr)[-1])
         out = np.clip(
-            np.asarray(base, np.float32).reshape(np.shape(corr)) + self.scale * np.asarray(corr, np.float32),
+            np.asarray(base, np.float32).reshape(np.shape(corr)) + scale * np.asarray(corr, np.float32),
             -1.0,
             1.0,
         )

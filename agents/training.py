@@ -88,6 +88,10 @@ class Args:
     stability system's action on every channel of a v1 id)."""
     residual_scale: float = 0.2
     """Authority of the residual correction: action = clip(base + scale * ppo, -1, 1)."""
+    residual_brake_scale: float = 0.0
+    """Authority of the residual on the brake channels of a v1 id (0: residual_scale on every
+    channel); e.g. --residual lqr --residual-brake-scale 1: the LQR's steering corrected at
+    residual_scale, the brakes PPO's own."""
     log_std_init: float = -1.0
     """Initial log standard deviation of the Gaussian policy (exploration noise)."""
     vec_normalize: bool = True
@@ -180,6 +184,7 @@ _FLOAT_RANGES = (
     ("clip_range", 0.0, 10.0, True),
     ("ent_coef", 0.0, 10.0, False),
     ("residual_scale", 0.0, 2.0, True),
+    ("residual_brake_scale", 0.0, 2.0, False),
     ("log_std_init", -20.0, 2.0, False),
     ("trailer_offset_weight", 0.0, 1e4, False),
 )
@@ -570,7 +575,9 @@ def train(args: Args) -> dict[str, Any]:
     cfg = unwrapped(gym.make(args.env_id)).config  # the env's defaults: evaluation
     train_cfg = cast("TractorTrailerVectorEnv", adapter.venv.unwrapped).config  # the training envs'
     base = make_base(args.residual, train_cfg)
-    venv: VecEnv = adapter if base is None else ResidualVecEnv(adapter, base, args.residual_scale)
+    venv: VecEnv = adapter
+    if base is not None:
+        venv = ResidualVecEnv(adapter, base, args.residual_scale, args.residual_brake_scale)
     if args.resume:
         steps, model_path, vn_path = latest_checkpoint(ckpt_dir)
         env = VecNormalize.load(str(vn_path), venv) if vn_path is not None else venv
@@ -634,7 +641,7 @@ def train(args: Args) -> dict[str, Any]:
     seeds = eval_seeds(args.eval_episodes)
     policy: NormalizedPolicy | ResidualPolicy = NormalizedPolicy(model, vecnorm)
     if base is not None:
-        policy = ResidualPolicy(policy, base, args.residual_scale)
+        policy = ResidualPolicy(policy, base, args.residual_scale, args.residual_brake_scale)
     controllers = {
         "ppo": policy,
         "zero": make_controller("zero", cfg),

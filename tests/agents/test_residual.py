@@ -126,3 +126,35 @@ def test_esc_base_composes_on_every_v1_channel():
     got, _ = ResidualPolicy(Zero(), base, 0.2).predict(obs)
     want, _ = base.predict(obs)
     assert got.shape == (4,) and np.array_equal(got, want) and want[3] < 0  # the release acts
+
+
+def test_channel_scales_split_steer_and_brakes():
+    from agents.residual import channel_scales
+
+    assert channel_scales(0.2, 0.0, 4).tolist() == pytest.approx([0.2] * 4)
+    assert channel_scales(0.2, 1.0, 4).tolist() == pytest.approx([0.2, 1.0, 1.0, 1.0])
+    assert channel_scales(0.2, 1.0, 1).tolist() == pytest.approx([0.2])  # v0: steer only
+    with pytest.raises(ValueError, match="residual brake scale -1"):
+        channel_scales(0.2, -1.0, 4)
+    with pytest.raises(ValueError, match=r"residual scale 0\.0 must be in \(0, 2\]"):
+        channel_scales(0.0, 1.0, 4)
+
+
+def test_residual_policy_per_channel_authority():
+    """With a brake scale the brake channels get the learned action at that authority, the
+    steer channel the base plus the small correction (the composition of training)."""
+    from agents.residual import ResidualPolicy
+
+    class Const:
+        def __init__(self, a):
+            self.a = np.asarray(a, np.float32)
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.tile(self.a, (len(obs), 1)), None
+
+    pol = ResidualPolicy(Const([1.0, 0.5, -0.5, 0.25]), Const([0.3, 0.0, 0.0, 0.0]), 0.2, 1.0)
+    a, _ = pol.predict(np.zeros((2, 23), np.float32))
+    assert a.shape == (2, 4) and a.dtype == np.float32
+    assert a[0].tolist() == pytest.approx([0.5, 0.5, -0.5, 0.25])
+    same = ResidualPolicy(Const([1.0, 0.5, -0.5, 0.25]), Const([0.3, 0.0, 0.0, 0.0]), 0.2)
+    assert same.predict(np.zeros((1, 23), np.float32))[0][0].tolist() == pytest.approx([0.5, 0.1, -0.1, 0.05])
