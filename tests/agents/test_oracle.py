@@ -136,22 +136,30 @@ def test_interrupted_suite_resumes_from_its_partial_file(tmp_path, capsys):
     assert "other code or settings" in capsys.readouterr().err
 
 
+def _current_stored(name):
+    """A stored results file (asserted current: its code version is the code's) and the
+    OracleController settings it was made with."""
+    stored = json.loads((STORED / name).read_text())
+    s = stored["settings"]
+    cfg = gym.make(stored["env_id"]).unwrapped.config
+    base = OracleController(cfg, horizon=1, samples=1).base
+    assert stored["code_version"] == code_version(cfg, base), f"stale: regenerate with {stored['command']}"
+    settings = {"horizon": s["horizon"], "samples": s["samples"], "noise_std": tuple(s["noise_std"]),
+                "beta": s["beta"], "seed": s["seed"], "warm_start": s["warm_start"]}  # fmt: skip
+    return stored, settings
+
+
 @pytest.mark.parametrize(
     "name",
     ["oracle_test_seeds.json", pytest.param("oracle_clairvoyant_test_seeds.json", marks=pytest.mark.slow)],
 )
 def test_stored_results_are_reproduced(name):
     # about 10 s per file: the first two stored seeds at the stored settings, returns exactly
-    stored = json.loads((STORED / name).read_text())
-    s = stored["settings"]
-    cfg = gym.make(stored["env_id"]).unwrapped.config
-    base = OracleController(cfg, horizon=1, samples=1).base
-    assert stored["code_version"] == code_version(cfg, base), f"stale: regenerate with {stored['command']}"
+    stored, settings = _current_stored(name)
     episodes = stored["episodes"][:2]
     again = run_oracle_suite(
         stored["env_id"], [e["seed"] for e in episodes], None, clairvoyant=stored["mode"] != "oracle",
-        with_base=False, horizon=s["horizon"], samples=s["samples"], noise_std=tuple(s["noise_std"]),
-        beta=s["beta"], seed=s["seed"], warm_start=s["warm_start"],
+        with_base=False, **settings,
     )  # fmt: skip
     assert [e["return"] for e in again["episodes"]] == [e["return"] for e in episodes]
     assert [e["metrics"] for e in again["episodes"]] == [e["metrics"] for e in episodes]
@@ -168,14 +176,8 @@ def test_stored_jackknife_suite_records_are_reproduced(name):
     # two stored cases (a drive-axle and a trailer-axle lock) rerun at the stored settings
     from agents.oracle import _suite_cases_part
 
-    stored = json.loads((STORED / name).read_text())
-    s = stored["settings"]
-    cfg = gym.make(stored["env_id"]).unwrapped.config
-    base = OracleController(cfg, horizon=1, samples=1).base
-    assert stored["code_version"] == code_version(cfg, base), f"stale: regenerate with {stored['command']}"
+    stored, settings = _current_stored(name)
     keys = [0, 1]
-    settings = {"horizon": s["horizon"], "samples": s["samples"], "noise_std": tuple(s["noise_std"]),
-                "beta": s["beta"], "seed": s["seed"], "warm_start": s["warm_start"]}  # fmt: skip
     again = _suite_cases_part(stored["env_id"], keys, stored["mode"] != "oracle", settings, None)
     assert [r for r, _ in again] == [stored["records"][k] for k in keys]
 
