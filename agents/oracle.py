@@ -66,10 +66,10 @@ from typing import Any
 
 import numpy as np
 
-from trailer_env.envs import core as core_mod
 from trailer_env.envs import kernels
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import BatchCore
+from trailer_env.envs.fingerprint import dynamics_digest
 from trailer_env.envs.layout import R, action_index
 
 __all__ = [
@@ -306,15 +306,20 @@ def _source(obj: Any) -> str:
 
 
 def code_version(env_config: TrailerEnvConfig, base: Any = None) -> str:
-    """Hash of the sources of this module, the step kernel, the batch core, the base policy's
-    module and the env configuration: stored results with another hash are stale."""
+    """What stored results depend on, hashed: the source of this module and of the base
+    policy's module, the env configuration, and the env's behaviour under it
+    (:func:`trailer_env.envs.fingerprint.dynamics_digest`: every number of a fixed battery of
+    episodes, bit for bit).  Results with another hash are stale.  The env enters by what it
+    does, not by its source, so that a refactor or speed-up that keeps every bit keeps the
+    stored results current, and any change of behaviour (kernel, batch core, episode draws,
+    physics) makes them stale."""
     h = hashlib.sha256()
-    for part in (sys.modules[__name__], kernels, core_mod):
-        h.update(_source(part).encode())
+    h.update(_source(sys.modules[__name__]).encode())
     if base is not None:
         h.update(_source(sys.modules[type(base).__module__]).encode())
-    cfg = dataclasses.asdict(dataclasses.replace(env_config, backend="auto"))
-    h.update(json.dumps(cfg, sort_keys=True, default=repr).encode())
+    cfg = dataclasses.replace(env_config, backend="auto")
+    h.update(json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=repr).encode())
+    h.update(dynamics_digest(cfg).encode())
     return h.hexdigest()[:16]
 
 
@@ -414,11 +419,7 @@ def _suite_part(
                 b = _episode(base_env, oracle.base, seed, bind=False)
                 ep.update(base_return=b["return"], base_termination=b["termination"])
             out.append((_plain(ep), seconds))
-            if partial is not None:
-                with open(partial, "a", encoding="utf-8") as fh:
-                    fh.write(json.dumps({"episode": out[-1][0], "seconds": seconds}) + "\n")
-                    fh.flush()
-                    os.fsync(fh.fileno())
+            _append_partial(partial, {"episode": out[-1][0], "seconds": seconds})
     finally:
         env.close()
         base_env.close()
@@ -458,21 +459,14 @@ def run_oracle_suite(
     oracle = OracleController(cfg, clairvoyant=clairvoyant, **settings)
     seeds = [int(s) for s in seeds]
     version = code_version(cfg, oracle.base)
-    done, partials = _load_partials(out_path, oracle.mode, version, settings_of(oracle), with_base)
+    done, partials = _load_partials(out_path, _partial_header(oracle, version, with_base))
     todo = [s for s in seeds if s not in done]
     if done:
         have = len(seeds) - len(todo)
         print(f"[oracle] resuming: {have} of {len(seeds)} episodes already done", file=sys.stderr)
 
     def part_file(first: int) -> Path | None:
-        if out_path is None:
-            return None
-        path = Path(f"{out_path}.partial-{first}.jsonl")
-        header = {"mode": oracle.mode, "code_version": version, "settings": settings_of(oracle)}
-        if not path.exists():
-            path.write_text(json.dumps({"header": header | {"with_base": with_base}}) + "\n")
-        partials.add(path)
-        return path
+        return _new_partial(out_path, first, _partial_header(oracle, version, with_base), partials)
 
     workers = max(1, min(int(jobs), len(todo)))
     if not todo:
@@ -508,7 +502,7 @@ def run_oracle_suite(
         "env_id": env_id,
         "mode": oracle.mode,
         "command": command,
-        "code_version": code_version(cfg, oracle.base),
+        "code_version": version,
         "settings": settings_of(oracle),
         "mean_return": float(np.mean(returns)) if returns else None,
         "cpu_seconds_per_episode": float(np.mean(seconds)) if seconds else None,
@@ -523,8 +517,37 @@ def run_oracle_suite(
     return out
 
 
+def _partial_header(oracle: OracleController, version: str, with_base: bool) -> dict[str, Any]:
+    """What a partial-results file must match to be resumed (JSON round-tripped)."""
+    header = {"mode": oracle.mode, "code_version": version, "settings": settings_of(oracle)}
+    return json.loads(json.dumps(header | {"with_base": with_base}))
+
+
+def _new_partial(
+    out_path: str | Path | None, first: int, header: dict[str, Any], used: set[Path]
+) -> Path | None:
+    """``<out>.partial-<first>.jsonl`` (created with ``header`` when missing), recorded in ``used``."""
+    if out_path is None:
+        return None
+    path = Path(f"{out_path}.partial-{first}.jsonl")
+    if not path.exists():
+        path.write_text(json.dumps({"header": header}) + "\n")
+    used.add(path)
+    return path
+
+
+def _append_partial(path: Path | None, record: dict[str, Any]) -> None:
+    """Append one finished record to a partial-results file, on disk before returning."""
+    if path is None:
+        return
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(json.dumps(record) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
 def _load_partials(
-    out_path: str | Path | None, mode: str, version: str, settings: dict[str, Any], with_base: bool
+    out_path: str | Path | None, header: dict[str, Any]
 ) -> tuple[dict[int, tuple[dict[str, Any], float]], set[Path]]:
     """Episodes already finished by an interrupted run of the same suite (``<out>.partial-*.jsonl``
     with the same mode, code version, settings and base runs), and those files.  A file of
@@ -534,14 +557,13 @@ def _load_partials(
     out = Path(out_path)
     done: dict[int, tuple[dict[str, Any], float]] = {}
     used: set[Path] = set()
-    want = {"mode": mode, "code_version": version, "settings": settings, "with_base": with_base}
     for path in sorted(out.parent.glob(out.name + ".partial-*.jsonl")):
         lines = path.read_text(encoding="utf-8").splitlines()
         try:
-            header = json.loads(lines[0])["header"] if lines else None
+            found = json.loads(lines[0])["header"] if lines else None
         except (ValueError, KeyError, TypeError):
-            header = None
-        if header != json.loads(json.dumps(want)):
+            found = None
+        if found != header:
             print(f"[oracle] {path.name}: other code or settings, not resumed", file=sys.stderr)
             continue
         used.add(path)
@@ -579,11 +601,7 @@ def _suite_cases_part(
             r = _plain(jks.episode_record(c, rec, P, int(u.core.tyre)))
             seconds = time.process_time() - t0
             out.append((r, seconds))
-            if partial is not None:
-                with open(partial, "a", encoding="utf-8") as fh:
-                    fh.write(json.dumps({"key": k, "episode": r, "seconds": seconds}) + "\n")
-                    fh.flush()
-                    os.fsync(fh.fileno())
+            _append_partial(partial, {"key": k, "episode": r, "seconds": seconds})
     finally:
         env.close()
     return out
@@ -614,20 +632,13 @@ def run_oracle_jackknife_suite(
     oracle = OracleController(cfg, clairvoyant=clairvoyant, **settings)
     n = len(jks.cases(cfg))
     version = code_version(cfg, oracle.base)
-    done, partials = _load_partials(out_path, oracle.mode, version, settings_of(oracle), False)
+    done, partials = _load_partials(out_path, _partial_header(oracle, version, False))
     todo = [k for k in range(n) if k not in done]
     if done:
         print(f"[oracle] resuming: {n - len(todo)} of {n} suite cases already done", file=sys.stderr)
 
     def part_file(first: int) -> Path | None:
-        if out_path is None:
-            return None
-        path = Path(f"{out_path}.partial-{first}.jsonl")
-        header = {"mode": oracle.mode, "code_version": version, "settings": settings_of(oracle)}
-        if not path.exists():
-            path.write_text(json.dumps({"header": header | {"with_base": False}}) + "\n")
-        partials.add(path)
-        return path
+        return _new_partial(out_path, first, _partial_header(oracle, version, False), partials)
 
     workers = max(1, min(int(jobs), len(todo)))
     chunks = [todo[w::workers] for w in range(workers)] if todo else []  # interleaved: costs vary
@@ -689,6 +700,25 @@ def regenerate_suite_command(env_id: str, mode: str) -> str:
     return f"python -m agents.oracle --env {env_id} --jackknife-suite --out {rel}{flag} --jobs 2"
 
 
+def _current_file(path: Path, oracle: OracleController, env_id: str) -> tuple[dict[str, Any] | None, str]:
+    """The stored results file at ``path`` if ``oracle`` would reproduce it on ``env_id``
+    (same env, mode, :func:`code_version` and settings), with why; else ``(None, why not)``."""
+    if not path.exists():
+        return None, f"no stored results ({path.name})"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return None, f"cannot read {path.name}: {exc}"
+    if data.get("env_id") != env_id or data.get("mode") != oracle.mode:
+        return None, f"{path.name} is for {data.get('env_id')} / {data.get('mode')}"
+    want = code_version(oracle.config, oracle.base)
+    if data.get("code_version") != want:
+        return None, f"{path.name} is stale (code version {data.get('code_version')}, the code is {want})"
+    if data.get("settings") != settings_of(oracle):
+        return None, f"{path.name} has other settings ({data.get('settings')})"
+    return data, f"code version {want}"
+
+
 def stored_suite_records(
     oracle: OracleController, env_id: str, directory: str | Path | None = None
 ) -> tuple[list[dict[str, Any]] | None, str]:
@@ -697,23 +727,13 @@ def stored_suite_records(
     from agents import jackknife_suite as jks
 
     path = stored_suite_path(env_id, oracle.mode, directory)
-    if not path.exists():
-        return None, f"no stored results ({path.name})"
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        return None, f"cannot read {path.name}: {exc}"
-    want = code_version(oracle.config, oracle.base)
-    if data.get("env_id") != env_id or data.get("mode") != oracle.mode:
-        return None, f"{path.name} is for {data.get('env_id')} / {data.get('mode')}"
-    if data.get("code_version") != want:
-        return None, f"{path.name} is stale (code version {data.get('code_version')}, the code is {want})"
-    if data.get("settings") != settings_of(oracle):
-        return None, f"{path.name} has other settings ({data.get('settings')})"
+    data, why = _current_file(path, oracle, env_id)
+    if data is None:
+        return None, why
     records = data.get("records")
     if not isinstance(records, list) or len(records) != len(jks.cases(oracle.config)):
         return None, f"{path.name} does not hold one record per suite case"
-    return records, f"code version {want}"
+    return records, why
 
 
 def regenerate_command(env_id: str, mode: str, episodes: int) -> str:
@@ -731,23 +751,13 @@ def stored_rows(
     for another env or mode, has another :func:`code_version` or other settings, or holds no
     metrics rows."""
     path = stored_path(env_id, oracle.mode, directory)
-    if not path.exists():
-        return {}, f"no stored results ({path.name})"
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        return {}, f"cannot read {path.name}: {exc}"
-    want = code_version(oracle.config, oracle.base)
-    if data.get("env_id") != env_id or data.get("mode") != oracle.mode:
-        return {}, f"{path.name} is for {data.get('env_id')} / {data.get('mode')}"
-    if data.get("code_version") != want:
-        return {}, f"{path.name} is stale (code version {data.get('code_version')}, the code is {want})"
-    if data.get("settings") != settings_of(oracle):
-        return {}, f"{path.name} has other settings ({data.get('settings')})"
+    data, why = _current_file(path, oracle, env_id)
+    if data is None:
+        return {}, why
     rows = {int(e["seed"]): e["metrics"] for e in data.get("episodes", []) if "metrics" in e}
     if not rows:
         return {}, f"{path.name} holds no per-episode metrics"
-    return rows, f"code version {want}"
+    return rows, why
 
 
 def main(argv: list[str] | None = None) -> int:
