@@ -43,9 +43,11 @@ Determinism
     actions whatever ran before it.
 
 Stored results: :func:`run_oracle_suite` and ``python -m agents.oracle --env ID --episodes N
---out PATH [--clairvoyant] [--jobs J]``; each file carries :func:`code_version` and the
-runner's per-episode metrics rows, so ``trailer-env bench`` reuses the episodes of a current
-file (:func:`stored_rows`) and tells a stale one.
+--out PATH [--clairvoyant] [--jobs J]``; each file carries :func:`code_version`, the
+platform it was computed on (:func:`trailer_env._platform.numerics_platform`: its episodes are
+bit for bit those of the same code on that platform only) and the runner's per-episode metrics
+rows, so ``trailer-env bench`` reuses the episodes of a current file (:func:`stored_rows`) and
+tells a stale one.
 """
 
 from __future__ import annotations
@@ -66,6 +68,7 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env._platform import numerics_platform
 from trailer_env.envs import kernels
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import BatchCore
@@ -503,6 +506,7 @@ def run_oracle_suite(
         "mode": oracle.mode,
         "command": command,
         "code_version": version,
+        "platform": numerics_platform(),
         "settings": settings_of(oracle),
         "mean_return": float(np.mean(returns)) if returns else None,
         "cpu_seconds_per_episode": float(np.mean(seconds)) if seconds else None,
@@ -520,7 +524,8 @@ def run_oracle_suite(
 def _partial_header(oracle: OracleController, version: str, with_base: bool) -> dict[str, Any]:
     """What a partial-results file must match to be resumed (JSON round-tripped)."""
     header = {"mode": oracle.mode, "code_version": version, "settings": settings_of(oracle)}
-    return json.loads(json.dumps(header | {"with_base": with_base}))
+    header |= {"with_base": with_base, "platform": numerics_platform()}  # bits differ across platforms
+    return json.loads(json.dumps(header))
 
 
 def _new_partial(
@@ -665,6 +670,7 @@ def run_oracle_jackknife_suite(
         "mode": oracle.mode,
         "command": command,
         "code_version": version,
+        "platform": numerics_platform(),
         "settings": settings_of(oracle),
         "cases": n,
         "cpu_seconds_per_episode": float(np.mean(seconds)) if seconds else None,
