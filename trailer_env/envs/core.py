@@ -125,8 +125,10 @@ class BatchCore:
             k: np.full(n, np.nan) for k in ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e")
         }
         self.cls = np.zeros(n, dtype=np.int64)
-        self._zero_noise = np.zeros((n, 2))
-        self._all = np.arange(n)
+        #: the sensor noise the kernel reads: drawn in place before each step and reset (noisy
+        #: configurations), else zeros for good
+        self._noise_buf = np.zeros((n, 2))
+        self._noise_scale = np.array([cfg.articulation_noise, cfg.articulation_rate_noise])
         self.arrays = kernels.Arrays(
             lin=self.lin,
             nl=self.nl,
@@ -151,7 +153,7 @@ class BatchCore:
             speed0=np.zeros(n),
             hist=np.zeros((n, HISTORY, 4)),
             hist_len=np.zeros(n, dtype=np.int64),
-            noise=self._zero_noise,
+            noise=self._noise_buf,
             c=self._constants(),
             prev_t=np.asarray(cfg.preview_times, dtype=np.float64),
             at=obs_offsets(cfg),
@@ -258,8 +260,8 @@ class BatchCore:
             raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
         if self.v1:
             self._reset_v1(i, opts)
-            k = self.arrays._replace(noise=self._noise(np.array([i])))
-            self.arrays.prev_art[i] = kernels.observe(k, i, self.use_numba)
+            self._draw_noise(i)
+            self.arrays.prev_art[i] = kernels.observe(self.arrays, i, self.use_numba)
             return
         if "payload_cg" in opts:
             raise ValueError("option payload_cg needs draws='stratified'; v0 takes payload_front")
@@ -283,8 +285,8 @@ class BatchCore:
         for key, arr in self.episode_arrays.items():
             val = self.episode[i][key]
             arr[i] = np.nan if val is None else val
-        k = self.arrays._replace(noise=self._noise(np.array([i])))
-        self.arrays.prev_art[i] = kernels.observe(k, i, self.use_numba)
+        self._draw_noise(i)
+        self.arrays.prev_art[i] = kernels.observe(self.arrays, i, self.use_numba)
 
     def draw(self, rng: np.random.Generator) -> EpisodeDraw:
         """Every random quantity of an episode, in the order of :meth:`reset_one` (steps 1-8)."""
@@ -484,16 +486,24 @@ class BatchCore:
         return random_curvature(np.random.default_rng(seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax)
 
     # ------------------------------------------------------------------------------ helpers
-    def _noise(self, idx: np.ndarray) -> np.ndarray:
-        """Sensor noise (N, 2) for envs ``idx`` drawn from their generators (zeros if noise-free)."""
-        cfg = self.cfg
-        if not self._noisy:
-            return self._zero_noise  # read-only to the kernel
-        noise = np.zeros((self.n, 2))
-        for i in idx:
-            noise[i, 0] = cfg.articulation_noise * self.rngs[i].standard_normal()
-            noise[i, 1] = cfg.articulation_rate_noise * self.rngs[i].standard_normal()
-        return noise
+    def _draw_noise(self, i: int) -> None:
+        """Env ``i``'s sensor noise (articulation, articulation rate) of its next observation,
+        drawn from its generator into the kernel's noise array (nothing when noise-free)."""
+        if self._noisy:
+            self._noise_buf[i] = self._noise_scale * self.rngs[i].standard_normal(2)
+
+    def _draw_noise_all(self, skip: np.ndarray | None) -> None:
+        """:meth:`_draw_noise` of every env in env order; envs in ``skip`` draw nothing (zeros)."""
+        buf, scale, rngs = self._noise_buf, self._noise_scale, self.rngs
+        if skip is None:
+            for i in range(self.n):
+                buf[i] = scale * rngs[i].standard_normal(2)
+            return
+        for i in range(self.n):
+            if skip[i]:
+                buf[i] = 0.0
+            else:
+                buf[i] = scale * rngs[i].standard_normal(2)
 
     def true_state(self, idx: np.ndarray) -> dict[str, np.ndarray]:
         """Named true state of envs ``idx`` (road frame and bodies); fresh arrays."""
@@ -510,10 +520,8 @@ class BatchCore:
     # ------------------------------------------------------------------------------ step
     def _run(self, skip: np.ndarray | None = None) -> None:
         if self._noisy:
-            idx = self._all if skip is None else np.nonzero(~skip)[0]
-            self._kern(*self.arrays._replace(noise=self._noise(idx)))
-        else:
-            self._kern(*self._args)
+            self._draw_noise_all(skip)
+        self._kern(*self._args)
 
     def step(self, actions: np.ndarray, skip: np.ndarray | None = None):
         """Advance every env one control step (:func:`trailer_env.envs.kernels.step_row`).
