@@ -1,6 +1,7 @@
 """Golden values: the behaviour lock of the registered v0 ids.
 
-Stored digests (``tests/golden/v0.json``) of whole episodes of test seeds
+Stored digests (``tests/envs/golden/v0.<cpu level>.json``, one per floating-point platform,
+see :mod:`golden_store`) of whole episodes of test seeds
 20_000_000..20_000_004 on both v0 ids, under the LQR and under a fixed random action sequence,
 through the single env and the native vector env, and of the ``aggregate.json`` of a small
 ``trailer-env bench`` run.  Every refactor and speed-up must leave them green: v0 is published
@@ -11,9 +12,14 @@ Each digest is the SHA-256 of a canonical JSON text of the recorded values (floa
 shortest round-trip repr, so bit-exact).  Observations, rewards and flags are digested apart
 from the infos, so that a change of info conventions shows as exactly that.
 
-Regenerate (only in a commit that says why the values move)::
+Record this platform (only in a commit that says why)::
 
     python tests/envs/test_golden.py --write
+
+The AVX-512 record (``v0.x86_64-v4.json``) is the original one, from before records were kept
+per platform (an AVX2 machine cannot reproduce its linear-model bits: the matrix exponential's
+OpenBLAS kernels differ); ``v0.x86_64-v3.json`` was recorded from the same code on an AVX2
+machine, and agrees with it on the nonlinear id bit for bit.
 """
 
 from __future__ import annotations
@@ -30,10 +36,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from golden_store import check_episode, close, expected, records, write
 
 import trailer_env  # noqa: F401  (registers the ids)
 
-GOLDEN = Path(__file__).resolve().parent / "golden" / "v0.json"
 V0_IDS = ("trailer_env/TractorTrailer-v0", "trailer_env/TractorTrailerNonlinear-v0")
 SEEDS = tuple(20_000_000 + k for k in range(5))
 RANDOM_ACTION_SEED = 12345
@@ -128,8 +134,9 @@ def vector_run(env_id: str, policy: str) -> dict[str, Any]:
     }
 
 
-def bench_aggregate(env_id: str) -> str:
-    """Digest of ``aggregate.json`` of ``trailer-env bench`` (3 test seeds, every scenario)."""
+def bench_aggregate(env_id: str) -> dict[str, Any]:
+    """Digest of ``aggregate.json`` of ``trailer-env bench`` (3 test seeds, every scenario), and
+    each controller's mean return."""
     exe = Path(sys.executable).with_name("trailer-env")
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run(
@@ -138,7 +145,11 @@ def bench_aggregate(env_id: str) -> str:
             capture_output=True,
             text=True,
         )
-        return digest(json.loads(Path(tmp, "aggregate.json").read_text()))
+        agg = json.loads(Path(tmp, "aggregate.json").read_text())
+    returns = {
+        k: repr(v["return_mean"]) for k, v in agg.items() if isinstance(v, dict) and "return_mean" in v
+    }
+    return {"digest": digest(agg), "returns": returns}
 
 
 def compute() -> dict[str, Any]:
@@ -154,27 +165,60 @@ def compute() -> dict[str, Any]:
     return out
 
 
-def _stored() -> dict[str, Any]:
-    return json.loads(GOLDEN.read_text())
-
-
 @pytest.mark.parametrize("env_id", V0_IDS)
 @pytest.mark.parametrize("policy", ["lqr", "random"])
 def test_single_env_episodes_match_golden(env_id, policy):
-    want = _stored()[env_id][f"single/{policy}"]
+    values, exact = expected("v0")
+    want = values[env_id][f"single/{policy}"]
     for s in SEEDS:
-        assert single_episode(env_id, policy, s) == want[str(s)], f"{env_id} {policy} seed {s}"
+        check_episode(single_episode(env_id, policy, s), want[str(s)], exact, f"{env_id} {policy} seed {s}")
 
 
 @pytest.mark.parametrize("env_id", V0_IDS)
 @pytest.mark.parametrize("policy", ["lqr", "random"])
 def test_vector_env_matches_golden(env_id, policy):
-    assert vector_run(env_id, policy) == _stored()[env_id][f"vector/{policy}"]
+    values, exact = expected("v0")
+    got, want = vector_run(env_id, policy), values[env_id][f"vector/{policy}"]
+    if exact:
+        assert got == want
+    else:
+        assert close(got["return"], want["return"]), (got["return"], want["return"])
 
 
 @pytest.mark.parametrize("env_id", V0_IDS)
 def test_bench_aggregate_matches_golden(env_id):
-    assert bench_aggregate(env_id) == _stored()[env_id]["bench"]
+    values, exact = expected("v0")
+    got, want = bench_aggregate(env_id), values[env_id]["bench"]
+    if exact:  # the original record holds the digest alone
+        assert got["digest"] == (want if isinstance(want, str) else want["digest"])
+    else:
+        assert got["returns"].keys() == want["returns"].keys()
+        for name, r in want["returns"].items():
+            assert close(got["returns"][name], r), (name, got["returns"][name], r)
+
+
+@pytest.mark.parametrize("env_id", V0_IDS)
+def test_every_recorded_platform_agrees_within_the_tolerance(env_id):
+    """The records of other CPUs (the AVX-512 original among them) against this run: the same
+    lengths and ends, returns within ``RTOL`` (what a user on another machine gets)."""
+    recs = records("v0")
+    assert len(recs) >= 2
+    for policy in ("lqr", "random"):
+        got = {s: single_episode(env_id, policy, s) for s in SEEDS}
+        for key, values in recs.items():
+            for s in SEEDS:
+                check_episode(
+                    got[s], values[env_id][f"single/{policy}"][str(s)], False, f"{key} {policy} {s}"
+                )
+
+
+def test_an_unrecorded_platform_is_held_to_the_reference_record(monkeypatch):
+    import golden_store
+
+    monkeypatch.setattr(golden_store, "PLATFORM", "riscv64 numpy 9.9")
+    values, exact = golden_store.expected("v0")
+    ref = [v for k, v in records("v0").items() if k.startswith(golden_store.REFERENCE + " ")]
+    assert not exact and ref == [values]
 
 
 def test_digest_sees_the_last_bit():
@@ -188,6 +232,4 @@ def test_digest_sees_the_last_bit():
 if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         raise SystemExit("usage: python tests/envs/test_golden.py --write")
-    GOLDEN.parent.mkdir(exist_ok=True)
-    GOLDEN.write_text(json.dumps(compute(), indent=1, sort_keys=True) + "\n")
-    print(f"wrote {GOLDEN}")
+    print(f"wrote {write('v0', compute())}")

@@ -7,27 +7,26 @@ friction and braking class, the critical-speed search of rear loads and the bend
 The published v1 results (the benchmark, the stored oracle episodes, the shipped models'
 ``eval.json``) rest on these trajectories; every refactor and speed-up must leave them green.
 
-Regenerate (only in a commit that says why the values move)::
+Records are per floating-point platform (:mod:`golden_store`); record this one (only in a
+commit that says why)::
 
     python tests/envs/test_golden_v1.py --write
 """
 
 from __future__ import annotations
 
-import json
 import math
 import sys
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from golden_store import check_episode, close, expected, write
 from test_golden import SEEDS, VECTOR_STEPS, digest, random_actions
 
 import trailer_env
 
-GOLDEN = Path(__file__).resolve().parent / "golden" / "v1.json"
 V1_IDS = trailer_env.V1_IDS
 DRAW_SEEDS = 400
 
@@ -98,7 +97,10 @@ def draws(env_id: str) -> dict[str, Any]:
     d = {k: v for k, v in info["episode_draw"].items() if not k.startswith("_")}
     venv.close()
     classes = sorted(set(d["load_class"].tolist()) | set(d["mu_class"].tolist()))
-    return {"obs": digest(obs), "episode_draw": digest(d), "classes": classes}
+    sums = {
+        k: repr(float(np.sum(d[k]))) for k in ("speed", "mu", "trailer_mass", "trailer_I2", "sharpest_bend")
+    }
+    return {"obs": digest(obs), "episode_draw": digest(d), "classes": classes, "sums": sums}
 
 
 def compute() -> dict[str, Any]:
@@ -113,33 +115,40 @@ def compute() -> dict[str, Any]:
     return out
 
 
-def _stored() -> dict[str, Any]:
-    return json.loads(GOLDEN.read_text())
-
-
 @pytest.mark.parametrize("env_id", V1_IDS)
 @pytest.mark.parametrize("policy", ["esc", "random"])
 def test_single_env_episodes_match_golden(env_id, policy):
-    want = _stored()[env_id][f"single/{policy}"]
+    values, exact = expected("v1")
+    want = values[env_id][f"single/{policy}"]
     for s in SEEDS:
-        assert single_episode(env_id, policy, s) == want[str(s)], f"{env_id} {policy} seed {s}"
+        check_episode(single_episode(env_id, policy, s), want[str(s)], exact, f"{env_id} {policy} seed {s}")
 
 
 @pytest.mark.parametrize("env_id", V1_IDS)
 @pytest.mark.parametrize("policy", ["esc", "random"])
 def test_vector_env_matches_golden(env_id, policy):
-    assert vector_run(env_id, policy) == _stored()[env_id][f"vector/{policy}"]
+    values, exact = expected("v1")
+    got, want = vector_run(env_id, policy), values[env_id][f"vector/{policy}"]
+    if exact:
+        assert got == want
+    else:
+        assert close(got["return"], want["return"]), (got["return"], want["return"])
 
 
 @pytest.mark.parametrize("env_id", V1_IDS)
 def test_episode_draws_match_golden(env_id):
-    got = draws(env_id)
-    assert got == _stored()[env_id]["draws"]
+    values, exact = expected("v1")
+    got, want = draws(env_id), values[env_id]["draws"]
     assert {"empty", "light", "normal", "rear", "dry", "ice"} <= set(got["classes"])
+    if exact:
+        assert got == want
+    else:
+        assert got["classes"] == want["classes"]
+        for k, v in want["sums"].items():
+            assert close(got["sums"][k], v), (k, got["sums"][k], v)
 
 
 if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         raise SystemExit("usage: python tests/envs/test_golden_v1.py --write")
-    GOLDEN.write_text(json.dumps(compute(), indent=1, sort_keys=True) + "\n")
-    print(f"wrote {GOLDEN}")
+    print(f"wrote {write('v1', compute())}")
