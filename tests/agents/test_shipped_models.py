@@ -96,11 +96,14 @@ def test_shipped_v1_model_acts_on_every_channel(name, env_id):
 
 def test_shipped_v1_model_reproduces_its_eval_json():
     """The main v1 baseline's deterministic returns on three of its validation seeds are the
-    ones stored with it (bit for bit: same seeds, same model, same env code)."""
+    ones stored with it: same seeds, same model, same env code.  Bit for bit only on the
+    platform it was trained on (an AVX-512 machine: the reset's OpenBLAS solves round
+    differently on AVX2), so within 1e-6 relative (measured on AVX2: 2e-9)."""
     from agents.evaluation import evaluate
 
     stored = json.loads((SHIPPED_MODEL_DIR / "ppo_v1_nonlinear.eval.json").read_text())
     ppo = stored["controllers"]["ppo"]
     seeds = ppo["seeds"][:3]
     again = evaluate(load_controller("ppo", trailer_env.V1_IDS[1]), trailer_env.V1_IDS[1], seeds)
-    assert again["returns"] == ppo["returns"][:3]
+    assert again["returns"] == pytest.approx(ppo["returns"][:3], rel=1e-6, abs=0.0)
+    assert again["returns"] != pytest.approx([r + 1e-3 for r in ppo["returns"][:3]], rel=1e-6, abs=0.0)
