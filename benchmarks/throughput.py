@@ -1,22 +1,41 @@
 """Throughput and memory of the environments, against Gymnasium's classic-control baselines.
 
 Prints a table and writes JSON (``--out``).  Every figure is the median of ``--repeats``
-repetitions and is given as a ratio to a baseline measured in the same run:
+repetitions and, where a peer exists, is given as a ratio to it measured in the same run:
 
 * single-env ``env.step`` through ``gym.make`` of every registered id, with ``CartPole-v1`` and
-  ``Pendulum-v1`` (target: nonlinear id >= 0.8 x CartPole-v1);
-* the native batched vector env at N = 1, 64, 1024, 4096 (target: >= 1e6 env-steps/s for the
-  nonlinear id at N = 4096; the linear id, stepped by an exact matrix exponential, ~10x that);
-* the env's share of PPO training wall time in ``train.py``'s default configuration
-  (target <= 5 %), timed inside the SB3 adapter;
+  ``Pendulum-v1``;
+* the native batched vector env at N = 1, 64, 1024, 4096, with random actions (resets included)
+  and step only (settings that keep every episode alive in the timing window); the nonlinear
+  v0 id also with ``n_substeps=2``; the cost of one compiled right-hand side of the plant;
+* the integrator of the v1 nonlinear id (``dt``, ``n_substeps``, ``h = dt / n_substeps``; its
+  accuracy: the table of section 8 of ``docs/nonlinear.md``);
+* PPO in ``train.py``'s default configuration (``agents.training.Args()``) for ``--ppo-steps``
+  env steps: env-steps/s and the share of wall time in the env and in a base controller,
+  timed inside the SB3 adapter; and the training throughput of the shipped v1 model, from its
+  ``agents/models/ppo_v1_nonlinear.eval.json`` (a full run; a short run sees only the untrained
+  policy's short episodes, i.e. many resets);
+* CPU seconds (``time.process_time``) per episode of the oracle (``agents.oracle``, default
+  horizon 25 and 96 samples) on one core, on the first test seeds (20_000_000 + k);
 * peak memory (tracemalloc) of the batched env at N = 4096, and the import time of the package.
 
-Run: ``python benchmarks/throughput.py [--quick] [--out perf.json]``.
+It ends with the targets, all for ``trailer_env/TractorTrailerNonlinear-v1`` at its defaults
+(also stored as ``targets`` in the JSON, with the platform, the integrator and the date):
+
+1. single env ``step`` >= 0.8 x CartPole-v1;
+2. vector env, N = 4096, random actions >= 1e6 env-steps/s (on 2 cores);
+3. random actions >= 0.7 x step only at N = 4096 (resets compiled or batched);
+4. PPO with the ``train.py`` defaults >= 30k env-steps/s, env plus base controller <= 5 % of the
+   wall time;
+5. the oracle <= 3 s of CPU per episode on one core.
+
+Run: ``python benchmarks/throughput.py [--quick] [--ppo-steps N] [--oracle-episodes N] [--out perf.json]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import os
 import statistics
@@ -32,6 +51,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import trailer_env
 
 BASELINES = ("CartPole-v1", "Pendulum-v1")
+#: the id every target is stated for (at its defaults)
+TARGET_ID = trailer_env.V1_IDS[1]
+#: the shipped model of the main v1 run (``train.py`` defaults, seed 1) and its eval record
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+SHIPPED_MODEL = os.path.join(ROOT, "agents", "models", "ppo_v1_nonlinear")
 
 
 def single_env_rate(env_id: str, steps: int) -> float:
@@ -193,6 +217,8 @@ def ppo_env_share(steps: int) -> dict[str, float]:
     model.learn(steps)
     wall = time.perf_counter() - t0
     return {
+        "residual": args.residual,
+        "num_envs": args.num_envs,
         "steps": model.num_timesteps,
         "wall_s": wall,
         "env_s": spent[0],
@@ -201,6 +227,163 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         "base_controller_share": base_time[0] / wall,
         "env_steps_per_s": model.num_timesteps / wall,
     }
+
+
+def shipped_run(path: str = SHIPPED_MODEL) -> dict | None:
+    """Training throughput of the shipped model, from its metadata (``.json``, the run's
+    ``args.json``) or its ``.eval.json`` (``train_fps``: env steps of the run over the wall time
+    of ``model.learn``); None when neither holds it."""
+    meta, evals = {}, {}
+    for name, into in ((path + ".json", meta), (path + ".eval.json", evals)):
+        if os.path.exists(name):
+            with open(name) as fh:
+                into.update(json.load(fh))
+    for source, rec in (("metadata", meta), ("eval.json", evals)):
+        fps = rec.get("train_fps", rec.get("fps"))
+        steps = rec.get("num_timesteps")
+        if fps is None or steps is None:
+            continue
+        run_args = meta.get("args", {})
+        if run_args.get("resume"):  # train_fps covers the last resumed segment only
+            continue
+        from agents import training
+
+        defaults = training.Args()
+        keys = ("env_id", "num_envs", "n_steps", "batch_size", "n_epochs", "net_arch", "residual")
+        return {
+            "file": os.path.relpath(path + (".json" if source == "metadata" else ".eval.json"), ROOT),
+            "env_id": rec.get("env_id", run_args.get("env_id")),
+            "steps": int(steps),
+            "env_steps_per_s": float(fps),
+            "train_py_defaults": all(run_args.get(k) == getattr(defaults, k) for k in keys),
+        }
+    return None
+
+
+def integrator(env_id: str = TARGET_ID) -> dict[str, float]:
+    """The nonlinear plant's integration step of ``env_id`` at its defaults (RK4 sub-steps)."""
+    env = gym.make(env_id)
+    cfg = env.unwrapped.config
+    env.close()
+    return {"dt": cfg.dt, "n_substeps": cfg.n_substeps, "h": cfg.dt / cfg.n_substeps}
+
+
+def oracle_cpu_per_episode(episodes: int, env_id: str = TARGET_ID) -> dict:
+    """CPU seconds per episode of the oracle at its default settings on one core.
+
+    Built as :func:`agents.oracle._suite_part` builds it; numba's thread count is set to 1
+    (the batch kernel is parallel) while it runs.  The seeds are the first test seeds.  A few
+    planning calls before the timing compile the kernels."""
+    from agents.evaluation import run_episode
+    from agents.oracle import TEST_SEED_BASE, OracleController, _unwrapped
+
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - optional
+        numba = None
+    threads = numba.get_num_threads() if numba is not None else None
+    if numba is not None:
+        numba.set_num_threads(1)
+    try:
+        env = gym.make(env_id)
+        oracle = OracleController(_unwrapped(env).config)
+        seeds = [TEST_SEED_BASE + k for k in range(episodes)]
+        obs, _ = env.reset(seed=seeds[0])  # warm-up, not timed
+        oracle.bind(env)
+        for _ in range(3):
+            action, _ = oracle.predict(obs, deterministic=True)
+            obs, *_ = env.step(np.asarray(action, np.float32).reshape(env.action_space.shape))
+        cpu, lengths = [], []
+        for seed in seeds:
+            t0 = time.process_time()
+            rec = run_episode(env, oracle, seed)
+            cpu.append(time.process_time() - t0)
+            lengths.append(len(rec["actions"]))
+        env.close()
+    finally:
+        if numba is not None:
+            numba.set_num_threads(threads)
+    return {
+        "episodes": episodes,
+        "cpu_s_per_episode": statistics.mean(cpu),
+        "cpu_s": cpu,
+        "lengths": lengths,
+        "seeds": seeds,
+        "horizon": oracle.horizon,
+        "samples": oracle.samples,
+    }
+
+
+def target(name: str, measured: float, goal: float, unit: str, at_least: bool = True, **extra) -> dict:
+    """One target: measured value, target value (same unit), ratio measured / target, met."""
+    ratio = measured / goal
+    return {
+        "name": name,
+        "measured": measured,
+        "target": goal,
+        "unit": unit,
+        "ratio": ratio,
+        "met": bool(ratio >= 1.0 if at_least else ratio <= 1.0),
+        "direction": ">=" if at_least else "<=",
+        **extra,
+    }
+
+
+def targets(res: dict) -> list[dict]:
+    """The targets of :data:`TARGET_ID` from the results of this run (and the shipped run's log)."""
+    v1, cart = TARGET_ID, res["single"]["CartPole-v1"]
+    p = res["ppo"]
+    out = [
+        target(
+            "1 single env step (gym.make), 0.8 x CartPole-v1",
+            res["single"][v1],
+            0.8 * cart,
+            "steps/s",
+            peer=cart,
+        ),
+        target("2 vector env N=4096, random actions", res["vector"][v1][4096], 1e6, "env-steps/s"),
+        target(
+            "3 N=4096 random actions, 0.7 x step only",
+            res["vector"][v1][4096],
+            0.7 * res["vector_step_only"][v1][4096],
+            "env-steps/s",
+            peer=res["vector_step_only"][v1][4096],
+        ),
+        target(
+            f"4a PPO train.py defaults, this run ({p['steps']} steps)",
+            p["env_steps_per_s"],
+            30e3,
+            "env-steps/s",
+        ),
+    ]
+    if res.get("shipped_run") is not None:
+        s = res["shipped_run"]
+        out.append(
+            target(
+                f"4a PPO train.py defaults, shipped run ({s['steps']} steps, its log)",
+                s["env_steps_per_s"],
+                30e3,
+                "env-steps/s",
+                source=s["file"],
+            )
+        )
+    out += [
+        target(
+            "4b PPO env + base controller share of wall time",
+            100 * (p["env_share"] + p["base_controller_share"]),
+            5.0,
+            "%",
+            at_least=False,
+        ),
+        target(
+            f"5 oracle CPU per episode, one core ({res['oracle']['episodes']} ep.)",
+            res["oracle"]["cpu_s_per_episode"],
+            3.0,
+            "s",
+            at_least=False,
+        ),
+    ]
+    return out
 
 
 def import_time() -> float:
@@ -213,15 +396,45 @@ def import_time() -> float:
     return statistics.median(vals)
 
 
+def _fmt(x: float) -> str:
+    return f"{x:9.0f}" if abs(x) >= 100 else f"{x:9.2f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="fewer steps (a smoke run)")
     ap.add_argument("--out", default=None, help="write the results as JSON here")
+    ap.add_argument(
+        "--ppo-steps",
+        type=int,
+        default=None,
+        help="env steps of the PPO run (default 163840 = 10 rollouts of 64 x 256; 16384 with --quick)",
+    )
+    ap.add_argument(
+        "--oracle-episodes",
+        type=int,
+        default=None,
+        help="oracle episodes (full 300-step episodes at the default settings; default 3, 1 with --quick)",
+    )
     args = ap.parse_args(argv)
     steps = 2000 if args.quick else 20000
     rep = 1 if args.quick else args.repeats
-    res: dict = {"single": {}, "vector": {}, "vector_step_only": {}, "machine": {"cpus": os.cpu_count()}}
+    ppo_steps = args.ppo_steps if args.ppo_steps is not None else (16384 if args.quick else 163840)
+    oracle_episodes = args.oracle_episodes if args.oracle_episodes is not None else (1 if args.quick else 3)
+    from trailer_env._platform import numerics_platform
+
+    res: dict = {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "platform": numerics_platform(),
+        "machine": {"cpus": os.cpu_count()},
+        "quick": bool(args.quick),
+        "repeats": rep,
+        "integrator": integrator(),
+        "single": {},
+        "vector": {},
+        "vector_step_only": {},
+    }
     for eid in BASELINES + trailer_env.ENV_IDS:
         res["single"][eid] = statistics.median(single_env_rate(eid, steps) for _ in range(rep))
     cart = res["single"]["CartPole-v1"]
@@ -244,8 +457,11 @@ def main(argv: list[str] | None = None) -> int:
     }
     res["rhs_ns"] = statistics.median(rhs_cost_ns(200_000 if args.quick else 2_000_000) for _ in range(rep))
     res["peak_memory_mib_4096"] = {eid: vector_peak_memory(eid, 4096) for eid in trailer_env.ENV_IDS}
-    res["ppo"] = ppo_env_share(4096 if args.quick else 32768)
+    res["ppo"] = ppo_env_share(ppo_steps)
+    res["shipped_run"] = shipped_run()
+    res["oracle"] = oracle_cpu_per_episode(oracle_episodes)
     res["import_s"] = import_time()
+    res["targets"] = targets(res)
     print(f"{'single env (gym.make)':42s} {'steps/s':>12s} {'x CartPole':>10s}")
     for eid, v in res["single"].items():
         print(f"{eid:42s} {v:12.0f} {v / cart:10.2f}")
@@ -286,10 +502,36 @@ def main(argv: list[str] | None = None) -> int:
     )
     p = res["ppo"]
     print(
-        f"PPO default config: {p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
-        f"(+ LQR base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s"
+        f"PPO default config ({p['num_envs']} envs, residual {p['residual']}, {p['steps']} steps): "
+        f"{p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
+        f"(+ base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s"
+    )
+    if res["shipped_run"] is not None:
+        s = res["shipped_run"]
+        print(
+            f"shipped run: {s['env_steps_per_s']:.0f} env-steps/s over {s['steps']} steps "
+            f"({s['env_id']}, {'the' if s['train_py_defaults'] else 'not the'} train.py defaults; "
+            f"from {s['file']}, the machine and load of that run)"
+        )
+    o = res["oracle"]
+    print(
+        f"oracle (horizon {o['horizon']}, samples {o['samples']}) on one core: "
+        f"{o['cpu_s_per_episode']:.2f} CPU s per episode over {o['episodes']} episode(s) "
+        f"(seeds {o['seeds'][0]}..{o['seeds'][-1]}, lengths {', '.join(map(str, o['lengths']))})"
     )
     print(f"import trailer_env: {res['import_s']:.2f} s")
+    ig = res["integrator"]
+    print(
+        f"\nintegrator of {TARGET_ID}: RK4, dt = {ig['dt']:g} s, n_substeps = {ig['n_substeps']} "
+        f"(h = {ig['h']:g} s); accuracy per n_substeps: docs/nonlinear.md, section 8 (Integration)"
+    )
+    print(f"platform: {res['platform']}; {os.cpu_count()} cpus; {res['date']}")
+    print(f"\ntargets ({TARGET_ID.split('/')[-1]} at its defaults)")
+    for t in res["targets"]:
+        print(
+            f"  {t['name']:64s} {_fmt(t['measured'])} {t['unit']:11s} target {t['direction']} "
+            f"{_fmt(t['target'])}  ratio {t['ratio']:5.2f}  {'met' if t['met'] else 'missed'}"
+        )
     if args.out:
         tmp = args.out + ".tmp"
         with open(tmp, "w") as fh:
