@@ -397,6 +397,35 @@ def test_bad_actions_raise(env_id, action, match):
         env.step(np.asarray(action, dtype=np.float32))
 
 
+@pytest.mark.parametrize(
+    "action,match",
+    [
+        (np.array([0.0, 0.0, np.nan, 0.0], np.float32), "NaN or inf"),
+        (np.array([0.0, 0.0, 0.0, np.inf]), "NaN or inf"),
+        (np.array([0.0, 1.5, 0.0, 0.0], np.float32), "outside the allowed range"),
+        (np.array(["0", "a", "0", "0"]), "not an array of numbers"),
+        (np.zeros(3, np.float32), "shape"),
+        ([0.0, 0.0, 2.0, 0.0], "outside the allowed range"),
+    ],
+)
+def test_bad_v1_actions_raise(action, match):
+    env = gym.make(trailer_env.V1_IDS[1]).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+
+
+def test_v1_action_types_give_the_same_step():
+    """The fast path of a float32 array, a float64 array and a list take the same action."""
+    out = []
+    a32 = np.array([0.3, -0.2, 0.1, 0.0], np.float32)
+    for a in (a32, a32.astype(float), a32.tolist()):
+        env = gym.make(trailer_env.V1_IDS[1]).unwrapped
+        env.reset(seed=3)
+        out.append(env.step(a)[0])
+    assert np.array_equal(out[0], out[1]) and np.array_equal(out[0], out[2])
+
+
 def test_bad_vector_actions_raise():
     venv = gym.make_vec(LINEAR_ID, num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="reset"):

@@ -129,6 +129,7 @@ class BatchCore:
         #: configurations), else zeros for good
         self._noise_buf = np.zeros((n, 2))
         self._noise_scale = np.array([cfg.articulation_noise, cfg.articulation_rate_noise])
+        self._noise_rows = list(self._noise_buf)  #: row views, drawn into in place
         self.arrays = kernels.Arrays(
             lin=self.lin,
             nl=self.nl,
@@ -490,20 +491,23 @@ class BatchCore:
         """Env ``i``'s sensor noise (articulation, articulation rate) of its next observation,
         drawn from its generator into the kernel's noise array (nothing when noise-free)."""
         if self._noisy:
-            self._noise_buf[i] = self._noise_scale * self.rngs[i].standard_normal(2)
+            row = self._noise_rows[i]
+            self.rngs[i].standard_normal(out=row)
+            row *= self._noise_scale
 
     def _draw_noise_all(self, skip: np.ndarray | None) -> None:
         """:meth:`_draw_noise` of every env in env order; envs in ``skip`` draw nothing (zeros)."""
-        buf, scale, rngs = self._noise_buf, self._noise_scale, self.rngs
+        rows = self._noise_rows
         if skip is None:
-            for i in range(self.n):
-                buf[i] = scale * rngs[i].standard_normal(2)
-            return
-        for i in range(self.n):
-            if skip[i]:
-                buf[i] = 0.0
-            else:
-                buf[i] = scale * rngs[i].standard_normal(2)
+            for rng, row in zip(self.rngs, rows, strict=True):
+                rng.standard_normal(out=row)
+        else:
+            for i, (rng, row) in enumerate(zip(self.rngs, rows, strict=True)):
+                if skip[i]:
+                    row[:] = 0.0
+                else:
+                    rng.standard_normal(out=row)
+        self._noise_buf *= self._noise_scale
 
     def true_state(self, idx: np.ndarray) -> dict[str, np.ndarray]:
         """Named true state of envs ``idx`` (road frame and bodies); fresh arrays."""
@@ -581,7 +585,7 @@ class BatchCore:
         st = {name: (z[col] if col >= 0 else speed) for name, col in self._state_cols}
         info: dict[str, Any] = {
             "state": st,
-            "episode_draw": _fresh(self.episode[i]) if self.v1 else dict(self.episode[i]),
+            "episode_draw": _fresh(self.episode[i]),
             "t": float(self.t[i]) * self.cfg.dt,
         }
         if stepped:
@@ -664,4 +668,8 @@ def steady_articulation_coefficient(p: VehicleParams, l_eff: float, speed: float
 
 def _fresh(d: dict[str, Any]) -> dict[str, Any]:
     """A copy of a draw record with its nested dicts copied too (infos never share objects)."""
-    return {k: (dict(v) if isinstance(v, dict) else v) for k, v in d.items()}
+    out = dict(d)
+    for k, v in out.items():
+        if type(v) is dict:
+            out[k] = dict(v)
+    return out

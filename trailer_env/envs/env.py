@@ -32,13 +32,16 @@ def _make_config(config: TrailerEnvConfig | None, kwargs: dict[str, Any]) -> Tra
     return config if config is not None else TrailerEnvConfig.from_kwargs(**kwargs)
 
 
-def _single_action(action: Any, n_act: int = 1) -> float | np.ndarray:
+_LO, _HI = -1.0 - 1e-6, 1.0 + 1e-6  #: the action range, with float32 rounding allowed
+
+
+def _single_action(action: Any, n_act: int = 1) -> float | list[float] | np.ndarray:
     """The single env's action (a float for one channel), validated like :func:`_check_action`."""
+    if type(action) is np.ndarray and action.shape == (n_act,) and action.dtype.kind == "f":  # fast path
+        vals = action.tolist()
+        if all(_LO <= v <= _HI for v in vals):  # False for NaN: the checked path says what is wrong
+            return vals[0] if n_act == 1 else vals
     if n_act == 1:
-        if type(action) is np.ndarray and action.shape == (1,):  # fast path
-            v = float(action[0])
-            if math.isfinite(v) and -1.0 - 1e-6 <= v <= 1.0 + 1e-6:
-                return v
         return float(_check_action(action, (1,))[0])
     return _check_action(action, (n_act,))
 
@@ -52,9 +55,10 @@ def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
         ) from None
     if a.shape != shape:
         raise ValueError(f"action has shape {a.shape}; expected {shape} (normalised channels in [-1, 1])")
-    if not np.all(np.isfinite(a)):
+    lo, hi = float(a.min()), float(a.max())  # NaN propagates into both
+    if not (math.isfinite(lo) and math.isfinite(hi)):
         raise ValueError(f"action {a.tolist()} contains NaN or inf; allowed range is [-1, 1]")
-    if np.any(np.abs(a) > 1.0 + 1e-6):
+    if lo < _LO or hi > _HI:
         raise ValueError(f"action {a.tolist()} is outside the allowed range [-1, 1]")
     return a
 
@@ -256,8 +260,12 @@ class TractorTrailerVectorEnv(VectorEnv):
     def _reset_sub(self, i: int, options: dict[str, Any] | None) -> None:
         """Reset sub-env ``i`` and record its draw in the ``episode_draw`` arrays."""
         self.core.reset_one(i, options)
+        draws = self._draws
         for key, val in self.core.episode[i].items():
-            arr = self._draws.get(key)
+            arr = draws.get(key)
+            if type(val) is float and arr is not None and arr.dtype != object:  # the common case
+                arr[i] = val
+                continue
             numeric = isinstance(val, (int, float)) and not isinstance(val, bool)
             if arr is None:
                 arr = (
