@@ -226,6 +226,8 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         "base_controller_s": base_time[0],
         "base_controller_share": base_time[0] / wall,
         "env_steps_per_s": model.num_timesteps / wall,
+        # the learner's own cap: the rate with an env (and base controller) that cost nothing
+        "learner_cap_env_steps_per_s": model.num_timesteps / max(wall - spent[0] - base_time[0], 1e-9),
     }
 
 
@@ -504,7 +506,8 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"PPO default config ({p['num_envs']} envs, residual {p['residual']}, {p['steps']} steps): "
         f"{p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
-        f"(+ base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s"
+        f"(+ base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s; "
+        f"with an env that cost nothing: {p['learner_cap_env_steps_per_s']:.0f} env-steps/s (learner's cap)"
     )
     if res["shipped_run"] is not None:
         s = res["shipped_run"]
