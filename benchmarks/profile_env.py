@@ -1,0 +1,154 @@
+"""Where the v1 env's time goes: the profile behind the missed speed targets.
+
+Times the parts of the native vector env of ``TractorTrailerNonlinear-v1`` directly (wall
+clock around each part, no profiler overhead), in one process:
+
+* one ``step`` call at N = 64 (the PPO baseline's batch) and N = 4096, with random actions and
+  with the neutral action, split into the compiled kernel, the sensor-noise draws, the infos
+  and the resets of the episodes that ended (the rest: action checks and bookkeeping);
+* one reset, split into its stages: the critical-speed search of rear loads (a 320-point
+  eigenvalue scan, then Brent's method), the steady-turn solves (the bend feasibility check and
+  the steady articulation coefficient), the random road, the loaded vehicle, the plant vector,
+  the first observation, and the rest (draws, records);
+* the single env's ``step`` through ``gym.make`` against CartPole-v1's, in the same run.
+
+Run: ``python benchmarks/profile_env.py [--steps N] [--out profile.json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections import defaultdict
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import trailer_env
+from trailer_env.envs import core as core_mod
+from trailer_env.envs import episode as episode_mod
+from trailer_env.envs import kernels
+from trailer_env.physics import steady
+from trailer_env.physics import truck as trk
+
+V1 = trailer_env.V1_IDS[1]
+SPENT: dict[str, float] = defaultdict(float)
+CALLS: dict[str, int] = defaultdict(int)
+
+
+def _timed(name: str, fn: Any) -> Any:
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            SPENT[name] += time.perf_counter() - t
+            CALLS[name] += 1
+
+    return wrapper
+
+
+def _instrument() -> None:
+    """Wrap every timed part (the env's modules look them up as attributes at call time)."""
+    episode_mod.critical_speed = _timed(
+        "reset: critical-speed search (rear loads)", episode_mod.critical_speed
+    )
+    steady.steady_turn = _timed("reset: steady-turn solves", steady.steady_turn)
+    episode_mod.random_curvature = _timed("reset: random road", episode_mod.random_curvature)
+    trk.loaded_vehicle = _timed("reset: loaded vehicle", trk.loaded_vehicle)
+    core_mod.plant_vector = _timed("reset: plant vector", core_mod.plant_vector)
+    kernels.observe = _timed("reset: first observation", kernels.observe)
+    core_mod.BatchCore.reset_one = _timed("reset (all)", core_mod.BatchCore.reset_one)
+    core_mod.BatchCore._draw_noise_all = _timed("step: sensor noise", core_mod.BatchCore._draw_noise_all)
+    env_mod = sys.modules["trailer_env.envs.env"]
+    env_mod.TractorTrailerVectorEnv._infos = _timed("step: infos", env_mod.TractorTrailerVectorEnv._infos)
+
+
+def vector_profile(n: int, policy: str, steps: int) -> dict[str, Any]:
+    """Per ``step`` call of the vector env at ``n``: milliseconds of each part."""
+    venv = gym.make_vec(V1, num_envs=n, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    shape = venv.action_space.shape
+    kern = venv.core._kern
+
+    def timed_kernel(*a: Any) -> None:
+        t = time.perf_counter()
+        kern(*a)
+        SPENT["step: compiled kernel"] += time.perf_counter() - t
+
+    venv.core._kern = timed_kernel
+    draw = (lambda: rng.uniform(-1, 1, shape)) if policy == "random" else (lambda: np.zeros(shape))
+    acts = [draw().astype(np.float32) for _ in range(8)]
+    for k in range(5):
+        venv.step(acts[k % 8])
+    SPENT.clear()
+    CALLS.clear()
+    ends = 0
+    t0 = time.perf_counter()
+    for k in range(steps):
+        _, _, term, trunc, _ = venv.step(acts[k % 8])
+        ends += int(np.count_nonzero(term | trunc))
+    wall = time.perf_counter() - t0
+    parts = {k: 1e3 * v / steps for k, v in SPENT.items()}
+    named = sum(v for k, v in parts.items() if k.startswith("step:")) + parts.get("reset (all)", 0.0)
+    resets = CALLS.get("reset (all)", 0)
+    per_reset = {k: 1e3 * v / max(resets, 1) for k, v in SPENT.items() if k.startswith("reset")}
+    return {
+        "num_envs": n,
+        "policy": policy,
+        "step_ms": 1e3 * wall / steps,
+        "env_steps_per_s": n * steps / wall,
+        "episodes_ended_per_step": ends / steps,
+        "parts_ms_per_step": {**parts, "step: rest (checks, bookkeeping)": 1e3 * wall / steps - named},
+        "resets": resets,
+        "reset_ms": per_reset,
+    }
+
+
+def single_vs_cartpole(steps: int) -> dict[str, float]:
+    sys.path.insert(0, os.path.dirname(__file__))
+    from throughput import single_env_rate
+
+    return {"CartPole-v1": single_env_rate("CartPole-v1", steps), V1: single_env_rate(V1, steps)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=200, help="step calls per vector configuration")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    single = single_vs_cartpole(20000)
+    _instrument()
+    runs = [vector_profile(n, pol, args.steps if n <= 64 else max(20, args.steps // 8))
+            for n in (64, 4096) for pol in ("random", "neutral")]  # fmt: skip
+    print(f"single env step: {single[V1]:.0f} steps/s, CartPole-v1 {single['CartPole-v1']:.0f} "
+          f"({single[V1] / single['CartPole-v1']:.2f} x)")  # fmt: skip
+    for r in runs:
+        print(f"\nvector env N={r['num_envs']}, {r['policy']} actions: {r['step_ms']:.2f} ms per step call, "
+              f"{r['env_steps_per_s']:.0f} env-steps/s, "
+              f"{r['episodes_ended_per_step']:.1f} episodes end per step")  # fmt: skip
+        for k, v in sorted(r["parts_ms_per_step"].items(), key=lambda kv: -kv[1]):
+            if k.startswith("step") or k == "reset (all)":
+                print(f"  {k:42s} {v:8.3f} ms  {100 * v / r['step_ms']:5.1f} %")
+        if r["resets"]:
+            total = r["reset_ms"]["reset (all)"]
+            print(f"  one reset: {total:.3f} ms ({r['resets']} resets)")
+            for k, v in sorted(r["reset_ms"].items(), key=lambda kv: -kv[1]):
+                if k != "reset (all)":
+                    print(f"    {k[7:]:40s} {v:8.3f} ms  {100 * v / total:5.1f} %")
+    if args.out:
+        tmp = args.out + ".tmp"
+        with open(tmp, "w") as fh:
+            json.dump({"single": single, "vector": runs}, fh, indent=2)
+        os.replace(tmp, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
