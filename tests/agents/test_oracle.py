@@ -141,12 +141,15 @@ def test_interrupted_suite_resumes_from_its_partial_file(tmp_path, capsys):
 def _current_stored(name):
     """A stored results file (asserted current: its code version is the code's) and the
     OracleController settings it was made with.  Its episodes are reproduced bit for bit on
-    the platform it was computed on only (:func:`_same_or_close`)."""
+    the platform it was computed on only (:func:`_same_or_close`); there its code version is
+    asserted to be the code's (elsewhere it cannot be: the behaviour digest sees the bits)."""
     stored = json.loads((STORED / name).read_text())
     s = stored["settings"]
     cfg = gym.make(stored["env_id"]).unwrapped.config
     base = OracleController(cfg, horizon=1, samples=1).base
-    assert stored["code_version"] == code_version(cfg, base), f"stale: regenerate with {stored['command']}"
+    if stored.get("platform") == numerics_platform():  # the code version sees the platform's bits
+        stale = f"stale: regenerate with {stored['command']}"
+        assert stored["code_version"] == code_version(cfg, base), stale
     settings = {"horizon": s["horizon"], "samples": s["samples"], "noise_std": tuple(s["noise_std"]),
                 "beta": s["beta"], "seed": s["seed"], "warm_start": s["warm_start"]}  # fmt: skip
     return stored, settings
