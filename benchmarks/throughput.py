@@ -402,6 +402,105 @@ def _fmt(x: float) -> str:
     return f"{x:9.0f}" if abs(x) >= 100 else f"{x:9.2f}"
 
 
+def _k(x: float) -> str:
+    """A rate in thousands or millions (``72.5k``, ``1.02M``)."""
+    return f"{x / 1e6:.2f}M" if x >= 1e6 else (f"{x / 1e3:.1f}k" if x >= 1e3 else f"{x:.0f}")
+
+
+def _at(d: dict, n: int) -> float:
+    """``d[n]`` of a measurement dict, read back from JSON (string keys) or not."""
+    return d[n] if n in d else d[str(n)]
+
+
+def speed_table(res: dict) -> str:
+    """The README's speed table (markdown), from a run's results (``--out`` JSON)."""
+    v1, v1l = trailer_env.V1_IDS[1], trailer_env.V1_IDS[0]
+    v0, v0l = trailer_env.V0_IDS[1], trailer_env.V0_IDS[0]
+    single, cart = res["single"], res["single"]["CartPole-v1"]
+    vec, so = res["vector"], res["vector_step_only"]
+    ns = (1, 64, 1024, 4096)
+    p, o, integ = res["ppo"], res["oracle"], res["integrator"]
+    ceiling = res["machine"]["cpus"] / (21 * res["rhs_ns"] * 1e-9)
+    r4, s4, n2 = _at(vec[v1], 4096), _at(so[v1], 4096), res["v1_step_only_nsub2_4096"]
+    cap = p.get("learner_cap_env_steps_per_s")
+    ppo_ratio = f"{p['env_steps_per_s'] / 30e3:.2f} of the 30k target; env {100 * p['env_share']:.1f} %"
+    ppo_ratio += " of wall time (target 5 %)" + (f"; with an env that cost nothing {_k(cap)}" if cap else "")
+    rows = [
+        (
+            "single env `step` through `gym.make`, v1 nonlinear / linear",
+            f"{_k(single[v1])} / {_k(single[v1l])} steps/s",
+            f"{single[v1] / cart:.2f} / {single[v1l] / cart:.2f} x CartPole-v1 ({_k(cart)} in the same run); "
+            "target 0.8 x",
+        ),
+        (
+            "single env, v0 nonlinear / linear",
+            f"{_k(single[v0])} / {_k(single[v0l])} steps/s",
+            f"{single[v0] / cart:.2f} / {single[v0l] / cart:.2f} x CartPole-v1",
+        ),
+        (
+            "vector env, v1 nonlinear, N = 1 / 64 / 1024 / 4096, random actions (resets included)",
+            " / ".join(_k(_at(vec[v1], n)) for n in ns) + " env-steps/s",
+            f"{r4 / 1e6:.2f} of the 1M target at N = 4096",
+        ),
+        (
+            "same, step only (no episode ends in the window)",
+            " / ".join(_k(_at(so[v1], n)) for n in ns) + " env-steps/s",
+            f"random / step only at N = 4096: {r4 / s4:.2f} (target 0.7)",
+        ),
+        (
+            "v1 nonlinear step only, N = 4096, `n_substeps=2` (h = 0.05 s)",
+            f"{_k(n2)} env-steps/s",
+            f"{n2 / s4:.2f} x the default h = {integ['h']:g} s",
+        ),
+        (
+            "vector env, v0 nonlinear / linear, N = 4096, random actions",
+            f"{_k(_at(vec[v0], 4096))} / {_k(_at(vec[v0l], 4096))} env-steps/s",
+            f"step only {_k(_at(so[v0], 4096))} / {_k(_at(so[v0l], 4096))}",
+        ),
+        (
+            "one compiled right-hand side of the nonlinear plant (v0)",
+            f"{res['rhs_ns']:.0f} ns",
+            f"21 per step: physics alone caps {res['machine']['cpus']} cores at {_k(ceiling)} env-steps/s",
+        ),
+        (
+            f"PPO, `train.py` defaults ({p['num_envs']} envs, plain PPO), this run ({p['steps']} steps)",
+            f"{_k(p['env_steps_per_s'])} env-steps/s",
+            ppo_ratio,
+        ),
+    ]
+    if res.get("shipped_run"):
+        sr = res["shipped_run"]
+        rows.append(
+            (
+                "PPO, the shipped main v1 run (its `eval.json`)",
+                f"{_k(sr['env_steps_per_s'])} env-steps/s over {sr['steps'] / 1e6:.1f}M steps",
+                f"{sr['env_steps_per_s'] / 30e3:.2f} of the 30k target (a second run beside it)",
+            )
+        )
+    rows += [
+        (
+            f"oracle (horizon {o['horizon']}, {o['samples']} samples), one core",
+            f"{o['cpu_s_per_episode']:.2f} CPU s per episode ({o['episodes']} episodes)",
+            "target 3 s",
+        ),
+        (
+            "peak memory of the v1 nonlinear vector env at N = 4096",
+            f"{res['peak_memory_mib_4096'][v1]:.1f} MiB",
+            "",
+        ),
+        ("`import trailer_env`", f"{res['import_s']:.2f} s", ""),
+    ]
+    lines = ["| figure | measured | ratio / target |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    lines.append("")
+    lines.append(
+        f"Integrator of v1: RK4, dt = {integ['dt']:g} s, n_substeps = {integ['n_substeps']} "
+        f"(h = {integ['h']:g} s). Platform: {res['platform']}, {res['machine']['cpus']} cores, "
+        f"{res['date'][:10]}, median of {res['repeats']}."
+    )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -419,7 +518,14 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="oracle episodes (full 300-step episodes at the default settings; default 3, 1 with --quick)",
     )
+    ap.add_argument(
+        "--table", metavar="JSON", default=None, help="print the README table of a stored run and exit"
+    )
     args = ap.parse_args(argv)
+    if args.table:
+        with open(args.table) as fh:
+            print(speed_table(json.load(fh)))
+        return 0
     steps = 2000 if args.quick else 20000
     rep = 1 if args.quick else args.repeats
     ppo_steps = args.ppo_steps if args.ppo_steps is not None else (16384 if args.quick else 163840)
@@ -457,6 +563,10 @@ def main(argv: list[str] | None = None) -> int:
     res["vector_step_only_nsub2"] = {
         4096: statistics.median(vector_step_rate(nl, 4096, steps * 20, n_substeps=2) for _ in range(rep))
     }
+    v1 = trailer_env.V1_IDS[1]
+    res["v1_step_only_nsub2_4096"] = statistics.median(
+        vector_step_rate(v1, 4096, steps * 20, n_substeps=2) for _ in range(rep)
+    )
     res["rhs_ns"] = statistics.median(rhs_cost_ns(200_000 if args.quick else 2_000_000) for _ in range(rep))
     res["peak_memory_mib_4096"] = {eid: vector_peak_memory(eid, 4096) for eid in trailer_env.ENV_IDS}
     res["ppo"] = ppo_env_share(ppo_steps)
@@ -535,6 +645,7 @@ def main(argv: list[str] | None = None) -> int:
             f"  {t['name']:64s} {_fmt(t['measured'])} {t['unit']:11s} target {t['direction']} "
             f"{_fmt(t['target'])}  ratio {t['ratio']:5.2f}  {'met' if t['met'] else 'missed'}"
         )
+    print("\n" + speed_table(res))
     if args.out:
         tmp = args.out + ".tmp"
         with open(tmp, "w") as fh:
