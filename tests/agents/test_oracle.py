@@ -188,9 +188,10 @@ def test_stored_jackknife_suite_records_are_reproduced(name):
 
 
 def _same_or_close(stored, got, want):
-    """Bit for bit on the stored file's platform.  Elsewhere the sampling MPC amplifies the
-    last-bit differences of the platform (measured between an AVX-512 and an AVX2 machine: up
-    to 0.3 % of an episode's return), so: the same ends, returns within 2 %."""
+    """Bit for bit on the stored file's platform.  Elsewhere the sampling MPC can amplify the
+    platform's last-bit differences (between an AVX-512 and an AVX2 machine, 1000 test seeds:
+    the same ends everywhere, 926 returns within 1e-12, 11 apart by more than 2 %; the seeds
+    and cases replayed here agree within 1e-12), so: the same ends, returns within 2 %."""
     if stored.get("platform") == numerics_platform():
         assert got == want
         return
