@@ -337,10 +337,10 @@ def targets(res: dict) -> list[dict]:
     p = res["ppo"]
     out = [
         target(
-            "1 single env step (gym.make), 0.8 x CartPole-v1",
-            res["single"][v1],
-            0.8 * cart,
-            "steps/s",
+            "1 single env step (gym.make), 0.8 x CartPole-v1 (interleaved pairs)",
+            res["single_pairs"]["ratio"],
+            0.8,
+            "x CartPole-v1",
             peer=cart,
         ),
         target("2 vector env N=4096, random actions", res["vector"][v1][4096], 1e6, "env-steps/s"),
@@ -422,6 +422,7 @@ def speed_table(res: dict) -> str:
     p, o, integ = res["ppo"], res["oracle"], res["integrator"]
     ceiling = res["machine"]["cpus"] / (21 * res["rhs_ns"] * 1e-9)
     r4, s4, n2 = _at(vec[v1], 4096), _at(so[v1], 4096), res["v1_step_only_nsub2_4096"]
+    pr = res["single_pairs"]
     cap = p.get("learner_cap_env_steps_per_s")
     ppo_ratio = f"{p['env_steps_per_s'] / 30e3:.2f} of the 30k target; env {100 * p['env_share']:.1f} %"
     ppo_ratio += " of wall time (target 5 %)" + (f"; with an env that cost nothing {_k(cap)}" if cap else "")
@@ -430,7 +431,7 @@ def speed_table(res: dict) -> str:
             "single env `step` through `gym.make`, v1 nonlinear / linear",
             f"{_k(single[v1])} / {_k(single[v1l])} steps/s",
             f"{single[v1] / cart:.2f} / {single[v1l] / cart:.2f} x CartPole-v1 ({_k(cart)} in the same run); "
-            "target 0.8 x",
+            f"back to back: {pr['ratio']:.2f} x (median of {len(pr['pairs'])} pairs); target 0.8 x",
         ),
         (
             "single env, v0 nonlinear / linear",
@@ -546,6 +547,9 @@ def main(argv: list[str] | None = None) -> int:
     for eid in BASELINES + trailer_env.ENV_IDS:
         res["single"][eid] = statistics.median(single_env_rate(eid, steps) for _ in range(rep))
     cart = res["single"]["CartPole-v1"]
+    # the target ratio from back-to-back pairs: the machine's speed drifts between the blocks above
+    pairs = [(single_env_rate("CartPole-v1", steps), single_env_rate(TARGET_ID, steps)) for _ in range(rep)]
+    res["single_pairs"] = {"pairs": pairs, "ratio": statistics.median(v / c for c, v in pairs)}
     vector_ids = (*trailer_env.V0_IDS, trailer_env.V1_IDS[1])
     for eid in vector_ids:
         res["vector"][eid] = {}
@@ -592,7 +596,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"v1 nonlinear N=4096: random actions {res['vector'][v1][4096]:.0f}, step only {so[v1][4096]:.0f} "
         f"env-steps/s (random / step only {res['vector'][v1][4096] / so[v1][4096]:.2f}; target 0.7); "
-        f"single env {res['single'][v1] / cart:.2f} x CartPole-v1 (target 0.8)"
+        f"single env {res['single_pairs']['ratio']:.2f} x CartPole-v1 back to back (target 0.8)"
     )
     print(
         f"step only, linear / nonlinear at N=4096: {so[lin][4096] / so[nl][4096]:.1f}x; "

@@ -18,3 +18,22 @@ def test_readme_python_examples_run(capsys):
     for code in blocks:
         exec(compile(code, str(README), "exec"), {"__name__": "readme"})
     assert capsys.readouterr().out.strip()
+
+
+def test_readme_speed_table_is_the_stored_run():
+    """The README's speed table is ``python benchmarks/throughput.py --table docs/perf.json``."""
+    import json
+    import sys
+
+    root = README.parent
+    sys.path.insert(0, str(root / "benchmarks"))
+    try:
+        from throughput import speed_table
+    finally:
+        sys.path.pop(0)
+    text = README.read_text()
+    start = "<!-- speed table: python benchmarks/throughput.py --table docs/perf.json -->"
+    end = "<!-- end -->"
+    assert start in text, "the README's speed table has its marker"
+    block = text.split(start, 1)[1].split(end, 1)[0]
+    assert block.strip() == speed_table(json.loads((root / "docs" / "perf.json").read_text()))
