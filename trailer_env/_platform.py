@@ -22,7 +22,9 @@ def numerics_platform() -> str:
     machine = platform.machine().lower() or "unknown"
     level = ""
     try:
-        from numpy._core._multiarray_umath import __cpu_features__ as feats
+        from numpy._core._multiarray_umath import (  # type: ignore[import-not-found]
+            __cpu_features__ as feats,
+        )
     except ImportError:  # pragma: no cover - numpy < 2
         feats = {}
     if machine in ("x86_64", "amd64"):

@@ -545,7 +545,7 @@ class BatchCore:
             self.cls[i] = self._end_class(int(i), int(reason[i]))
         return self.last_obs, res[:, R.REWARD], terminated
 
-    def step_one(self, action: float | np.ndarray) -> tuple[float, bool]:
+    def step_one(self, action: float | list[float] | np.ndarray) -> tuple[float, bool]:
         """:meth:`step` for a batch of one (the single env): ``(reward, terminated)``."""
         self._act[0] = action
         self._run()

@@ -75,6 +75,6 @@ def battery_digest(cfg: TrailerEnvConfig, max_steps: int = 300, rows: int = ROWS
         h.update(core.cls.tobytes())
         for name in _STEP_ARRAYS:
             h.update(np.ascontiguousarray(getattr(arrays, name)).tobytes())
-        for i in np.nonzero(terminated | (core.t >= max_steps))[0]:
-            reset(int(i))
+        for ended in np.nonzero(terminated | (core.t >= max_steps))[0]:
+            reset(int(ended))
     return h.hexdigest()[:16]
