@@ -193,7 +193,9 @@ def _same_or_close(stored, got, want):
     the same ends everywhere, 926 returns within 1e-12, 11 apart by more than 2 %; the seeds
     and cases replayed here agree within 1e-12), so: the same ends, returns within 2 %."""
     if stored.get("platform") == numerics_platform():
-        assert got == want
+        # every key of the replay, bit for bit (a stored test-seed record also holds the base run)
+        assert all(g.keys() <= w.keys() for g, w in zip(got, want, strict=True))
+        assert got == [{k: w[k] for k in g} for g, w in zip(got, want, strict=True)]
         return
     assert [e["termination"] for e in got] == [e["termination"] for e in want]
     assert [e["return"] for e in got] == pytest.approx([e["return"] for e in want], rel=0.02)
