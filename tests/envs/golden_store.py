@@ -67,3 +67,11 @@ def check_episode(got: dict[str, Any], want: dict[str, Any], exact: bool, what: 
         return
     assert (got["length"], got.get("end")) == (want["length"], want.get("end")), what
     assert close(got["return"], want["return"]), f"{what}: return {got['return']} vs {want['return']}"
+
+
+def check_run(got: dict[str, Any], want: dict[str, Any], exact: bool) -> None:
+    """A vector-env run record (``return``, digests) against its golden one."""
+    if exact:
+        assert got == want
+    else:
+        assert close(got["return"], want["return"]), (got["return"], want["return"])

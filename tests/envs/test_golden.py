@@ -36,7 +36,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
-from golden_store import check_episode, close, expected, records, write
+from golden_store import check_episode, check_run, close, expected, records, write
 
 import trailer_env  # noqa: F401  (registers the ids)
 
@@ -75,17 +75,25 @@ def random_actions(n: int, shape: tuple[int, ...]) -> np.ndarray:
     return np.random.default_rng(RANDOM_ACTION_SEED).uniform(-1, 1, (n, *shape)).astype(np.float32)
 
 
-def _lqr(env_id: str) -> Any:
-    from agents.lqr import LQRController
+def _controller(env_id: str, policy: str) -> Any:
+    """The controller of ``policy`` (``lqr``, ``esc``), or ``None`` for the random actions."""
+    if policy == "random":
+        return None
+    cfg = gym.make(env_id).unwrapped.config
+    if policy == "lqr":
+        from agents.lqr import LQRController
 
-    return LQRController(gym.make(env_id).unwrapped.config)
+        return LQRController(cfg)
+    from agents.esc import ESCController
+
+    return ESCController(cfg)
 
 
 def single_episode(env_id: str, policy: str, seed: int) -> dict[str, Any]:
-    """Digests of one single-env episode (``policy`` is ``lqr`` or ``random``)."""
+    """Digests of one single-env episode (``policy``: ``lqr``, ``esc`` or ``random``)."""
     env = gym.make(env_id)
-    ctrl = _lqr(env_id) if policy == "lqr" else None
-    acts = random_actions(300, (1,))
+    ctrl = _controller(env_id, policy)
+    acts = random_actions(300, env.action_space.shape)
     obs, info = env.reset(seed=seed)
     obs_log, Rw, F, info_log = [obs], [], [], [info]
     for t in range(300):
@@ -113,8 +121,8 @@ def vector_run(env_id: str, policy: str) -> dict[str, Any]:
     """Digests of ``VECTOR_STEPS`` steps of the native vector env over the five seeds."""
     n = len(SEEDS)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
-    ctrl = _lqr(env_id) if policy == "lqr" else None
-    acts = random_actions(VECTOR_STEPS, (n, 1))
+    ctrl = _controller(env_id, policy)
+    acts = random_actions(VECTOR_STEPS, venv.action_space.shape)
     obs, info = venv.reset(seed=SEEDS[0])
     obs_log, Rw, F, info_log = [obs], [], [], [info]
     for t in range(VECTOR_STEPS):
@@ -179,10 +187,7 @@ def test_single_env_episodes_match_golden(env_id, policy):
 def test_vector_env_matches_golden(env_id, policy):
     values, exact = expected("v0")
     got, want = vector_run(env_id, policy), values[env_id][f"vector/{policy}"]
-    if exact:
-        assert got == want
-    else:
-        assert close(got["return"], want["return"]), (got["return"], want["return"])
+    check_run(got, want, exact)
 
 
 @pytest.mark.parametrize("env_id", V0_IDS)

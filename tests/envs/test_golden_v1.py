@@ -15,79 +15,19 @@ commit that says why)::
 
 from __future__ import annotations
 
-import math
 import sys
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from golden_store import check_episode, close, expected, write
-from test_golden import SEEDS, VECTOR_STEPS, digest, random_actions
+from golden_store import check_episode, check_run, close, expected, write
+from test_golden import SEEDS, digest, single_episode, vector_run
 
 import trailer_env
 
 V1_IDS = trailer_env.V1_IDS
 DRAW_SEEDS = 400
-
-
-def _esc(env_id: str) -> Any:
-    from agents.esc import ESCController
-
-    return ESCController(gym.make(env_id).unwrapped.config)
-
-
-def single_episode(env_id: str, policy: str, seed: int) -> dict[str, Any]:
-    """Digests of one single-env episode (``policy`` is ``esc`` or ``random``)."""
-    env = gym.make(env_id)
-    ctrl = _esc(env_id) if policy == "esc" else None
-    acts = random_actions(300, env.action_space.shape)
-    obs, info = env.reset(seed=seed)
-    obs_log, rewards, flags, info_log = [obs], [], [], [info]
-    for t in range(300):
-        a = ctrl.predict(obs, deterministic=True)[0] if ctrl is not None else acts[t]
-        obs, r, term, trunc, info = env.step(a)
-        obs_log.append(obs)
-        rewards.append(r)
-        flags.append((term, trunc))
-        info_log.append(info)
-        if term or trunc:
-            break
-    env.close()
-    return {
-        "length": len(rewards),
-        "return": repr(math.fsum(rewards)),
-        "end": info_log[-1].get("termination"),
-        "obs": digest(np.array(obs_log)),
-        "rewards": digest(rewards),
-        "flags": digest(flags),
-        "infos": digest(info_log),
-    }
-
-
-def vector_run(env_id: str, policy: str) -> dict[str, Any]:
-    """Digests of ``VECTOR_STEPS`` steps of the native vector env over the five seeds."""
-    n = len(SEEDS)
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
-    ctrl = _esc(env_id) if policy == "esc" else None
-    acts = random_actions(VECTOR_STEPS, venv.action_space.shape)
-    obs, info = venv.reset(seed=SEEDS[0])
-    obs_log, rewards, flags, info_log = [obs], [], [], [info]
-    for t in range(VECTOR_STEPS):
-        a = ctrl.predict(obs, deterministic=True)[0] if ctrl is not None else acts[t]
-        obs, r, term, trunc, info = venv.step(a)
-        obs_log.append(obs)
-        rewards.append(r)
-        flags.append((term, trunc))
-        info_log.append(info)
-    venv.close()
-    return {
-        "return": repr(float(np.sum(rewards))),
-        "obs": digest(np.array(obs_log)),
-        "rewards": digest(rewards),
-        "flags": digest(flags),
-        "infos": digest(info_log),
-    }
 
 
 def draws(env_id: str) -> dict[str, Any]:
@@ -129,10 +69,7 @@ def test_single_env_episodes_match_golden(env_id, policy):
 def test_vector_env_matches_golden(env_id, policy):
     values, exact = expected("v1")
     got, want = vector_run(env_id, policy), values[env_id][f"vector/{policy}"]
-    if exact:
-        assert got == want
-    else:
-        assert close(got["return"], want["return"]), (got["return"], want["return"])
+    check_run(got, want, exact)
 
 
 @pytest.mark.parametrize("env_id", V1_IDS)
