@@ -10,7 +10,9 @@ clock around each part, no profiler overhead), in one process:
   eigenvalue scan, then Brent's method), the steady-turn solves (the bend feasibility check and
   the steady articulation coefficient), the random road, the loaded vehicle, the plant vector,
   the first observation, and the rest (draws, records);
-* the single env's ``step`` through ``gym.make`` against CartPole-v1's, in the same run.
+* the single env's ``step`` through ``gym.make`` against CartPole-v1's, in the same run;
+* the floor of a bit-exact reset: the LAPACK calls it has to make, timed one by one, and the
+  single env's kernel call alone.
 
 Run: ``python benchmarks/profile_env.py [--steps N] [--out profile.json]``.
 """
@@ -111,6 +113,32 @@ def vector_profile(n: int, policy: str, steps: int) -> dict[str, Any]:
     }
 
 
+def exact_floor() -> dict[str, float]:
+    """Microseconds of the LAPACK calls a bit-exact reset has to make, one by one, and of the
+    single env's compiled kernel call (N = 1), each timed alone."""
+    rng = np.random.default_rng(0)
+    scan, m7, b7 = rng.standard_normal((320, 4, 4)), rng.standard_normal((7, 7)), rng.standard_normal(7)
+    m4, b4 = rng.standard_normal((4, 4)) + 4 * np.eye(4), rng.standard_normal((4, 4))
+    env = gym.make(V1)
+    env.reset(seed=0)
+    core = env.unwrapped.core
+
+    def us(fn: Any, n: int) -> float:
+        fn()
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        return 1e6 * (time.perf_counter() - t) / n
+
+    return {
+        "eigvals of 320 4x4 (the rear-load scan)": us(lambda: np.linalg.eigvals(scan), 300),
+        "eigvals of one 4x4": us(lambda: np.linalg.eigvals(scan[0]), 3000),
+        "lstsq 7x7": us(lambda: np.linalg.lstsq(m7, b7, rcond=None), 3000),
+        "solve 4x4": us(lambda: np.linalg.solve(m4, b4), 5000),
+        "single env kernel call (N = 1)": us(lambda: core._kern(*core._args), 20000),
+    }
+
+
 def single_vs_cartpole(steps: int) -> dict[str, float]:
     sys.path.insert(0, os.path.dirname(__file__))
     from throughput import single_env_rate
@@ -124,11 +152,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     single = single_vs_cartpole(20000)
+    floor = exact_floor()
     _instrument()
     runs = [vector_profile(n, pol, args.steps if n <= 64 else max(20, args.steps // 8))
             for n in (64, 4096) for pol in ("random", "neutral")]  # fmt: skip
     print(f"single env step: {single[V1]:.0f} steps/s, CartPole-v1 {single['CartPole-v1']:.0f} "
           f"({single[V1] / single['CartPole-v1']:.2f} x)")  # fmt: skip
+    for k, v in floor.items():
+        print(f"{k:42s} {v:9.1f} us")
     for r in runs:
         print(f"\nvector env N={r['num_envs']}, {r['policy']} actions: {r['step_ms']:.2f} ms per step call, "
               f"{r['env_steps_per_s']:.0f} env-steps/s, "
@@ -145,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         tmp = args.out + ".tmp"
         with open(tmp, "w") as fh:
-            json.dump({"single": single, "vector": runs}, fh, indent=2)
+            json.dump({"single": single, "floor_us": floor, "vector": runs}, fh, indent=2)
         os.replace(tmp, args.out)
     return 0
 
