@@ -19,12 +19,15 @@ operating point, no roll, no aerodynamics.  ``F_w`` is an optional lateral force
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+from numpy.linalg import _umath_linalg as _ufl  # the gufuncs behind np.linalg.solve / eigvals
 from scipy import optimize
 
+from trailer_env.physics import _eigscan
 from trailer_env.physics.params import VehicleParams
 
 
@@ -39,7 +42,7 @@ class LinState(IntEnum):
 
 def _check_speed(U: float) -> float:
     U = float(U)
-    if not (np.isfinite(U) and U > 0):
+    if not (math.isfinite(U) and U > 0):
         raise ValueError(f"forward speed U={U!r} m/s must be finite and > 0 (the model has 1/U terms)")
     return U
 
@@ -94,10 +97,39 @@ def yaw_moment_matrix() -> np.ndarray:
     return np.array([[0.0], [1.0], [0.0], [0.0]])
 
 
+_EPS = float(np.finfo(float).eps)
+
+
+def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(M, b)`` for a mass matrix ``M`` (:func:`mass_matrix`) and 2-D ``b``:
+    the same LAPACK gufunc, so the same bits, without the wrapper's ~8 us of checks.  ``M`` is
+    positive definite (every mass and inertia of :class:`VehicleParams` is > 0), so never
+    singular."""
+    return _ufl.solve(M, b, signature="dd->d")
+
+
+def _lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.lstsq(a, b, rcond=None)[0]`` for float64 ``a`` and 1-D ``b``: the same LAPACK
+    gufunc (the same bits) without the wrapper's checks; a failure gets the wrapper's error."""
+    rcond = _EPS * max(a.shape)
+    x = _ufl.lstsq(a, b[:, np.newaxis], rcond, signature="ddd->ddid")[0]
+    if not np.isfinite(x).all():
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+    return x[:, 0]
+
+
+def _max_re(A: np.ndarray) -> float:
+    """``eigenvalues(A).real.max()`` through the LAPACK gufunc of ``np.linalg.eigvals`` (the
+    same bits: the largest real part does not depend on the order)."""
+    if not np.isfinite(A).all():
+        np.linalg.eigvals(A)  # raises the wrapper's error
+    return float(_ufl.eigvals(A, signature="d->D").real.max())
+
+
 def state_space(p: VehicleParams, U: float) -> tuple[np.ndarray, np.ndarray]:
     """``A = M^-1 A'`` and ``B = M^-1 B'`` (thesis Eq. 3.1/3.2)."""
     M = mass_matrix(p)
-    return np.linalg.solve(M, stiffness_matrix(p, U)), np.linalg.solve(M, input_matrix(p))
+    return _solve(M, stiffness_matrix(p, U)), _solve(M, input_matrix(p))
 
 
 def thesis_printed_matrices(p: VehicleParams, U: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -221,20 +253,41 @@ class CriticalSpeed:
     eigenvalue: complex | None  #: the root crossing the imaginary axis
 
 
+def _first_unstable(p: VehicleParams, speeds: np.ndarray) -> int | None:
+    """Index of the first grid speed with ``max Re(lambda) >= tol`` (None: none), the index of
+    the full LAPACK scan :func:`max_real_parts`.  With numba, a certified estimate
+    (:mod:`trailer_env.physics._eigscan`) decides every point it is sure of and LAPACK the rest."""
+    if not _eigscan.available:
+        above = np.nonzero(max_real_parts(p, speeds) >= _STABILITY_TOL)[0]
+        return int(above[0]) if above.size else None
+    coef = _eigscan.coefficients(p)
+    k = 0
+    while True:
+        k, verdict = _eigscan.scan(coef, speeds, _STABILITY_TOL, k)
+        if k == speeds.size:
+            return None
+        if verdict == _eigscan.ABOVE or max_real_parts(p, speeds[k : k + 1])[0] >= _STABILITY_TOL:
+            return int(k)
+        k += 1
+
+
 def critical_speed(
     p: VehicleParams, u_min: float = 0.5, u_max: float = 80.0, n_grid: int = 320
 ) -> CriticalSpeed:
     """First speed in ``[u_min, u_max]`` where ``max Re(lambda)`` crosses zero (grid, then Brent)."""
     speeds = np.linspace(u_min, u_max, n_grid)
-    g = max_real_parts(p, speeds)
-    above = np.nonzero(g >= _STABILITY_TOL)[0]
-    if above.size == 0:
+    k = _first_unstable(p, speeds)
+    if k is None:
         return CriticalSpeed(None, None, None)
-    k = int(above[0])
     if k == 0:
         u_c = float(speeds[0])
     else:
-        u_c = float(optimize.brentq(lambda U: max_real_part(p, U), speeds[k - 1], speeds[k], xtol=1e-10))
+        M = mass_matrix(p)
+        u_c = float(
+            optimize.brentq(
+                lambda U: _max_re(_solve(M, stiffness_matrix(p, U))), speeds[k - 1], speeds[k], xtol=1e-10
+            )
+        )
     lam = eigenvalues(p, u_c * (1 + 1e-7))
     root = complex(lam[0])
     mode = "oscillatory" if abs(root.imag) > 1e-6 else "divergent"
@@ -341,6 +394,13 @@ class LaneInput(IntEnum):
     YAW_MOMENT = 3  #: yaw moment on the tractor [N m] (differential braking; ``yaw_moment=True``)
 
 
+# plain ints of the indices lane_model writes (an IntEnum index costs a conversion each time)
+_EY, _EPSI, _V1, _R1, _DELTA = (
+    int(k) for k in (LaneState.EY, LaneState.EPSI, LaneState.V1, LaneState.R1, LaneState.DELTA)
+)
+_DELTA_CMD, _KAPPA, _WIND = (int(k) for k in (LaneInput.DELTA_CMD, LaneInput.KAPPA, LaneInput.WIND))
+
+
 def lane_model(
     p: VehicleParams,
     U: float,
@@ -357,23 +417,23 @@ def lane_model(
     moment on the tractor (:data:`LaneInput.YAW_MOMENT`); the first three columns are the same.
     """
     U = _check_speed(U)
-    if not (np.isfinite(steer_tau) and steer_tau > 0):
+    if not (math.isfinite(steer_tau) and steer_tau > 0):
         raise ValueError(f"steer_tau={steer_tau!r} s must be > 0")
     xw = 0.5 * p.trailer_length if x_wind is None else float(x_wind)
     M = mass_matrix(p)
-    A4, B4 = state_space(p, U)
-    E4 = np.linalg.solve(M, disturbance_matrix(p, xw))
+    A4, B4 = _solve(M, stiffness_matrix(p, U)), _solve(M, input_matrix(p))  # state_space(p, U)
+    E4 = _solve(M, disturbance_matrix(p, xw))
     A = np.zeros((7, 7))
     B = np.zeros((7, 3))
-    A[LaneState.EY, LaneState.V1] = 1.0
-    A[LaneState.EY, LaneState.EPSI] = U
-    A[LaneState.EPSI, LaneState.R1] = 1.0
-    B[LaneState.EPSI, LaneInput.KAPPA] = -U
+    A[_EY, _V1] = 1.0
+    A[_EY, _EPSI] = U
+    A[_EPSI, _R1] = 1.0
+    B[_EPSI, _KAPPA] = -U
     A[2:6, 2:6] = A4
-    A[2:6, LaneState.DELTA] = B4[:, 0]
-    B[2:6, LaneInput.WIND] = E4[:, 0]
-    A[LaneState.DELTA, LaneState.DELTA] = -1.0 / steer_tau
-    B[LaneState.DELTA, LaneInput.DELTA_CMD] = 1.0 / steer_tau
+    A[2:6, _DELTA] = B4[:, 0]
+    B[2:6, _WIND] = E4[:, 0]
+    A[_DELTA, _DELTA] = -1.0 / steer_tau
+    B[_DELTA, _DELTA_CMD] = 1.0 / steer_tau
     if yaw_moment:
         B = np.column_stack([B, np.zeros(7)])
         B[2:6, LaneInput.YAW_MOMENT] = np.linalg.solve(M, yaw_moment_matrix())[:, 0]

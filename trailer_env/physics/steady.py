@@ -20,16 +20,19 @@ be driven at that speed on that road.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from trailer_env.physics.linear import LaneInput, LaneState, lane_model
+from trailer_env.physics.linear import LaneInput, LaneState, _lstsq, lane_model
 from trailer_env.physics.params import G, VehicleParams
 
 #: [s] actuator lag used for the steady state (it does not change it; any positive value)
 _TAU = 0.1
+#: the lane plant's state columns but e_y (the steady state's unknowns, with the steer command)
+_NOT_EY = np.array([k for k in range(len(LaneState)) if k != LaneState.EY])
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,18 @@ def fiala_secant_factor(rho: float) -> float:
     return rho / (3.0 * z)
 
 
+def _scaled_stiffness(p: VehicleParams, f: float) -> VehicleParams:
+    """``p.replace(C_f=p.C_f * f, C_r=p.C_r * f, C_t=p.C_t * f)`` for ``0 < f <= 1`` without
+    the validation (a smaller non-negative stiffness stays in range): a quarter of the cost."""
+    if not 0.0 < f <= 1.0:
+        return p.replace(C_f=p.C_f * f, C_r=p.C_r * f, C_t=p.C_t * f)
+    q = copy.copy(p)
+    object.__setattr__(q, "C_f", p.C_f * f)
+    object.__setattr__(q, "C_r", p.C_r * f)
+    object.__setattr__(q, "C_t", p.C_t * f)
+    return q
+
+
 def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | None = None) -> SteadyTurn:
     """Steady state of ``p`` at ``speed`` [m/s] on a bend of ``curvature`` [1/m].
 
@@ -77,14 +92,16 @@ def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | No
             inf = math.copysign(math.inf, curvature)
             return SteadyTurn(speed, curvature, ay, rho, -inf, inf, inf, False)
         f = fiala_secant_factor(rho)
-        q = p.replace(C_f=p.C_f * f, C_r=p.C_r * f, C_t=p.C_t * f)
+        q = _scaled_stiffness(p, f)
     A, B = lane_model(q, speed, _TAU)
     # unknowns: x without ey (6) and delta_cmd; equations: xdot = 0 (7)
-    cols = [k for k in range(A.shape[0]) if k != LaneState.EY]
-    M = np.column_stack([A[:, cols], B[:, LaneInput.DELTA_CMD]])
-    sol = np.linalg.lstsq(M, -B[:, LaneInput.KAPPA] * curvature, rcond=None)[0]
-    x = np.zeros(A.shape[0])
-    x[cols] = sol[:-1]
+    n = A.shape[0]
+    M = np.empty((n, n))
+    M[:, : n - 1] = A[:, _NOT_EY]
+    M[:, n - 1] = B[:, LaneInput.DELTA_CMD]
+    sol = _lstsq(M, -B[:, LaneInput.KAPPA] * curvature)
+    x = np.zeros(n)
+    x[_NOT_EY] = sol[:-1]
     l_rear = p.d + p.e + p.h
     offset = -l_rear * x[LaneState.EPSI] - (p.e + p.h) * x[LaneState.PSI] - 0.5 * curvature * l_rear**2
     return SteadyTurn(
