@@ -214,3 +214,17 @@ def test_scaled_stiffness_copy_is_the_validated_replace():
         q.C_f = 1.0  # type: ignore[misc]
     with pytest.raises(ValueError, match="C_f"):
         steady._scaled_stiffness(p, -1.0)  # outside (0, 1]: the validated path, which refuses
+
+
+def test_steady_turn_without_numba_is_the_same(monkeypatch):
+    """The compiled steady state (numba's LAPACK, which is scipy's) and the numpy one agree bit
+    for bit, so the episodes do not depend on whether numba is installed."""
+    cases = [(p, 8.0 + 0.1 * i, (-1) ** i * 2e-3) for i, p in enumerate(LOADS[:40] + EXTRA)]
+    fast = [steady.steady_turn(p, U, k, mu=0.5) for p, U, k in cases] + [
+        steady.steady_turn(p, U, k) for p, U, k in cases
+    ]
+    monkeypatch.setattr(steady, "HAVE_NUMBA", False)
+    plain = [steady.steady_turn(p, U, k, mu=0.5) for p, U, k in cases] + [
+        steady.steady_turn(p, U, k) for p, U, k in cases
+    ]
+    assert fast == plain

@@ -23,9 +23,11 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from trailer_env.physics._jitable import HAVE_NUMBA
 from trailer_env.physics.linear import LaneInput, LaneState, _lstsq, lane_model
 from trailer_env.physics.params import G, VehicleParams
 
@@ -71,6 +73,81 @@ def _scaled_stiffness(p: VehicleParams, f: float) -> VehicleParams:
     return q
 
 
+def _steady_state(q: VehicleParams, speed: float, curvature: float) -> np.ndarray:
+    """The lane plant's steady state (``e_y = 0``): ``A x + B_delta delta + B_kappa kappa = 0``
+    solved for the other six states and the steer command by least squares."""
+    if HAVE_NUMBA:
+        coef = (q.m1, q.m2, q.d, q.e, q.I1, q.I2, q.a, q.b, q.e + q.h, q.C_f, q.C_r, q.C_t)
+        return _compiled_steady()(coef, speed, curvature, _TAU, _RCOND)
+    A, B = lane_model(q, speed, _TAU)
+    # unknowns: x without ey (6) and delta_cmd; equations: xdot = 0 (7)
+    n = A.shape[0]
+    M = np.empty((n, n))
+    M[:, : n - 1] = A[:, _NOT_EY]
+    M[:, n - 1] = B[:, LaneInput.DELTA_CMD]
+    sol = _lstsq(M, -B[:, LaneInput.KAPPA] * curvature)
+    x = np.zeros(n)
+    x[_NOT_EY] = sol[:-1]
+    return x
+
+
+#: numpy's default ``rcond`` of a 7 x 7 least-squares problem
+_RCOND = float(np.finfo(float).eps) * 7
+
+
+def _steady_state_py(coef, U, curvature, tau, rcond):  # pragma: no cover - numba
+    """:func:`_steady_state` compiled: every matrix entry by the expressions (and in the order)
+    of :func:`~trailer_env.physics.linear.mass_matrix`, ``stiffness_matrix``, ``input_matrix``
+    and ``lane_model``, then LAPACK's ``dgesv`` and ``dgelsd`` as numpy calls them (numba's
+    LAPACK is scipy's; ``tests/physics/test_fast_linear.py`` checks the bits against numpy's)."""
+    m1, m2, d, e, I1, I2, a, b, l2, cf, cr, ct = coef
+    M = np.zeros((4, 4))
+    M[0, 0], M[0, 1], M[0, 2] = m1 + m2, -m2 * d, -m2 * e
+    M[1, 0], M[1, 1], M[1, 2] = -m2 * d, I1 + m2 * d * d, m2 * e * d
+    M[2, 0], M[2, 1], M[2, 2] = -m2 * e, m2 * e * d, I2 + m2 * e * e
+    M[3, 3] = 1.0
+    m = m1 + m2
+    n1 = -a * cf + b * cr + d * ct
+    S = np.zeros((4, 4))
+    S[0, 0], S[0, 1], S[0, 2], S[0, 3] = -(cf + cr + ct) / U, -m * U + n1 / U, l2 * ct / U, ct
+    S[1, 0] = n1 / U
+    S[1, 1] = m2 * d * U - (a * a * cf + b * b * cr + d * d * ct) / U
+    S[1, 2], S[1, 3] = -d * l2 * ct / U, -d * ct
+    S[2, 0], S[2, 1] = l2 * ct / U, m2 * e * U - d * l2 * ct / U
+    S[2, 2], S[2, 3] = -l2 * l2 * ct / U, -l2 * ct
+    S[3, 1], S[3, 2] = -1.0, 1.0
+    Bp = np.zeros((4, 1))
+    Bp[0, 0], Bp[1, 0] = cf, a * cf
+    A4 = np.linalg.solve(M, S)
+    B4 = np.linalg.solve(M, Bp)
+    # the columns of lane_model's A but e_y, then its steer-command column
+    Mx = np.zeros((7, 7))
+    Mx[0, 0] = U  # e_ydot = V1 + U e_psi
+    Mx[0, 1] = 1.0
+    Mx[1, 2] = 1.0  # e_psidot = r1 - U kappa
+    Mx[2:6, 1:5] = A4
+    Mx[2:6, 5] = B4[:, 0]
+    Mx[6, 5] = -1.0 / tau
+    Mx[6, 6] = 1.0 / tau
+    bk = np.zeros(7)
+    bk[1] = -U
+    sol = np.linalg.lstsq(Mx, -bk * curvature, rcond)[0]
+    x = np.zeros(7)
+    x[1:] = sol[:-1]
+    return x
+
+
+_STEADY: list[Any] = []
+
+
+def _compiled_steady() -> Any:
+    if not _STEADY:
+        import numba
+
+        _STEADY.append(numba.njit(cache=True)(_steady_state_py))
+    return _STEADY[0]
+
+
 def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | None = None) -> SteadyTurn:
     """Steady state of ``p`` at ``speed`` [m/s] on a bend of ``curvature`` [1/m].
 
@@ -93,15 +170,7 @@ def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | No
             return SteadyTurn(speed, curvature, ay, rho, -inf, inf, inf, False)
         f = fiala_secant_factor(rho)
         q = _scaled_stiffness(p, f)
-    A, B = lane_model(q, speed, _TAU)
-    # unknowns: x without ey (6) and delta_cmd; equations: xdot = 0 (7)
-    n = A.shape[0]
-    M = np.empty((n, n))
-    M[:, : n - 1] = A[:, _NOT_EY]
-    M[:, n - 1] = B[:, LaneInput.DELTA_CMD]
-    sol = _lstsq(M, -B[:, LaneInput.KAPPA] * curvature)
-    x = np.zeros(n)
-    x[_NOT_EY] = sol[:-1]
+    x = _steady_state(q, speed, curvature)
     l_rear = p.d + p.e + p.h
     offset = -l_rear * x[LaneState.EPSI] - (p.e + p.h) * x[LaneState.PSI] - 0.5 * curvature * l_rear**2
     return SteadyTurn(
