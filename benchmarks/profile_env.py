@@ -6,12 +6,12 @@ clock around each part, no profiler overhead), in one process:
 * one ``step`` call at N = 64 (the PPO baseline's batch) and N = 4096, with random actions and
   with the neutral action, split into the compiled kernel, the sensor-noise draws, the infos
   and the resets of the episodes that ended (the rest: action checks and bookkeeping);
-* one reset, split into its stages: the critical-speed search of rear loads (a 320-point
-  eigenvalue scan, then Brent's method), the steady-turn solves (the bend feasibility check and
+* one reset, split into its stages: the critical-speed search of rear loads (a certified
+  320-point scan, then Brent's method), the steady-turn solves (the bend feasibility check and
   the steady articulation coefficient), the random road, the loaded vehicle, the plant vector,
   the first observation, and the rest (draws, records);
 * the single env's ``step`` through ``gym.make`` against CartPole-v1's, in the same run;
-* the floor of a bit-exact reset: the LAPACK calls it has to make, timed one by one, and the
+* the floor of a bit-exact reset: the numerical calls it makes, timed one by one, and the
   single env's kernel call alone.
 
 Run: ``python benchmarks/profile_env.py [--steps N] [--out profile.json]``.
@@ -114,11 +114,23 @@ def vector_profile(n: int, policy: str, steps: int) -> dict[str, Any]:
 
 
 def exact_floor() -> dict[str, float]:
-    """Microseconds of the LAPACK calls a bit-exact reset has to make, one by one, and of the
+    """Microseconds of the numerical calls a bit-exact reset makes, one by one (the compiled
+    steady state twice, the certified critical-speed scan and about ten LAPACK eigenvalue
+    problems for Brent's method on rear loads), the full LAPACK scan they replace, and the
     single env's compiled kernel call (N = 1), each timed alone."""
+    from numpy.linalg import _umath_linalg as ufl
+
+    from trailer_env.physics import _eigscan, linear
+
     rng = np.random.default_rng(0)
-    scan, m7, b7 = rng.standard_normal((320, 4, 4)), rng.standard_normal((7, 7)), rng.standard_normal(7)
-    m4, b4 = rng.standard_normal((4, 4)) + 4 * np.eye(4), rng.standard_normal((4, 4))
+    scan = rng.standard_normal((320, 4, 4))
+    truck = trk.US_5AXLE_53FT_VAN
+    rear = trk.loaded_vehicle(truck, trk.Payload(12000.0, 13.0, 3.0))
+    speeds = np.linspace(0.5, 80.0, 320)
+    coef = _eigscan.coefficients(rear)
+    q = rear
+    steady_coef = (q.m1, q.m2, q.d, q.e, q.I1, q.I2, q.a, q.b, q.e + q.h, q.C_f, q.C_r, q.C_t)
+    a4 = linear.state_space(rear, 20.0)[0]
     env = gym.make(V1)
     env.reset(seed=0)
     core = env.unwrapped.core
@@ -130,13 +142,20 @@ def exact_floor() -> dict[str, float]:
             fn()
         return 1e6 * (time.perf_counter() - t) / n
 
-    return {
-        "eigvals of 320 4x4 (the rear-load scan)": us(lambda: np.linalg.eigvals(scan), 300),
-        "eigvals of one 4x4": us(lambda: np.linalg.eigvals(scan[0]), 3000),
-        "lstsq 7x7": us(lambda: np.linalg.lstsq(m7, b7, rcond=None), 3000),
-        "solve 4x4": us(lambda: np.linalg.solve(m4, b4), 5000),
+    out = {
+        "full LAPACK scan: eigvals of 320 4x4": us(lambda: np.linalg.eigvals(scan), 300),
+        "one 4x4 eigenvalue problem (LAPACK gufunc)": us(lambda: ufl.eigvals(a4, signature="d->D"), 5000),
+        "steady state, compiled (2 per reset)": us(
+            lambda: steady._compiled_steady()(steady_coef, 20.0, 1e-3, steady._TAU, steady._RCOND), 5000
+        ),
         "single env kernel call (N = 1)": us(lambda: core._kern(*core._args), 20000),
     }
+    if _eigscan.available:
+        k, _ = _eigscan.scan(coef, speeds, 1e-9)
+        out[f"certified scan, rear load ({k} of 320 points)"] = us(
+            lambda: _eigscan.scan(coef, speeds, 1e-9), 1000
+        )
+    return out
 
 
 def single_vs_cartpole(steps: int) -> dict[str, float]:
