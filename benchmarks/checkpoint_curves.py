@@ -105,7 +105,7 @@ def _oracle_level(path: str, seeds: list[int], ap: argparse.ArgumentParser) -> d
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("runs", nargs="*", type=Path, help="run directories (not with --replot)")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--label", action="append", default=[])
     ap.add_argument("--levels", default="lqr,esc", help="comma-separated classical controllers")
@@ -134,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.out is not None:
             plot(data, args.out)
         return 0
+    if not args.runs:
+        ap.error("give the run directories (or --replot with an existing --json)")
     env_ids = {json.loads((r / "args.json").read_text())["args"]["env_id"] for r in args.runs}
     if len(env_ids) != 1:
         ap.error(f"the runs are on different env ids: {sorted(env_ids)}")
