@@ -120,16 +120,14 @@ def exact_floor() -> dict[str, float]:
     single env's compiled kernel call (N = 1), each timed alone."""
     from numpy.linalg import _umath_linalg as ufl
 
-    from trailer_env.physics import _eigscan, linear
+    from trailer_env.physics import _eigscan, _linjit, linear
 
     rng = np.random.default_rng(0)
     scan = rng.standard_normal((320, 4, 4))
     truck = trk.US_5AXLE_53FT_VAN
     rear = trk.loaded_vehicle(truck, trk.Payload(12000.0, 13.0, 3.0))
     speeds = np.linspace(0.5, 80.0, 320)
-    coef = _eigscan.coefficients(rear)
-    q = rear
-    steady_coef = (q.m1, q.m2, q.d, q.e, q.I1, q.I2, q.a, q.b, q.e + q.h, q.C_f, q.C_r, q.C_t)
+    coef = _linjit.coefficients(rear)
     a4 = linear.state_space(rear, 20.0)[0]
     env = gym.make(V1)
     env.reset(seed=0)
@@ -146,7 +144,7 @@ def exact_floor() -> dict[str, float]:
         "full LAPACK scan: eigvals of 320 4x4": us(lambda: np.linalg.eigvals(scan), 300),
         "one 4x4 eigenvalue problem (LAPACK gufunc)": us(lambda: ufl.eigvals(a4, signature="d->D"), 5000),
         "steady state, compiled (2 per reset)": us(
-            lambda: steady._compiled_steady()(steady_coef, 20.0, 1e-3, steady._TAU, steady._RCOND), 5000
+            lambda: steady._compiled_steady(coef, 20.0, 1e-3, steady._TAU, steady._RCOND), 5000
         ),
         "single env kernel call (N = 1)": us(lambda: core._kern(*core._args), 20000),
     }

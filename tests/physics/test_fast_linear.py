@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from trailer_env.physics import _eigscan, linear, steady
+from trailer_env.physics import _eigscan, _linjit, linear, steady
 from trailer_env.physics import truck as trk
 from trailer_env.physics.linear import _STABILITY_TOL, LaneInput, LaneState
 from trailer_env.physics.presets import THESIS_MACK, THESIS_SCALE_1_14
@@ -130,7 +130,7 @@ def test_scan_estimate_agrees_with_lapack_far_inside_its_margin():
     speeds = np.linspace(0.5, 80.0, 320)
     worst, decided = 0.0, 0
     for p in LOADS[::3] + EXTRA:
-        rec = _eigscan.estimates(_eigscan.coefficients(p), speeds, _STABILITY_TOL)
+        rec = _eigscan.estimates(_linjit.coefficients(p), speeds, _STABILITY_TOL)
         exact = linear.max_real_parts(p, speeds)
         sure = rec[:, 2] != _eigscan.UNSURE
         decided += int(sure.sum())
@@ -153,9 +153,9 @@ def test_unsure_points_are_handed_to_lapack(monkeypatch):
         exact = linear.max_real_parts(p, speeds)
         k = int(np.argmax(exact[:200]))
         tol = float(exact[k])
-        rec = _eigscan.estimates(_eigscan.coefficients(p), speeds, tol)
+        rec = _eigscan.estimates(_linjit.coefficients(p), speeds, tol)
         assert rec[k, 2] == _eigscan.UNSURE
-        assert _eigscan.scan(_eigscan.coefficients(p), speeds, tol) == (k, _eigscan.UNSURE)
+        assert _eigscan.scan(_linjit.coefficients(p), speeds, tol) == (k, _eigscan.UNSURE)
         monkeypatch.setattr(linear, "_STABILITY_TOL", tol)
         assert linear._first_unstable(p, speeds) == k == int(np.nonzero(exact >= tol)[0][0])
 

@@ -18,11 +18,10 @@ checks the index against the full scan on thousands of loads).
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from trailer_env.physics._jitable import HAVE_NUMBA, jitable
+from trailer_env.physics._linjit import fill_mass, fill_stiffness, lazy_njit, matmul4
 
 #: decision margin on ``max Re(lambda)``, relative to ``max(1, max |lambda|)``: six orders of
 #: magnitude above the measured disagreement with LAPACK
@@ -68,21 +67,14 @@ def _aberth(c, z, scale, max_iter):  # pragma: no cover - compiled by numba
 def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - compiled by numba
     """First index ``k >= start`` of ``speeds`` not certified stable, and its verdict.
 
-    ``coef``: ``(a, b, d, l2, cf, cr, ct, m1, m2, e, I1, I2)``.  Returns ``(k, verdict)``;
+    ``coef``: :func:`~trailer_env.physics._linjit.coefficients` of the vehicle.  Returns ``(k, verdict)``;
     ``k = len(speeds)`` when every point from ``start`` on is certified stable.  With a
     ``record`` of ``len(speeds)`` rows the scan does not stop: it writes every point's
     ``(estimate of max Re(lambda), decision band, verdict)`` there and returns ``(n, BELOW)``.
     """
-    a, b, d, l2, cf, cr, ct, m1, m2, e, I1, I2 = (
-        coef[0], coef[1], coef[2], coef[3], coef[4], coef[5],
-        coef[6], coef[7], coef[8], coef[9], coef[10], coef[11],
-    )  # fmt: skip
     # M^-1 (the mass matrix does not depend on the speed): Gauss-Jordan with partial pivoting
     Mm = np.zeros((4, 8))
-    Mm[0, 0], Mm[0, 1], Mm[0, 2] = m1 + m2, -m2 * d, -m2 * e
-    Mm[1, 0], Mm[1, 1], Mm[1, 2] = -m2 * d, I1 + m2 * d * d, m2 * e * d
-    Mm[2, 0], Mm[2, 1], Mm[2, 2] = -m2 * e, m2 * e * d, I2 + m2 * e * e
-    Mm[3, 3] = 1.0
+    fill_mass(Mm, coef)
     for i in range(4):
         Mm[i, 4 + i] = 1.0
     for col in range(4):
@@ -102,8 +94,6 @@ def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - co
                 for j in range(8):
                     Mm[r, j] -= f * Mm[col, j]
     Minv = Mm[:, 4:]
-    m = m1 + m2
-    n1 = -a * cf + b * cr + d * ct
     S = np.zeros((4, 4))
     A = np.zeros((4, 4))
     Bk = np.zeros((4, 4))
@@ -116,25 +106,8 @@ def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - co
     n = speeds.size
     for k in range(start, n):
         U = speeds[k]
-        S[0, 0] = -(cf + cr + ct) / U
-        S[0, 1] = -m * U + n1 / U
-        S[0, 2] = l2 * ct / U
-        S[0, 3] = ct
-        S[1, 0] = n1 / U
-        S[1, 1] = m2 * d * U - (a * a * cf + b * b * cr + d * d * ct) / U
-        S[1, 2] = -d * l2 * ct / U
-        S[1, 3] = -d * ct
-        S[2, 0] = l2 * ct / U
-        S[2, 1] = m2 * e * U - d * l2 * ct / U
-        S[2, 2] = -l2 * l2 * ct / U
-        S[2, 3] = -l2 * ct
-        S[3, 0], S[3, 1], S[3, 2], S[3, 3] = 0.0, -1.0, 1.0, 0.0
-        for i in range(4):
-            for j in range(4):
-                acc = 0.0
-                for q in range(4):
-                    acc += Minv[i, q] * S[q, j]
-                A[i, j] = acc
+        fill_stiffness(S, coef, U)
+        matmul4(Minv, S, A)
         # Faddeev-LeVerrier: p(s) = s^4 + c1 s^3 + c2 s^2 + c3 s + c4
         c[0] = 1.0
         for i in range(4):
@@ -149,12 +122,7 @@ def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - co
                 break
             for i in range(4):
                 Bk[i, i] += c[deg]
-            for i in range(4):
-                for j in range(4):
-                    acc = 0.0
-                    for q in range(4):
-                        acc += A[i, q] * Bk[q, j]
-                    T[i, j] = acc
+            matmul4(A, Bk, T)
             for i in range(4):
                 for j in range(4):
                     Bk[i, j] = T[i, j]
@@ -217,16 +185,7 @@ def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - co
 
 
 _NO_RECORD = np.zeros((0, 3))
-_compiled: list[Any] = []
-
-
-def _scan(*args: Any) -> Any:
-    """The compiled scan (compiled, or loaded from numba's cache, on first use)."""
-    if not _compiled:
-        import numba
-
-        _compiled.append(numba.njit(cache=True)(_scan_py))
-    return _compiled[0](*args)
+_scan = lazy_njit(_scan_py)
 
 
 def scan(coef: np.ndarray, speeds: np.ndarray, tol: float, start: int = 0) -> tuple[int, int]:
@@ -248,8 +207,3 @@ def estimates(coef: np.ndarray, speeds: np.ndarray, tol: float) -> np.ndarray:
 #: the scan needs numba; without it :func:`~trailer_env.physics.linear.critical_speed` scans
 #: the whole grid with LAPACK (the same answer, slower)
 available = HAVE_NUMBA
-
-
-def coefficients(p: Any) -> np.ndarray:
-    """The scan's parameter vector of ``p`` (a :class:`~trailer_env.physics.params.VehicleParams`)."""
-    return np.array([p.a, p.b, p.d, p.e + p.h, p.C_f, p.C_r, p.C_t, p.m1, p.m2, p.e, p.I1, p.I2])

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.linalg import _umath_linalg as _ufl  # the gufuncs behind np.linalg.solve / eigvals
 from scipy import optimize
 
-from trailer_env.physics import _eigscan
+from trailer_env.physics import _eigscan, _linjit
 from trailer_env.physics.params import VehicleParams
 
 
@@ -128,7 +128,11 @@ def _max_re(A: np.ndarray) -> float:
 
 def state_space(p: VehicleParams, U: float) -> tuple[np.ndarray, np.ndarray]:
     """``A = M^-1 A'`` and ``B = M^-1 B'`` (thesis Eq. 3.1/3.2)."""
-    M = mass_matrix(p)
+    return _state_space(p, U, mass_matrix(p))
+
+
+def _state_space(p: VehicleParams, U: float, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`state_space` with ``M = mass_matrix(p)`` given (callers that need ``M`` too)."""
     return _solve(M, stiffness_matrix(p, U)), _solve(M, input_matrix(p))
 
 
@@ -260,7 +264,7 @@ def _first_unstable(p: VehicleParams, speeds: np.ndarray) -> int | None:
     if not _eigscan.available:
         above = np.nonzero(max_real_parts(p, speeds) >= _STABILITY_TOL)[0]
         return int(above[0]) if above.size else None
-    coef = _eigscan.coefficients(p)
+    coef = _linjit.coefficients(p)
     k = 0
     while True:
         k, verdict = _eigscan.scan(coef, speeds, _STABILITY_TOL, k)
@@ -421,7 +425,7 @@ def lane_model(
         raise ValueError(f"steer_tau={steer_tau!r} s must be > 0")
     xw = 0.5 * p.trailer_length if x_wind is None else float(x_wind)
     M = mass_matrix(p)
-    A4, B4 = _solve(M, stiffness_matrix(p, U)), _solve(M, input_matrix(p))  # state_space(p, U)
+    A4, B4 = _state_space(p, U, M)
     E4 = _solve(M, disturbance_matrix(p, xw))
     A = np.zeros((7, 7))
     B = np.zeros((7, 3))

@@ -23,11 +23,11 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from trailer_env.physics._jitable import HAVE_NUMBA
+from trailer_env.physics._linjit import coefficients, fill_mass, fill_stiffness, lazy_njit
 from trailer_env.physics.linear import LaneInput, LaneState, _lstsq, lane_model
 from trailer_env.physics.params import G, VehicleParams
 
@@ -77,8 +77,7 @@ def _steady_state(q: VehicleParams, speed: float, curvature: float) -> np.ndarra
     """The lane plant's steady state (``e_y = 0``): ``A x + B_delta delta + B_kappa kappa = 0``
     solved for the other six states and the steer command by least squares."""
     if HAVE_NUMBA:
-        coef = (q.m1, q.m2, q.d, q.e, q.I1, q.I2, q.a, q.b, q.e + q.h, q.C_f, q.C_r, q.C_t)
-        return _compiled_steady()(coef, speed, curvature, _TAU, _RCOND)
+        return _compiled_steady(coefficients(q), speed, curvature, _TAU, _RCOND)
     A, B = lane_model(q, speed, _TAU)
     # unknowns: x without ey (6) and delta_cmd; equations: xdot = 0 (7)
     n = A.shape[0]
@@ -100,24 +99,13 @@ def _steady_state_py(coef, U, curvature, tau, rcond):  # pragma: no cover - numb
     of :func:`~trailer_env.physics.linear.mass_matrix`, ``stiffness_matrix``, ``input_matrix``
     and ``lane_model``, then LAPACK's ``dgesv`` and ``dgelsd`` as numpy calls them (numba's
     LAPACK is scipy's; ``tests/physics/test_fast_linear.py`` checks the bits against numpy's)."""
-    m1, m2, d, e, I1, I2, a, b, l2, cf, cr, ct = coef
     M = np.zeros((4, 4))
-    M[0, 0], M[0, 1], M[0, 2] = m1 + m2, -m2 * d, -m2 * e
-    M[1, 0], M[1, 1], M[1, 2] = -m2 * d, I1 + m2 * d * d, m2 * e * d
-    M[2, 0], M[2, 1], M[2, 2] = -m2 * e, m2 * e * d, I2 + m2 * e * e
-    M[3, 3] = 1.0
-    m = m1 + m2
-    n1 = -a * cf + b * cr + d * ct
+    fill_mass(M, coef)
     S = np.zeros((4, 4))
-    S[0, 0], S[0, 1], S[0, 2], S[0, 3] = -(cf + cr + ct) / U, -m * U + n1 / U, l2 * ct / U, ct
-    S[1, 0] = n1 / U
-    S[1, 1] = m2 * d * U - (a * a * cf + b * b * cr + d * d * ct) / U
-    S[1, 2], S[1, 3] = -d * l2 * ct / U, -d * ct
-    S[2, 0], S[2, 1] = l2 * ct / U, m2 * e * U - d * l2 * ct / U
-    S[2, 2], S[2, 3] = -l2 * l2 * ct / U, -l2 * ct
-    S[3, 1], S[3, 2] = -1.0, 1.0
+    fill_stiffness(S, coef, U)
     Bp = np.zeros((4, 1))
-    Bp[0, 0], Bp[1, 0] = cf, a * cf
+    cf = coef[4]
+    Bp[0, 0], Bp[1, 0] = cf, coef[0] * cf
     A4 = np.linalg.solve(M, S)
     B4 = np.linalg.solve(M, Bp)
     # the columns of lane_model's A but e_y, then its steer-command column
@@ -137,15 +125,7 @@ def _steady_state_py(coef, U, curvature, tau, rcond):  # pragma: no cover - numb
     return x
 
 
-_STEADY: list[Any] = []
-
-
-def _compiled_steady() -> Any:
-    if not _STEADY:
-        import numba
-
-        _STEADY.append(numba.njit(cache=True)(_steady_state_py))
-    return _STEADY[0]
+_compiled_steady = lazy_njit(_steady_state_py)
 
 
 def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | None = None) -> SteadyTurn:
