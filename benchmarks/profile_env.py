@@ -14,7 +14,9 @@ clock around each part, no profiler overhead), in one process:
 * the floor of a bit-exact reset: the numerical calls it makes, timed one by one, and the
   single env's kernel call alone.
 
-Run: ``python benchmarks/profile_env.py [--steps N] [--out profile.json]``.
+Run: ``python benchmarks/profile_env.py [--steps N] [--out profile.json]``;
+``--resets-only`` prints :func:`reset_costs` alone, ``--package=DIR`` times the ``trailer_env``
+of another checkout (the README's before/after figures: the previous release against this one).
 """
 
 from __future__ import annotations
@@ -30,7 +32,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+# --package=DIR: time the trailer_env of another checkout (e.g. the previous release) instead
+_PACKAGE = next((a.split("=", 1)[1] for a in sys.argv[1:] if a.startswith("--package=")), None)
+sys.path.insert(0, _PACKAGE or os.path.join(os.path.dirname(__file__), ".."))
 import trailer_env
 from trailer_env.envs import core as core_mod
 from trailer_env.envs import episode as episode_mod
@@ -156,6 +160,39 @@ def exact_floor() -> dict[str, float]:
     return out
 
 
+def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
+    """Microseconds, best of ``repeats`` runs of ``n`` calls: one v1 reset of the single env's
+    core (``BatchCore._reset_v1``), the critical speed of a rear load and the steady turn on a
+    bend (with and without friction).  Only public calls of the package, so that
+    ``--package=DIR`` times an older checkout the same way."""
+    from trailer_env.physics import linear
+
+    env = gym.make(V1)
+    env.reset(seed=0)
+    core = env.unwrapped.core
+    rear = trk.loaded_vehicle(trk.US_5AXLE_53FT_VAN, trk.Payload(15000.0, 13.5, 3.0))
+
+    def best(fn: Any) -> float:
+        for _ in range(20):
+            fn()
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            for _ in range(n):
+                fn()
+            times.append((time.perf_counter() - t) / n)
+        return 1e6 * min(times)
+
+    return {
+        "one v1 reset (BatchCore._reset_v1)": best(lambda: core._reset_v1(0, {})),
+        "critical speed of a rear load (to 28.6 m/s)": best(
+            lambda: linear.critical_speed(rear, u_max=30 / 1.05)
+        ),
+        "steady turn, mu 0.5": best(lambda: steady.steady_turn(rear, 20.0, 0.003, mu=0.5)),
+        "steady turn, linear tyres": best(lambda: steady.steady_turn(rear, 20.0, 0.001)),
+    }
+
+
 def single_vs_cartpole(steps: int) -> dict[str, float]:
     sys.path.insert(0, os.path.dirname(__file__))
     from throughput import single_env_rate
@@ -167,7 +204,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200, help="step calls per vector configuration")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--resets-only", action="store_true", help="print reset_costs() and stop")
+    ap.add_argument("--package", default=None, help="DIR: profile the trailer_env of that checkout")
     args = ap.parse_args(argv)
+    print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
+    resets = reset_costs()
+    for k, v in resets.items():
+        print(f"{k:42s} {v:9.1f} us (best of 5 x 400)")
+    if args.resets_only:
+        return 0
     single = single_vs_cartpole(20000)
     floor = exact_floor()
     _instrument()
@@ -193,7 +238,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         tmp = args.out + ".tmp"
         with open(tmp, "w") as fh:
-            json.dump({"single": single, "floor_us": floor, "vector": runs}, fh, indent=2)
+            json.dump(
+                {"single": single, "resets_us": resets, "floor_us": floor, "vector": runs}, fh, indent=2
+            )
         os.replace(tmp, args.out)
     return 0
 
