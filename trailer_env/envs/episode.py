@@ -37,8 +37,11 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.physics import road as road_mod
 from trailer_env.physics import steady
 from trailer_env.physics import truck as trk
+from trailer_env.physics._jitable import HAVE_NUMBA
+from trailer_env.physics._linjit import coefficients, lazy_njit
 from trailer_env.physics.brakes import LOCK_PRESSURE
 from trailer_env.physics.linear import critical_speed
 from trailer_env.physics.params import G, VehicleParams
@@ -197,6 +200,34 @@ def feasible_road(
         flattened += 1
 
 
+def _road_stage_py(seed, length, ds, kmax, coef, l_rear, speed, mu, limit):  # pragma: no cover
+    """Step 4 of the draw compiled: the random road of ``seed`` made feasible
+    (:func:`feasible_road`) and its bend-entry time (-1: no bend), with the bits of the Python
+    calls (``tests/envs/test_compiled_draw.py``)."""
+    road = road_mod._seeded_curvature_py(seed, length, ds, kmax, 40.0, 250.0, 60.0, 300.0, 20.0, 60.0)
+    flattened = 0
+    sharpest, offtrack = 0.0, 0.0
+    while True:
+        k = np.abs(road).max() if road.size else 0.0
+        if k == 0.0:
+            break
+        ok, _, off = steady.steady_turn_compiled(coef, l_rear, speed, k, mu)
+        if ok and abs(off) <= limit:
+            sharpest, offtrack = k, abs(off)
+            break
+        road = road * BEND_FLATTEN
+        flattened += 1
+    entry = -1.0
+    mag = np.abs(road)
+    top = mag.max()
+    if top > 0.0:
+        entry = np.argmax(mag >= 0.5 * top) * ds / speed
+    return road, sharpest, offtrack, flattened, entry
+
+
+_road_stage = lazy_njit(_road_stage_py)
+
+
 def _bend_entry_time(road: np.ndarray, ds: float, speed: float) -> float | None:
     """Time [s] at which a vehicle at ``speed`` reaches the sharpest bend (None: no bend)."""
     mag = np.abs(road)
@@ -235,10 +266,17 @@ def draw_episode(
     # 4. road
     road_seed = int(rng.integers(2**63 - 1))
     kmax = min(cfg.kappa_max, cfg.lateral_accel_fraction * mu * G / speed**2)
-    road = random_curvature(np.random.default_rng(road_seed), road_length, cfg.road_ds, kmax)
-    road, sharpest, offtrack, flattened = feasible_road(
-        road, vehicle, speed, mu, cfg.lane_limit - cfg.steady_margin
-    )
+    limit = cfg.lane_limit - cfg.steady_margin
+    if HAVE_NUMBA:
+        l_rear = vehicle.d + vehicle.e + vehicle.h
+        road, sharpest, offtrack, flattened, entry_or = _road_stage(
+            road_seed, road_length, cfg.road_ds, kmax, coefficients(vehicle), l_rear, speed, mu, limit
+        )
+        entry = None if entry_or < 0.0 else entry_or
+    else:
+        road = random_curvature(np.random.default_rng(road_seed), road_length, cfg.road_ds, kmax)
+        road, sharpest, offtrack, flattened = feasible_road(road, vehicle, speed, mu, limit)
+        entry = _bend_entry_time(road, cfg.road_ds, speed)
     # 5. initial state
     ey0, epsi0, psi0 = (
         _uniform(rng, cfg.ey0_range),
@@ -257,7 +295,6 @@ def draw_episode(
     base = _uniform(rng, cfg.brake_demand_range)
     lock = rng.random() < cfg.lock_probability
     lock_axle = "trailer" if rng.random() < cfg.brake_trailer_share else "drive"
-    entry = _bend_entry_time(road, cfg.road_ds, speed)
     if in_bend and entry is not None:
         start = min(max(entry, cfg.event_window[0]), cfg.event_window[1])
     else:

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from trailer_env.physics import _pcg
+from trailer_env.physics._jitable import jitable
+
 
 def random_curvature(
     rng: np.random.Generator,
@@ -54,6 +57,45 @@ def random_curvature(
         knots_k.append(0.0)
     grid = np.arange(n) * ds
     return np.interp(grid, knots_s, knots_k)
+
+
+@jitable
+def _seeded_curvature_py(seed, length, ds, kappa_max, s_lo, s_hi, a_lo, a_hi, t_lo, t_hi):  # pragma: no cover
+    """:func:`random_curvature` from ``np.random.default_rng(seed)`` in compiled code: the same
+    draws (:mod:`trailer_env.physics._pcg`), the same sums in the same order, numba's
+    ``np.interp`` (numpy's bits: ``tests/physics/test_pcg.py``)."""
+    st = np.zeros(_pcg.STATE_WORDS, dtype=np.uint64)
+    _pcg.seed_state(np.uint64(seed), st)
+    n = int(np.ceil(length / ds)) + 2
+    s_w, a_w, t_w = s_hi - s_lo, a_hi - a_lo, t_hi - t_lo
+    # every bend adds at least s_lo + a_lo + 2 t_lo metres (four knots); the arrays grow if not
+    per = s_lo + a_lo + 2.0 * t_lo
+    cap = 2 + 4 * (min(int((length + ds) / per), 4096) + 2 if per > 0.0 else 16)
+    ks_s, ks_k = np.zeros(cap), np.zeros(cap)
+    ks_s[1] = 30.0
+    m = 2
+    s = 30.0
+    while s < length + ds:
+        if m + 4 > cap:  # more bends than the bound (a non-positive segment range)
+            new_s, new_k = np.zeros(2 * cap), np.zeros(2 * cap)
+            new_s[:m], new_k[:m] = ks_s[:m], ks_k[:m]
+            ks_s, ks_k, cap = new_s, new_k, 2 * cap
+        s += s_lo + s_w * _pcg.next_double(st)
+        ks_s[m], ks_k[m] = s, 0.0
+        if kappa_max <= 0:
+            k = 0.0
+        else:
+            mag = 0.3 + (1.0 - 0.3) * _pcg.next_double(st)
+            k = mag * kappa_max * (-1.0 if _pcg.integers01(st) == 0 else 1.0)
+        s += t_lo + t_w * _pcg.next_double(st)
+        ks_s[m + 1], ks_k[m + 1] = s, k
+        s += a_lo + a_w * _pcg.next_double(st)
+        ks_s[m + 2], ks_k[m + 2] = s, k
+        s += t_lo + t_w * _pcg.next_double(st)
+        ks_s[m + 3], ks_k[m + 3] = s, 0.0
+        m += 4
+    grid = np.arange(n) * ds
+    return np.interp(grid, ks_s[:m], ks_k[:m])
 
 
 def constant_curvature(length: float, ds: float, kappa: float, start: float = 0.0) -> np.ndarray:

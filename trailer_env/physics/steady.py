@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trailer_env.physics._jitable import HAVE_NUMBA
+from trailer_env.physics._jitable import HAVE_NUMBA, jitable
 from trailer_env.physics._linjit import coefficients, fill_mass, fill_stiffness, lazy_njit
 from trailer_env.physics.linear import LaneInput, LaneState, _lstsq, lane_model
 from trailer_env.physics.params import G, VehicleParams
@@ -35,6 +35,7 @@ from trailer_env.physics.params import G, VehicleParams
 _TAU = 0.1
 #: the lane plant's state columns but e_y (the steady state's unknowns, with the steer command)
 _NOT_EY = np.array([k for k in range(len(LaneState)) if k != LaneState.EY])
+_EPSI, _PSI = int(LaneState.EPSI), int(LaneState.PSI)
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,7 @@ def _steady_state(q: VehicleParams, speed: float, curvature: float) -> np.ndarra
 _RCOND = float(np.finfo(float).eps) * 7
 
 
+@jitable
 def _steady_state_py(coef, U, curvature, tau, rcond):  # pragma: no cover - numba
     """:func:`_steady_state` compiled: every matrix entry by the expressions (and in the order)
     of :func:`~trailer_env.physics.linear.mass_matrix`, ``stiffness_matrix``, ``input_matrix``
@@ -126,6 +128,29 @@ def _steady_state_py(coef, U, curvature, tau, rcond):  # pragma: no cover - numb
 
 
 _compiled_steady = lazy_njit(_steady_state_py)
+
+
+@jitable
+def steady_turn_compiled(coef, l_rear, speed, curvature, mu):  # pragma: no cover - numba
+    """:func:`steady_turn` inside compiled code, for checked arguments: ``coef`` of
+    :func:`~trailer_env.physics._linjit.coefficients`, ``l_rear = (d + e) + h``, ``mu <= 0`` for
+    linear tyres.  Returns ``(feasible, articulation, trailer_offset)`` with the bits of
+    :func:`steady_turn` (the same expressions in the same order)."""
+    ay = speed * speed * curvature
+    q = coef
+    if mu > 0.0:
+        rho = abs(ay) / (mu * G)
+        if rho >= 1.0:
+            return False, 0.0, 0.0
+        f = 1.0
+        if rho >= 1e-9:  # fiala_secant_factor
+            z = 1.0 - (1.0 - rho) ** (1.0 / 3.0)
+            f = rho / (3.0 * z)
+        q = coef.copy()
+        q[4], q[5], q[6] = coef[4] * f, coef[5] * f, coef[6] * f
+    x = _steady_state_py(q, speed, curvature, _TAU, _RCOND)
+    offset = -l_rear * x[_EPSI] - coef[3] * x[_PSI] - 0.5 * curvature * l_rear**2
+    return True, x[_PSI], offset
 
 
 def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | None = None) -> SteadyTurn:
