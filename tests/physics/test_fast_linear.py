@@ -116,6 +116,16 @@ def test_critical_speed_is_the_full_lapack_scan_bit_for_bit(u_max):
     assert found >= 40  # the set reaches unstable loads, not only stable ones
 
 
+@needs_numba
+def test_compiled_search_decides_without_falling_back():
+    """The compiled search (scan, LAPACK at unsure points, scipy's Brent steps, the root) answers
+    every load itself: the bit-for-bit test above then checks that compiled path, not the fallback."""
+    speeds = np.linspace(0.5, 80.0, 320)
+    statuses = [_eigscan.critical(_linjit.coefficients(p), speeds, _STABILITY_TOL)[0] for p in LOADS + EXTRA]
+    assert _eigscan.FALLBACK not in statuses
+    assert statuses.count(_eigscan.FOUND) >= 40
+
+
 def test_critical_speed_without_numba_is_the_same(monkeypatch):
     ps = LOADS[::10] + EXTRA
     with_scan = [linear.critical_speed(p) for p in ps]
@@ -141,6 +151,41 @@ def test_scan_estimate_agrees_with_lapack_far_inside_its_margin():
         assert np.all(np.abs(rec[sure, 0] - exact[sure]) < 1e-3 * rec[sure, 1])
     assert decided > 0.99 * len(LOADS[::3] + EXTRA) * speeds.size
     assert worst < 1e-9
+
+
+@needs_numba
+def test_hurwitz_prefilter_certifies_only_stable_points():
+    """The scan's cheap test (Routh-Hurwitz of the characteristic polynomial shifted by the
+    decision band) says "stable" only where every root is below the band: on quartics with
+    known roots (10**-1 to 10**2 in size, some within the band) and on the env's vehicles over
+    the speed grid (LAPACK's eigenvalues), and it does say so for most stable points."""
+    import numba
+
+    below = numba.njit(_eigscan._hurwitz_below)
+    tol, margin = _STABILITY_TOL, _eigscan.MARGIN
+    rng = np.random.default_rng(0)
+    said = 0
+    for _ in range(5000):
+        re, im = rng.uniform(-3.0, 0.2, 2), rng.uniform(0.0, 3.0, 2) * (rng.random(2) < 0.5)
+        roots = np.array([re[0] + 1j * im[0], re[0] - 1j * im[0], re[1] + 1j * im[1], re[1] - 1j * im[1]])
+        roots *= 10 ** rng.uniform(-1.0, 2.0)
+        if rng.random() < 0.2:  # a root just inside the band
+            roots[0] = roots[1] = tol - margin * rng.uniform(0.0, 2.0) * max(1.0, np.abs(roots).max())
+        if below(np.real(np.poly(roots)), tol, margin):
+            said += 1
+            assert roots.real.max() < tol - margin * max(1.0, np.abs(roots).max())
+    assert said > 3000
+    speeds = np.linspace(0.5, 80.0, 320)
+    stable = certified = 0
+    for p in LOADS[::10] + EXTRA:
+        M = linear.mass_matrix(p)
+        for U in speeds:
+            lam = np.linalg.eigvals(np.linalg.solve(M, linear.stiffness_matrix(p, U)))
+            ok = below(np.real(np.poly(lam)), tol, margin)
+            assert not ok or lam.real.max() < tol - margin * max(1.0, np.abs(lam).max())
+            stable += lam.real.max() < tol
+            certified += ok
+    assert certified > 0.95 * stable
 
 
 @needs_numba

@@ -64,6 +64,42 @@ def _aberth(c, z, scale, max_iter):  # pragma: no cover - compiled by numba
     return False
 
 
+#: relative size by which a Hurwitz determinant must exceed the sum of its terms' magnitudes
+#: (rounding in the shift and the products is about 1e-15 of that sum)
+HURWITZ_MARGIN = 1e-8
+
+
+@jitable
+def _hurwitz_below(c, tol, margin):  # pragma: no cover - compiled by numba
+    """True when every root of the monic quartic ``c`` (highest power first) has a real part
+    below ``tol - margin R``, ``R >= max(1, max |root|)`` (Fujiwara's bound): then the
+    Aberth estimate would certify the point stable too (its band is ``margin max(1, max |z|)``).
+
+    The Routh-Hurwitz conditions of ``q(s) = p(s + sigma)``, ``sigma = tol - margin R``
+    (Taylor shift by synthetic division), each required to exceed :data:`HURWITZ_MARGIN` times
+    the sum of its terms' magnitudes, so that rounding cannot decide it; False otherwise (the
+    point then goes to the Aberth estimate and, if need be, to LAPACK)."""
+    r = max(abs(c[1]), np.sqrt(abs(c[2])), np.cbrt(abs(c[3])), np.sqrt(np.sqrt(abs(c[4]))))
+    sigma = tol - margin * max(1.0, 2.02 * r)
+    q0, q1, q2, q3, q4 = c[0], c[1], c[2], c[3], c[4]
+    for i in range(4):  # q(s) = p(s + sigma)
+        q1 += sigma * q0
+        if i < 3:
+            q2 += sigma * q1
+        if i < 2:
+            q3 += sigma * q2
+        if i < 1:
+            q4 += sigma * q3
+    if not (q1 > 0.0 and q3 > 0.0 and q4 > 0.0):
+        return False
+    d2 = q1 * q2 - q3
+    if not d2 > HURWITZ_MARGIN * (abs(q1 * q2) + q3):
+        return False
+    d3 = q3 * d2 - q1 * q1 * q4
+    return d3 > HURWITZ_MARGIN * (q3 * (abs(q1 * q2) + q3) + q1 * q1 * q4)
+
+
+@jitable
 def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - compiled by numba
     """First index ``k >= start`` of ``speeds`` not certified stable, and its verdict.
 
@@ -104,6 +140,7 @@ def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - co
     z2 = np.zeros(4, dtype=np.complex128)
     n_roots = 0
     n = speeds.size
+    recording = record.shape[0] > 0
     for k in range(start, n):
         U = speeds[k]
         fill_stiffness(S, coef, U)
@@ -126,6 +163,9 @@ def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - co
             for i in range(4):
                 for j in range(4):
                     Bk[i, j] = T[i, j]
+        if not recording and _hurwitz_below(c, tol, margin):
+            n_roots = 0  # the predictor needs the roots of the last two speeds
+            continue
         # Aberth-Ehrlich, warm-started from the previous speed's roots
         scale = 0.0
         for i in range(1, 5):
@@ -186,6 +226,154 @@ def _scan_py(coef, speeds, tol, margin, start, record):  # pragma: no cover - co
 
 _NO_RECORD = np.zeros((0, 3))
 _scan = lazy_njit(_scan_py)
+
+# ------------------------------------------------------------------------------ critical speed
+#: statuses of :func:`critical`: no unstable grid point; a critical speed; something the
+#: compiled search does not handle (a LAPACK error, Brent's method failing): the caller falls
+#: back to the Python search, which reports it as before
+STABLE, FOUND, FALLBACK = 0, 1, 2
+
+if HAVE_NUMBA:  # LAPACK's dgeev as numba's own eigvals calls it (scipy's, workspace queried)
+    from numba import types as _nb_types
+    from numba.np.linalg import _LAPACK
+
+    _rgeev = _LAPACK().numba_ez_rgeev(_nb_types.float64)
+_KIND_D, _JOB_N = ord("d"), ord("N")
+
+
+@jitable
+def _eig(M, coef, U, S, a, wr, wi, v):  # pragma: no cover - compiled by numba
+    """LAPACK's eigenvalues ``(wr, wi)`` of ``A(U) = M^-1 A'(U)``, as numpy's ``eigvals``
+    computes them (``dgesv``, then ``dgeev`` on the column-major ``A``); the LAPACK status."""
+    fill_stiffness(S, coef, U)
+    A = np.linalg.solve(M, S)
+    for i in range(4):
+        for j in range(4):
+            a[j, i] = A[i, j]  # column-major A in a C-ordered buffer
+    return _rgeev(_KIND_D, _JOB_N, _JOB_N, 4, a.ctypes, 4, wr.ctypes, wi.ctypes, v.ctypes, 1, v.ctypes, 1)
+
+
+@jitable
+def _brentq(M, coef, xa, xb, xtol, rtol, maxiter, S, a, wr, wi, v):  # pragma: no cover - numba
+    """scipy's ``brentq`` (``scipy/optimize/Zeros/brentq.c``, the same steps and expressions)
+    on ``U -> max Re(lambda(A(U)))``.  Returns ``(root, ok)``; ``ok`` False where scipy would
+    raise (no sign change, a non-finite value, no convergence in ``maxiter``) or LAPACK fails."""
+    xpre, xcur = xa, xb
+    xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
+    if _eig(M, coef, xpre, S, a, wr, wi, v) != 0:
+        return 0.0, False
+    fpre = wr.max()
+    if _eig(M, coef, xcur, S, a, wr, wi, v) != 0:
+        return 0.0, False
+    fcur = wr.max()
+    if not (np.isfinite(fpre) and np.isfinite(fcur)) or fpre * fcur > 0:
+        return 0.0, False
+    if fpre == 0:
+        return xpre, True
+    if fcur == 0:
+        return xcur, True
+    for _ in range(maxiter):
+        if fpre != 0 and fcur != 0 and ((fpre < 0) != (fcur < 0)):
+            xblk = xpre
+            fblk = fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre = xcur
+            xcur = xblk
+            xblk = xpre
+            fpre = fcur
+            fcur = fblk
+            fblk = fpre
+        delta = (xtol + rtol * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0 or abs(sbis) < delta:
+            return xcur, True
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:  # interpolate
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:  # extrapolate
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            lim = abs(spre) if abs(spre) < 3 * abs(sbis) - delta else 3 * abs(sbis) - delta
+            if 2 * abs(stry) < lim:  # good short step
+                spre = scur
+                scur = stry
+            else:  # bisect
+                spre = sbis
+                scur = sbis
+        else:  # bisect
+            spre = sbis
+            scur = sbis
+        xpre = xcur
+        fpre = fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0 else -delta
+        if _eig(M, coef, xcur, S, a, wr, wi, v) != 0:
+            return 0.0, False
+        fcur = wr.max()
+        if not np.isfinite(fcur):
+            return 0.0, False
+    return xcur, False
+
+
+def _critical_py(coef, speeds, tol, margin, xtol, rtol, maxiter):  # pragma: no cover - numba
+    """:func:`~trailer_env.physics.linear.critical_speed` in one compiled call: the certified
+    scan with LAPACK at its unsure points (the index of the full LAPACK scan), Brent's method
+    between the last stable and the first unstable grid speed, and the root with the largest
+    real part (then imaginary part) just above the critical speed.  Returns
+    ``(status, speed, root.real, root.imag)`` (:data:`STABLE`, :data:`FOUND`, :data:`FALLBACK`)."""
+    M = np.zeros((4, 4))
+    fill_mass(M, coef)
+    S = np.zeros((4, 4))
+    a = np.zeros((4, 4))
+    wr, wi, v = np.zeros(4), np.zeros(4), np.zeros(1)
+    no_record = np.zeros((0, 3))
+    n = speeds.size
+    k = 0
+    while True:
+        k, verdict = _scan_py(coef, speeds, tol, margin, k, no_record)
+        if k == n:
+            return STABLE, 0.0, 0.0, 0.0
+        if verdict == ABOVE:
+            break
+        if _eig(M, coef, speeds[k], S, a, wr, wi, v) != 0:
+            return FALLBACK, 0.0, 0.0, 0.0
+        if wr.max() >= tol:
+            break
+        k += 1
+    if k == 0:
+        u_c = speeds[0]
+    else:
+        u_c, ok = _brentq(M, coef, speeds[k - 1], speeds[k], xtol, rtol, maxiter, S, a, wr, wi, v)
+        if not ok:
+            return FALLBACK, 0.0, 0.0, 0.0
+    if _eig(M, coef, u_c * (1 + 1e-7), S, a, wr, wi, v) != 0:
+        return FALLBACK, 0.0, 0.0, 0.0
+    best = 0
+    for i in range(1, 4):  # numpy's lexsort((-imag, -real))[0]: largest real, then imaginary part
+        if wr[i] > wr[best] or (wr[i] == wr[best] and wi[i] > wi[best]):
+            best = i
+    im = wi[best]
+    if not (wi != 0.0).any():
+        im = 0.0  # numpy returns the real eigenvalues as a real array: complex(x) has +0j
+    return FOUND, u_c, wr[best], im
+
+
+_critical = lazy_njit(_critical_py)
+
+
+def critical(coef: np.ndarray, speeds: np.ndarray, tol: float) -> tuple[int, float, float, float]:
+    """``(status, critical speed, root.real, root.imag)`` of :func:`_critical_py` with scipy's
+    ``brentq`` settings of :func:`~trailer_env.physics.linear.critical_speed` (``xtol=1e-10``,
+    ``rtol=4 eps``, 100 iterations).  Needs numba."""
+    status, u_c, re, im = _critical(coef, speeds, tol, MARGIN, 1e-10, _RTOL, 100)
+    return int(status), float(u_c), float(re), float(im)
+
+
+_RTOL = 4 * float(np.finfo(float).eps)  # scipy.optimize.brentq's default rtol
 
 
 def scan(coef: np.ndarray, speeds: np.ndarray, tol: float, start: int = 0) -> tuple[int, int]:

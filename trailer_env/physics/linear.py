@@ -280,6 +280,12 @@ def critical_speed(
 ) -> CriticalSpeed:
     """First speed in ``[u_min, u_max]`` where ``max Re(lambda)`` crosses zero (grid, then Brent)."""
     speeds = np.linspace(u_min, u_max, n_grid)
+    if _eigscan.available:  # the whole search compiled, with the bits of the code below
+        status, u_c, re, im = _eigscan.critical(_linjit.coefficients(p), speeds, _STABILITY_TOL)
+        if status == _eigscan.STABLE:
+            return CriticalSpeed(None, None, None)
+        if status == _eigscan.FOUND:
+            return CriticalSpeed(u_c, "oscillatory" if abs(im) > 1e-6 else "divergent", complex(re, im))
     k = _first_unstable(p, speeds)
     if k is None:
         return CriticalSpeed(None, None, None)
