@@ -17,6 +17,7 @@ import pytest
 
 import trailer_env
 from trailer_env.envs import episode
+from trailer_env.physics import steady
 
 
 @pytest.mark.parametrize("env_id", trailer_env.V1_IDS)
@@ -37,6 +38,22 @@ def test_compiled_draw_is_the_python_draw(env_id, margin, monkeypatch):
         plain = episode.draw_episode(np.random.default_rng(seed), cfg, truck, length)
         assert repr(fast.info()) == repr(plain.info()), seed
         assert np.array_equal(fast.road, plain.road), seed
+        if seed % 10 == 0:  # the reference turn computed on the way is the Python one
+            ref = steady.steady_turn(plain.vehicle, *episode.REFERENCE_TURN).articulation
+            assert (fast.reference_articulation, plain.reference_articulation) == (ref, None)
         flattened += plain.bends_flattened > 0
     assert (flattened > 100) == (margin == "tight")  # the flattening loop ran (or did not)
     env.close()
+
+
+def test_batched_uniforms_are_one_call_per_quantity():
+    """The draw takes its uniforms in two ``rng.random(n)`` calls around the road seed; that is
+    the stream of one ``rng.random()`` per quantity (the order the module docstring gives)."""
+    for seed in range(50):
+        a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+        batched = a.random(8).tolist() + [int(a.integers(2**63 - 1))] + a.random(15).tolist()
+        single = (
+            [b.random() for _ in range(8)] + [int(b.integers(2**63 - 1))] + [b.random() for _ in range(15)]
+        )
+        assert batched == single
+        assert a.bit_generator.state == b.bit_generator.state

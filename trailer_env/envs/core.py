@@ -459,7 +459,9 @@ class BatchCore:
         a.brake[i] = 0.0
         a.drv[i] = drv
         a.bias[i] = d.articulation_bias
-        a.psi_q[i] = steady_articulation_coefficient(vehicle, self.l_eff)
+        a.psi_q[i] = steady_articulation_coefficient(
+            vehicle, self.l_eff, d.reference_articulation if vehicle is d.vehicle else None
+        )
         self._init_plant(i, vehicle, speed, mu, ey0, epsi0, psi0)
         self.episode[i] = info
         for key, arr in self.episode_arrays.items():
@@ -658,12 +660,17 @@ def _brake_option(b: Any) -> tuple[float, float, float, float, float]:
     return (start, dur, *pressures)
 
 
-def steady_articulation_coefficient(p: VehicleParams, l_eff: float, speed: float = 20.0) -> float:
+def steady_articulation_coefficient(
+    p: VehicleParams, l_eff: float, articulation: float | None = None
+) -> float:
     """``q`` of the linear model's steady articulation ``psi_ss = (-l_eff + q U^2) kappa``
-    (exactly quadratic in the speed: the slip angles grow with ``U^2 kappa``)."""
-    kappa = 1e-3
-    s = steady.steady_turn(p, speed, kappa)
-    return (s.articulation / kappa + l_eff) / (speed * speed)
+    (exactly quadratic in the speed: the slip angles grow with ``U^2 kappa``), from the steady
+    turn of ``p`` at :data:`~trailer_env.envs.episode.REFERENCE_TURN`; ``articulation``: that
+    turn's articulation [rad] when already computed (the v1 draw's ``reference_articulation``)."""
+    speed, kappa = v1draw.REFERENCE_TURN
+    if articulation is None:
+        articulation = steady.steady_turn(p, speed, kappa).articulation
+    return (articulation / kappa + l_eff) / (speed * speed)
 
 
 def _fresh(d: dict[str, Any]) -> dict[str, Any]:

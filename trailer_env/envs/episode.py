@@ -53,6 +53,11 @@ AXLE_GROUPS = ("front", "drive", "trailer")
 MIN_PAYLOAD_LENGTH = 0.5  #: [m] shortest payload slab (a concentrated load)
 BRAKE_KEYS = ("brake_start", "brake_duration", "brake_pressure", "lock_axle", "brake_in_bend")
 BEND_FLATTEN = 0.8  #: bends that fail the offtracking check are scaled by this until they pass
+_N_BEFORE_ROAD, _N_AFTER_ROAD = 8, 15  #: uniforms drawn before and after the road seed
+#: (speed [m/s], curvature [1/m]) of the steady turn with linear tyres whose articulation gives
+#: the env's steady-articulation coefficient (``core.steady_articulation_coefficient``)
+REFERENCE_TURN = (20.0, 1e-3)
+_REF_SPEED, _REF_KAPPA = REFERENCE_TURN
 
 
 @dataclass(frozen=True)
@@ -89,6 +94,9 @@ class EpisodeDraw:
     sharpest_bend: float  #: [1/m] largest |curvature| of the road
     steady_offtracking: float  #: [m] steady trailer-axle offset on the sharpest bend
     bends_flattened: int  #: how many times the road's bends were scaled to be feasible
+    #: [rad] steady articulation of ``vehicle`` on the :data:`REFERENCE_TURN` with linear tyres,
+    #: when the compiled road stage computed it on the way (``None``: not computed)
+    reference_articulation: float | None = None
 
     def info(self) -> dict[str, Any]:
         """The draw as plain numbers (``info["episode_draw"]``)."""
@@ -145,9 +153,8 @@ def brake_event(draw: dict[str, Any]) -> dict[str, Any] | None:
     }
 
 
-def _choice(rng: np.random.Generator, probs: tuple[float, ...]) -> int:
-    """Index drawn with probabilities ``probs`` (one ``rng.random()``)."""
-    u = rng.random()
+def _choice(u: float, probs: tuple[float, ...]) -> int:
+    """Index drawn with probabilities ``probs`` from the uniform ``u`` (one ``rng.random()``)."""
     acc = 0.0
     for k, p in enumerate(probs):
         acc += p
@@ -156,13 +163,13 @@ def _choice(rng: np.random.Generator, probs: tuple[float, ...]) -> int:
     return len(probs) - 1
 
 
-def _uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
-    return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * rng.random()
+def _uniform(u: float, lo_hi: tuple[float, float]) -> float:
+    """``lo + (hi - lo) u``: with ``u = rng.random()`` the bits of ``rng.uniform(lo, hi)``."""
+    return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * u
 
 
-def _payload(rng: np.random.Generator, cfg: Any, truck: trk.Truck, cls: str) -> trk.Payload:
+def _payload(mass_u: float, cg_u: float, len_u: float, cfg: Any, truck: trk.Truck, cls: str) -> trk.Payload:
     t = truck.trailer
-    mass_u, cg_u, len_u = rng.random(), rng.random(), rng.random()
     if cls == "empty":
         return trk.empty(truck)
     if cls == "light":
@@ -202,8 +209,9 @@ def feasible_road(
 
 def _road_stage_py(seed, length, ds, kmax, coef, l_rear, speed, mu, limit):  # pragma: no cover
     """Step 4 of the draw compiled: the random road of ``seed`` made feasible
-    (:func:`feasible_road`) and its bend-entry time (-1: no bend), with the bits of the Python
-    calls (``tests/envs/test_compiled_draw.py``)."""
+    (:func:`feasible_road`), its bend-entry time (-1: no bend) and the vehicle's
+    :data:`REFERENCE_TURN` articulation, with the bits of the Python calls
+    (``tests/envs/test_compiled_draw.py``)."""
     road = road_mod._seeded_curvature_py(seed, length, ds, kmax, 40.0, 250.0, 60.0, 300.0, 20.0, 60.0)
     flattened = 0
     sharpest, offtrack = 0.0, 0.0
@@ -222,7 +230,8 @@ def _road_stage_py(seed, length, ds, kmax, coef, l_rear, speed, mu, limit):  # p
     top = mag.max()
     if top > 0.0:
         entry = np.argmax(mag >= 0.5 * top) * ds / speed
-    return road, sharpest, offtrack, flattened, entry
+    psi_ref = steady.steady_turn_compiled(coef, l_rear, _REF_SPEED, _REF_KAPPA, 0.0)[1]
+    return road, sharpest, offtrack, flattened, entry, psi_ref
 
 
 _road_stage = lazy_njit(_road_stage_py)
@@ -247,16 +256,19 @@ def draw_episode(
     :param horizon: [s] episode length; not needed by the draws (the event window lies inside
         every episode)
     """
+    # the uniforms of steps 1-3, then the road seed, then those of steps 5-8: the bits of one
+    # rng.random() call per quantity in this order (rng.random(n) is n such calls)
+    u = rng.random(_N_BEFORE_ROAD).tolist()
     # 1. load
-    cls = LOAD_CLASSES[_choice(rng, cfg.load_class_probs)]
-    load = _payload(rng, cfg, truck, cls)
+    cls = LOAD_CLASSES[_choice(u[0], cfg.load_class_probs)]
+    load = _payload(u[1], u[2], u[3], cfg, truck, cls)
     vehicle = trk.loaded_vehicle(truck, load)
     # 2. friction
-    mu_k = _choice(rng, cfg.mu_class_probs)
-    mu = cfg.mu_classes[mu_k] * (1.0 + cfg.mu_jitter * (2.0 * rng.random() - 1.0))
+    mu_k = _choice(u[4], cfg.mu_class_probs)
+    mu = cfg.mu_classes[mu_k] * (1.0 + cfg.mu_jitter * (2.0 * u[5] - 1.0))
     # 3. speed
-    speed = _uniform(rng, cfg.speed_range)
-    factor = _uniform(rng, cfg.sway_speed_factor_range)
+    speed = _uniform(u[6], cfg.speed_range)
+    factor = _uniform(u[7], cfg.sway_speed_factor_range)
     crit, mode = None, None
     if cls == "rear":
         cs = critical_speed(vehicle, u_max=cfg.speed_range[1] / cfg.sway_speed_factor_range[0])
@@ -269,32 +281,32 @@ def draw_episode(
     limit = cfg.lane_limit - cfg.steady_margin
     if HAVE_NUMBA:
         l_rear = vehicle.d + vehicle.e + vehicle.h
-        road, sharpest, offtrack, flattened, entry_or = _road_stage(
+        road, sharpest, offtrack, flattened, entry_or, psi_ref = _road_stage(
             road_seed, road_length, cfg.road_ds, kmax, coefficients(vehicle), l_rear, speed, mu, limit
         )
         entry = None if entry_or < 0.0 else entry_or
+        reference_articulation: float | None = psi_ref
     else:
         road = random_curvature(np.random.default_rng(road_seed), road_length, cfg.road_ds, kmax)
         road, sharpest, offtrack, flattened = feasible_road(road, vehicle, speed, mu, limit)
         entry = _bend_entry_time(road, cfg.road_ds, speed)
+        reference_articulation = None
+    w = rng.random(_N_AFTER_ROAD).tolist()
     # 5. initial state
-    ey0, epsi0, psi0 = (
-        _uniform(rng, cfg.ey0_range),
-        _uniform(rng, cfg.epsi0_range),
-        _uniform(rng, cfg.psi0_range),
-    )
+    ey0, epsi0 = _uniform(w[0], cfg.ey0_range), _uniform(w[1], cfg.epsi0_range)
+    psi0 = _uniform(w[2], cfg.psi0_range)
     # 6. gust
-    gust_on = rng.random() < cfg.gust_probability
-    gust = (_uniform(rng, cfg.event_window), _uniform(rng, cfg.gust_duration_range),
-            (2.0 * rng.random() - 1.0) * cfg.gust_force_max)  # fmt: skip
+    gust_on = w[3] < cfg.gust_probability
+    gust = (_uniform(w[4], cfg.event_window), _uniform(w[5], cfg.gust_duration_range),
+            (2.0 * w[6] - 1.0) * cfg.gust_force_max)  # fmt: skip
     # 7. braking
-    brake_on = rng.random() < cfg.brake_probability
-    in_bend = rng.random() < cfg.brake_in_bend_probability
-    start = _uniform(rng, cfg.event_window)
-    duration = _uniform(rng, cfg.brake_duration_range)
-    base = _uniform(rng, cfg.brake_demand_range)
-    lock = rng.random() < cfg.lock_probability
-    lock_axle = "trailer" if rng.random() < cfg.brake_trailer_share else "drive"
+    brake_on = w[7] < cfg.brake_probability
+    in_bend = w[8] < cfg.brake_in_bend_probability
+    start = _uniform(w[9], cfg.event_window)
+    duration = _uniform(w[10], cfg.brake_duration_range)
+    base = _uniform(w[11], cfg.brake_demand_range)
+    lock = w[12] < cfg.lock_probability
+    lock_axle = "trailer" if w[13] < cfg.brake_trailer_share else "drive"
     if in_bend and entry is not None:
         start = min(max(entry, cfg.event_window[0]), cfg.event_window[1])
     else:
@@ -306,7 +318,7 @@ def draw_episode(
         start, duration, (pressure[0], pressure[1], pressure[2]), lock_axle if lock else None, in_bend
     )
     # 8. sensor bias
-    bias = cfg.articulation_bias + cfg.articulation_bias_max * (2.0 * rng.random() - 1.0)
+    bias = cfg.articulation_bias + cfg.articulation_bias_max * (2.0 * w[14] - 1.0)
     return EpisodeDraw(
         load_class=cls,
         payload=load,
@@ -327,6 +339,7 @@ def draw_episode(
         sharpest_bend=sharpest,
         steady_offtracking=offtrack,
         bends_flattened=flattened,
+        reference_articulation=reference_articulation,
     )
 
 
