@@ -157,3 +157,15 @@ def test_docs_truck_tables_are_generated_from_the_code(name):
     begin = text.index(start) + len(start)
     block = text[begin : text.index("<!-- end generated -->", begin)]
     assert block == generate[name]()
+
+
+def test_tyre_stiffness_of_a_float_is_the_array_path_bit_for_bit():
+    """A float load takes numpy's scalar path (the same ufuncs); it must give the array's bits,
+    for no load, negative loads (clamped to 0) and nan (propagated) too."""
+    law = T.TRUCK_TYRE
+    loads = np.concatenate([np.random.default_rng(2).uniform(-1e4, 1.2e5, 2000), [0.0, -0.0, 1e-300]])
+    batch = law.stiffness(loads)
+    for fz, ref in zip(loads.tolist(), batch.tolist(), strict=True):
+        got = law.stiffness(fz)
+        assert type(got) is float and got == ref and math.copysign(1, got) == math.copysign(1, ref)
+    assert math.isnan(law.stiffness(float("nan")))

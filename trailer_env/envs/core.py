@@ -255,9 +255,9 @@ class BatchCore:
 
         ``uniform(lo, hi)`` is ``lo + (hi - lo) * random()``, bit for bit ``rng.uniform``.
         """
-        opts = dict(options or {})
-        unknown = sorted(set(opts) - set(OPTION_KEYS))
-        if unknown:
+        opts = dict(options) if options else {}
+        if opts and not _OPTION_SET.issuperset(opts):
+            unknown = sorted(set(opts) - _OPTION_SET)
             raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
         if self.v1:
             self._reset_v1(i, opts)
@@ -406,7 +406,9 @@ class BatchCore:
         a.ay[i] = 0.0
         a.ax[i] = 0.0
         a.brk[i] = 0.0
-        a.res[i, _OBSERVED_SLOTS] = 0.0  # the first observation reads no result of an earlier episode
+        res = a.res[i]  # the first observation reads no result of an earlier episode
+        for slot in _OBSERVED_SLOTS:
+            res[slot] = 0.0
         a.hist_len[i] = 0
 
     # ------------------------------------------------------------------------------ v1 reset
@@ -421,7 +423,7 @@ class BatchCore:
         speed = _opt_float(opts, "speed", d.speed, 1.0, 45.0, "m/s")
         mu = _opt_float(opts, "mu", d.mu, 0.05, 1.5, "-")
         vehicle, load = d.vehicle, d.payload
-        if any(k in opts for k in ("payload_mass", "payload_cg", "payload_length", "payload_front")):
+        if opts and any(k in opts for k in ("payload_mass", "payload_cg", "payload_length", "payload_front")):
             if "payload_front" in opts:
                 raise ValueError(
                     "option payload_front is v0's; draws='stratified' takes payload_cg (m behind the kingpin)"
@@ -437,7 +439,7 @@ class BatchCore:
                 trailer_mass=vehicle.m2, trailer_e=vehicle.e, trailer_h=vehicle.h, trailer_I2=vehicle.I2,
             )  # fmt: skip
         road = d.road
-        if "road" in opts or "curvature" in opts or "kappa_max" in opts:
+        if opts and ("road" in opts or "curvature" in opts or "kappa_max" in opts):
             road = self._road_option(opts, d.road_seed, speed, mu)
         ey0 = _opt_float(opts, "ey0", d.ey0, -2.0, 2.0, "m")
         epsi0 = _opt_float(opts, "epsi0", d.epsi0, -0.5, 0.5, "rad")
@@ -602,7 +604,8 @@ class BatchCore:
 
 _TERMINATION, _BRAKING, _REWARD = int(R.TERMINATION), int(R.BRAKING), int(R.REWARD)
 #: result slots the observation reads (the brake entries of v1)
-_OBSERVED_SLOTS = [int(R.BRAKING), int(R.BRAKE_USE_FRONT), int(R.BRAKE_USE_DRIVE), int(R.BRAKE_USE_TRAILER)]
+_OBSERVED_SLOTS = (int(R.BRAKING), int(R.BRAKE_USE_FRONT), int(R.BRAKE_USE_DRIVE), int(R.BRAKE_USE_TRAILER))
+_OPTION_SET = frozenset(OPTION_KEYS)
 
 
 def _opt_float(opts: dict[str, Any], key: str, default: float, lo: float, hi: float, unit: str) -> float:

@@ -263,9 +263,17 @@ class TractorTrailerVectorEnv(VectorEnv):
         draws = self._draws
         for key, val in self.core.episode[i].items():
             arr = draws.get(key)
-            if type(val) is float and arr is not None and arr.dtype != object:  # the common case
-                arr[i] = val
-                continue
+            if arr is not None:  # the common cases: a known key, a number or None into floats
+                if arr.dtype == object:
+                    arr[i] = val
+                    continue
+                kind = type(val)
+                if kind is float or kind is int:
+                    arr[i] = val
+                    continue
+                if val is None:
+                    arr[i] = np.nan
+                    continue
             numeric = isinstance(val, (int, float)) and not isinstance(val, bool)
             if arr is None:
                 arr = (
