@@ -69,6 +69,8 @@ from scipy.linalg import solve_discrete_are
 
 from agents.controllers import Controller
 from trailer_env.envs.config import TrailerEnvConfig
+from trailer_env.physics._jitable import HAVE_NUMBA, jitable
+from trailer_env.physics._linjit import lazy_njit
 from trailer_env.physics.linear import LaneInput, LaneState, discretize, lane_model
 from trailer_env.physics.params import VehicleParams
 from trailer_env.physics.payload import full_uniform_payload, trailer_with_payload
@@ -298,6 +300,22 @@ class LQRController(Controller):
         return Nu * kap - (K * (x - Nx * kap[:, None])).sum(axis=1)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        if (
+            HAVE_NUMBA
+            and isinstance(obs, np.ndarray)
+            and obs.ndim == 2
+            and obs.dtype in _ROW_DTYPES
+            and self.speeds.size >= 2
+        ):
+            i = self.idx
+            return _act_rows(
+                obs, self._obs_cols, self._x_cols, i["yaw_rate"], i["psi_rate"], i["speed"], i["ay"],
+                i["kappa_0"], self.speeds, self._slope, self._table, float(self.config.steer_cmd_max),
+            )  # fmt: skip
+        return self._act_numpy(obs)
+
+    def _act_numpy(self, obs: np.ndarray) -> np.ndarray:
+        """:meth:`act` in numpy (without numba, and the definition the compiled rows follow)."""
         i = self.idx
         obs = np.asarray(obs, dtype=np.float64)
         speed = obs[:, i["speed"]]
@@ -327,3 +345,70 @@ class LQRController(Controller):
             [state["ey"], state["epsi"], state["v"], state["r1"], state["r2"], state["psi"], state["delta"]],
             dtype=np.float64,
         )
+
+
+# ------------------------------------------------------------------------------ compiled act
+_ROW_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+_R1, _R2, _V1 = int(LaneState.R1), int(LaneState.R2), int(LaneState.V1)
+
+
+def _schedule_row(u, g, slope, table, out):  # pragma: no cover - compiled by numba
+    """One row of :meth:`LQRController._schedule` into ``out``: ``searchsorted(g, u, "right")``
+    (``nan`` sorts last), the clamped index, ``slope[j] dx + t[j]``, the end values outside."""
+    n = g.size
+    idx = n
+    if u == u:
+        idx = 0
+        while idx < n and g[idx] <= u:
+            idx += 1
+    j = min(max(idx - 1, 0), n - 2)
+    dx = u - g[j]
+    if u < g[0]:
+        out[:] = table[0]
+    elif u >= g[n - 1]:
+        out[:] = table[n - 1]
+    else:
+        for c in range(out.size):
+            out[c] = slope[j, c] * dx + table[j, c]
+
+
+def _act_rows_py(
+    obs, obs_cols, x_cols, i_yaw, i_rate, i_speed, i_ay, i_kappa, g, slope, table, cmd_max
+):  # pragma: no cover
+    """:meth:`LQRController._act_numpy` row by row with its arithmetic in its order: the state
+    estimate from the schedule at ``max(speed, g[0])``, the command from the schedule at the
+    speed (the same row where the speed is on the grid), numpy's row sums summed left to
+    right from 0 (``tests/agents/test_lqr_compiled.py`` checks the bits)."""
+    n, nx = obs.shape[0], N_X
+    out = np.empty(n)
+    est = np.empty(table.shape[1])
+    cmd = np.empty(table.shape[1])
+    x = np.zeros(nx)
+    for r in range(n):
+        speed = np.float64(obs[r, i_speed])
+        u = speed if speed >= g[0] or speed != speed else g[0]  # np.maximum(speed, g[0])
+        _schedule_row(u, g, slope, table, est)
+        x[:] = 0.0
+        for m in range(obs_cols.size):
+            x[x_cols[m]] = np.float64(obs[r, obs_cols[m]])
+        x[_R2] = np.float64(obs[r, i_yaw]) + np.float64(obs[r, i_rate])
+        arow = est[2 * nx + 1 :]
+        rest = 0.0
+        for c in range(nx):
+            rest += arow[c] * x[c]
+        x[_V1] = (np.float64(obs[r, i_ay]) - u * x[_R1] - rest) / arow[_V1]
+        if u == speed:
+            sched = est
+        else:
+            _schedule_row(speed, g, slope, table, cmd)
+            sched = cmd
+        kap = np.float64(obs[r, i_kappa])
+        acc = 0.0
+        for c in range(nx):
+            acc += sched[c] * (x[c] - sched[nx + c] * kap)
+        out[r] = (sched[2 * nx] * kap - acc) / cmd_max
+    return out
+
+
+_schedule_row = jitable(_schedule_row)
+_act_rows = lazy_njit(_act_rows_py)
