@@ -6,10 +6,11 @@ clock around each part, no profiler overhead), in one process:
 * one ``step`` call at N = 64 (the PPO baseline's batch) and N = 4096, with random actions and
   with the neutral action, split into the compiled kernel, the sensor-noise draws, the infos
   and the resets of the episodes that ended (the rest: action checks and bookkeeping);
-* one reset, split into its stages: the critical-speed search of rear loads (a certified
-  320-point scan, then Brent's method), the steady-turn solves (the bend feasibility check and
-  the steady articulation coefficient), the random road, the loaded vehicle, the plant vector,
-  the first observation, and the rest (draws, records);
+* one reset, split into its stages: the critical-speed search of rear loads (one compiled
+  call: certified scan, Brent's method, the root), the compiled road stage (the random road,
+  the bend feasibility check and the reference steady turn; the steady-turn and road rows are
+  the Python path, used without numba or by older checkouts), the loaded vehicle, the plant
+  vector, the first observation, and the rest (draws, records, options);
 * the single env's ``step`` through ``gym.make`` against CartPole-v1's, in the same run;
 * the floor of a bit-exact reset: the numerical calls it makes, timed one by one, and the
   single env's kernel call alone.
@@ -64,8 +65,12 @@ def _instrument() -> None:
     episode_mod.critical_speed = _timed(
         "reset: critical-speed search (rear loads)", episode_mod.critical_speed
     )
-    steady.steady_turn = _timed("reset: steady-turn solves", steady.steady_turn)
-    episode_mod.random_curvature = _timed("reset: random road", episode_mod.random_curvature)
+    steady.steady_turn = _timed("reset: steady-turn solves (Python)", steady.steady_turn)
+    episode_mod.random_curvature = _timed("reset: random road (Python)", episode_mod.random_curvature)
+    if hasattr(episode_mod, "_road_stage"):  # compiled: road, feasibility, reference turn
+        episode_mod._road_stage = _timed(
+            "reset: road stage (compiled, 2 steady turns)", episode_mod._road_stage
+        )
     trk.loaded_vehicle = _timed("reset: loaded vehicle", trk.loaded_vehicle)
     core_mod.plant_vector = _timed("reset: plant vector", core_mod.plant_vector)
     kernels.observe = _timed("reset: first observation", kernels.observe)
@@ -157,6 +162,10 @@ def exact_floor() -> dict[str, float]:
         out[f"certified scan, rear load ({k} of 320 points)"] = us(
             lambda: _eigscan.scan(coef, speeds, 1e-9), 1000
         )
+        if hasattr(_eigscan, "critical"):
+            out["critical speed, compiled (scan, Brent, root)"] = us(
+                lambda: _eigscan.critical(coef, speeds, 1e-9), 1000
+            )
     return out
 
 
