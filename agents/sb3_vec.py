@@ -20,10 +20,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 import trailer_env  # noqa: F401  (registers the ids)
+from trailer_env.envs.env import TractorTrailerVectorEnv
 
 __all__ = ["SB3VecEnvAdapter", "make_sb3_vec_env"]
 
@@ -50,6 +52,9 @@ class SB3VecEnvAdapter(VecEnv):
         self._ep_ret = np.zeros(n)
         self._ep_len = np.zeros(n, dtype=np.int64)
         self._t0 = time.time()
+        # the native env unwrapped with same-step autoreset: its lean step (no info dicts built)
+        self._native = venv if isinstance(venv, TractorTrailerVectorEnv) else None
+        self._lean = self._native is not None and self._native.autoreset_mode == AutoresetMode.SAME_STEP
         super().__init__(n, venv.single_observation_space, venv.single_action_space)
 
     # --------------------------------------------------------------------------- core API
@@ -72,7 +77,12 @@ class SB3VecEnvAdapter(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
-        obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+        if self._lean and self._native is not None:  # the native step without the info dicts (same bits)
+            keys = ("termination", "trailer_offset") if self.trailer_offset_weight > 0.0 else ("termination",)
+            obs, reward, terminated, truncated, final, info = self._native.step_arrays(self._actions, keys)
+        else:
+            obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+            final = info.get("final_obs")
         self._actions = None
         terminated = np.asarray(terminated, dtype=bool)
         truncated = np.asarray(truncated, dtype=bool)
@@ -84,7 +94,7 @@ class SB3VecEnvAdapter(VecEnv):
         term_codes = info.get("termination")
         for i in np.nonzero(dones)[0]:
             d = infos[i]
-            d["terminal_observation"] = np.asarray(info["final_obs"][i], dtype=np.float32)
+            d["terminal_observation"] = np.asarray(final[i], dtype=np.float32)
             d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             d["episode"] = {
                 "r": float(self._ep_ret[i]),

@@ -15,6 +15,7 @@ from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import BatchCore
 from trailer_env.envs.layout import (
     TERMINATION_NAMES,
+    R,
     action_index,
     neutral_action,
     obs_bounds,
@@ -329,6 +330,48 @@ class TractorTrailerVectorEnv(VectorEnv):
             for key in info:
                 infos["_" + key] = ~done
         return obs, reward.astype(np.float64), terminated, truncated, infos
+
+    def step_arrays(self, actions: Any, keys: tuple[str, ...] = ()) -> tuple[Any, ...]:
+        """:meth:`step` without its Gymnasium info dicts, for adapters that translate the step
+        into another library's convention (``agents.sb3_vec``): the same episodes, observations
+        and rewards, bit for bit, without building the ``state``, ``episode_draw`` and
+        ``final_info`` dicts nobody reads there.  Same-step autoreset only.
+
+        :param keys: per-step info arrays to return (keys of ``info``, e.g. ``"trailer_offset"``);
+            ``"termination"`` gives the names, as ``info["termination"]`` does.
+        :returns: ``(obs, reward, terminated, truncated, final_obs, arrays)``: ``final_obs`` is
+            ``(num_envs, obs_dim)`` float32, the last observation of every sub-env that finished
+            (rows of the others are those of ``obs``), ``arrays`` a dict of the ``keys``.
+        """
+        if not self._ready:
+            raise RuntimeError("step() called before reset(): call reset()")
+        if self.autoreset_mode != AutoresetMode.SAME_STEP:
+            raise ValueError("step_arrays() needs autoreset_mode SAME_STEP; use step()")
+        slots = dict(self.core._step_info)
+        unknown = [k for k in keys if k != "termination" and k not in slots]
+        if unknown:  # checked before the step: a bad call leaves the env as it was
+            raise KeyError(f"step_arrays: no per-step info array {unknown}; choose from {sorted(slots)}")
+        a = _check_action(actions, (self.num_envs, self.core.n_act))
+        obs, reward, terminated = self.core.step(a)
+        obs, reward = obs.copy(), reward.copy()
+        arrays: dict[str, np.ndarray] = {}
+        for key in keys:  # read before the resets below overwrite the finished rows
+            if key == "termination":
+                codes = self.core.res[:, R.TERMINATION].astype(np.int64)
+                arrays[key] = np.array(TERMINATION_NAMES, dtype=object)[codes]
+            else:
+                arrays[key] = self.core.res[:, slots[key]].copy()
+        truncated = (
+            np.zeros(self.num_envs, dtype=bool)
+            if self.max_episode_steps is None
+            else (self.core.t >= self.max_episode_steps) & ~terminated
+        )
+        done = terminated | truncated
+        final_obs = obs.copy()
+        for i in np.nonzero(done)[0]:
+            self._reset_sub(int(i), None)
+            obs[i] = self.core.last_obs[i]
+        return obs, reward.astype(np.float64), terminated, truncated, final_obs, arrays
 
     def _infos(self, info: dict[str, np.ndarray] | None, stepped: np.ndarray) -> dict[str, Any]:
         """Vector infos: the single env's keys as arrays, each with its ``_key`` mask."""

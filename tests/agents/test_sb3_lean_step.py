@@ -1,0 +1,62 @@
+"""The SB3 adapter's lean step (the native env's ``step_arrays``, no Gymnasium info dicts) hands
+the learner exactly what the full ``step`` does: observations, rewards (with the trailer-offset
+shaping), dones and the per-env infos SB3 reads (terminal observation, truncation flag, episode
+return and length, termination), step by step through several episode ends of every sub-env."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import trailer_env
+from agents.sb3_vec import make_sb3_vec_env
+
+
+@pytest.mark.parametrize("env_id", [trailer_env.V0_IDS[0], trailer_env.V1_IDS[1]])
+@pytest.mark.parametrize("weight", [0.0, 0.5])
+def test_lean_step_is_the_full_step(env_id, weight):
+    lean = make_sb3_vec_env(env_id, num_envs=6, trailer_offset_weight=weight)
+    full = make_sb3_vec_env(env_id, num_envs=6, trailer_offset_weight=weight)
+    assert lean._lean
+    full._lean = False
+    for venv in (lean, full):
+        venv.seed(123)
+    o1, o2 = lean.reset(), full.reset()
+    assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(150):
+        action = rng.uniform(-1, 1, (6, lean.action_space.shape[0])).astype(np.float32)
+        a, b = lean.step(action), full.step(action)
+        for x, y in zip(a[:3], b[:3], strict=True):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
+        for da, db in zip(a[3], b[3], strict=True):
+            assert da.keys() == db.keys()
+            for key in da:
+                if key == "episode":
+                    assert (da[key]["r"], da[key]["l"]) == (db[key]["r"], db[key]["l"])
+                elif key == "terminal_observation":
+                    assert np.array_equal(da[key], db[key])
+                else:
+                    assert da[key] == db[key]
+        ends += int(a[2].sum())
+    assert ends >= 6  # episodes ended and sub-envs were reset on the way
+    lean.close()
+    full.close()
+
+
+def test_step_arrays_checks_its_keys_and_mode():
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode
+
+    venv = gym.make_vec(trailer_env.V1_IDS[1], num_envs=2, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    with pytest.raises(KeyError, match="no per-step info array"):
+        venv.step_arrays(np.zeros(venv.action_space.shape, np.float32), ("nonsense",))
+    nxt = gym.make_vec(
+        trailer_env.V1_IDS[1], num_envs=2, vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+    )  # fmt: skip
+    nxt.reset(seed=0)
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        nxt.step_arrays(np.zeros(nxt.action_space.shape, np.float32))
