@@ -110,9 +110,33 @@ def test_compiled_steady_turn_is_steady_turn():
         speed, kappa = rng.uniform(3.0, 30.0), rng.uniform(-0.02, 0.02)
         mu = (None, rng.uniform(0.1, 1.0))[int(rng.integers(2))]
         ref = steady.steady_turn(p, speed, kappa, mu=mu)
-        ok, psi, off = _steady(coefficients(p), p.d + p.e + p.h, speed, kappa, 0.0 if mu is None else mu)
+        ok, psi, off = _compiled_turn(p, speed, kappa, mu)
         assert ok == ref.feasible
         if ok:
             assert (psi, off) == (ref.articulation, ref.trailer_offset)
         infeasible += not ok
     assert 0 < infeasible < 300  # both branches exercised
+
+
+def _compiled_turn(p, speed, kappa, mu):
+    l_rear = p.d + p.e + p.h
+    return _steady(coefficients(p), l_rear, l_rear**2, speed, kappa, 0.0 if mu is None else mu)
+
+
+def test_compiled_steady_turn_where_pow_is_not_a_product():
+    """Python's ``x**2`` is libm's ``pow(x, 2.0)``, which is not ``x * x`` (what numba compiles
+    ``x**2`` to) for about one value in 1200; the trailer-axle offset squares ``l_rear``.
+    Vehicles whose ``l_rear`` is such a value give the Python offset bit for bit."""
+    base = trk.loaded_vehicle(trk.US_5AXLE_53FT_VAN, trk.Payload(10000.0, 7.0, 3.0))
+    rng = np.random.default_rng(4)
+    found = 0
+    while found < 20:
+        p = base.replace(d=float(rng.uniform(0.2, 1.5)), e=float(rng.uniform(5.0, 8.0)))
+        l_rear = p.d + p.e + p.h
+        if l_rear**2 == l_rear * l_rear:
+            continue
+        found += 1
+        for mu in (None, 0.6):
+            ref = steady.steady_turn(p, 20.0, 0.004, mu=mu)
+            ok, psi, off = _compiled_turn(p, 20.0, 0.004, mu)
+            assert ok and (psi, off) == (ref.articulation, ref.trailer_offset)

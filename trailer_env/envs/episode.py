@@ -207,7 +207,7 @@ def feasible_road(
         flattened += 1
 
 
-def _road_stage_py(seed, length, ds, kmax, coef, l_rear, speed, mu, limit):  # pragma: no cover
+def _road_stage_py(seed, length, ds, kmax, coef, l_rear, l_rear_sq, speed, mu, limit):  # pragma: no cover
     """Step 4 of the draw compiled: the random road of ``seed`` made feasible
     (:func:`feasible_road`), its bend-entry time (-1: no bend) and the vehicle's
     :data:`REFERENCE_TURN` articulation, with the bits of the Python calls
@@ -219,7 +219,7 @@ def _road_stage_py(seed, length, ds, kmax, coef, l_rear, speed, mu, limit):  # p
         k = np.abs(road).max() if road.size else 0.0
         if k == 0.0:
             break
-        ok, _, off = steady.steady_turn_compiled(coef, l_rear, speed, k, mu)
+        ok, _, off = steady.steady_turn_compiled(coef, l_rear, l_rear_sq, speed, k, mu)
         if ok and abs(off) <= limit:
             sharpest, offtrack = k, abs(off)
             break
@@ -230,7 +230,7 @@ def _road_stage_py(seed, length, ds, kmax, coef, l_rear, speed, mu, limit):  # p
     top = mag.max()
     if top > 0.0:
         entry = np.argmax(mag >= 0.5 * top) * ds / speed
-    psi_ref = steady.steady_turn_compiled(coef, l_rear, _REF_SPEED, _REF_KAPPA, 0.0)[1]
+    psi_ref = steady.steady_turn_compiled(coef, l_rear, l_rear_sq, _REF_SPEED, _REF_KAPPA, 0.0)[1]
     return road, sharpest, offtrack, flattened, entry, psi_ref
 
 
@@ -282,7 +282,16 @@ def draw_episode(
     if HAVE_NUMBA:
         l_rear = vehicle.d + vehicle.e + vehicle.h
         road, sharpest, offtrack, flattened, entry_or, psi_ref = _road_stage(
-            road_seed, road_length, cfg.road_ds, kmax, coefficients(vehicle), l_rear, speed, mu, limit
+            road_seed,
+            road_length,
+            cfg.road_ds,
+            kmax,
+            coefficients(vehicle),
+            l_rear,
+            l_rear**2,
+            speed,
+            mu,
+            limit,
         )
         entry = None if entry_or < 0.0 else entry_or
         reference_articulation: float | None = psi_ref

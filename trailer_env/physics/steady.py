@@ -131,11 +131,14 @@ _compiled_steady = lazy_njit(_steady_state_py)
 
 
 @jitable
-def steady_turn_compiled(coef, l_rear, speed, curvature, mu):  # pragma: no cover - numba
+def steady_turn_compiled(coef, l_rear, l_rear_sq, speed, curvature, mu):  # pragma: no cover - numba
     """:func:`steady_turn` inside compiled code, for checked arguments: ``coef`` of
-    :func:`~trailer_env.physics._linjit.coefficients`, ``l_rear = (d + e) + h``, ``mu <= 0`` for
-    linear tyres.  Returns ``(feasible, articulation, trailer_offset)`` with the bits of
-    :func:`steady_turn` (the same expressions in the same order)."""
+    :func:`~trailer_env.physics._linjit.coefficients`, ``l_rear = (d + e) + h``, ``l_rear_sq =
+    l_rear**2`` computed in Python, ``mu <= 0`` for linear tyres.  Returns ``(feasible,
+    articulation, trailer_offset)`` with the bits of :func:`steady_turn` (the same expressions
+    in the same order).  ``l_rear_sq`` comes from the caller because Python's ``x**2`` is libm's
+    ``pow(x, 2.0)``, which differs from the ``x * x`` numba compiles ``x**2`` to in about one
+    value in 1200 (``tests/physics/test_pcg.py``)."""
     ay = speed * speed * curvature
     q = coef
     if mu > 0.0:
@@ -149,7 +152,7 @@ def steady_turn_compiled(coef, l_rear, speed, curvature, mu):  # pragma: no cove
         q = coef.copy()
         q[4], q[5], q[6] = coef[4] * f, coef[5] * f, coef[6] * f
     x = _steady_state_py(q, speed, curvature, _TAU, _RCOND)
-    offset = -l_rear * x[_EPSI] - coef[3] * x[_PSI] - 0.5 * curvature * l_rear**2
+    offset = -l_rear * x[_EPSI] - coef[3] * x[_PSI] - 0.5 * curvature * l_rear_sq
     return True, x[_PSI], offset
 
 
