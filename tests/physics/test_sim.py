@@ -76,3 +76,26 @@ def test_env_numba_equals_python_path_bitwise(env_id):
         assert out[0][1] == out[1][1] and out[0][2] == out[1][2]
         if out[0][2]:
             break
+
+
+@needs_numba
+@pytest.mark.parametrize("env_id", trailer_env.V0_IDS[1:] + trailer_env.V1_IDS[1:])
+def test_rewards_of_both_paths_are_bitwise_equal_over_many_steps(env_id):
+    """The reward squares the lane offset and the steering rate; numba compiles ``x**2`` to
+    ``x * x`` while Python's is libm's ``pow(x, 2.0)``, one value in about 1200 a bit apart (seed
+    4 of the v0 nonlinear id, step 9, was one).  The kernel squares by products, so over a
+    thousand steps every reward and observation of the two paths is the same."""
+    steps = 0
+    for seed in range(8):
+        envs = [gym.make(env_id, backend=b) for b in ("numba", "numpy")]
+        for e in envs:
+            e.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        for _ in range(200):
+            a = (rng.uniform(-1, 1, envs[0].action_space.shape) * 0.3).astype(np.float32)
+            out = [e.step(a) for e in envs]
+            steps += 1
+            assert out[0][1] == out[1][1] and np.array_equal(out[0][0], out[1][0]), (seed, steps)
+            if out[0][2] or out[0][3]:
+                break
+    assert steps > 350

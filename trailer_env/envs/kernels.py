@@ -248,13 +248,16 @@ def reward_row(k, r, a, art_obs, toff):
     c = k.c
     growth = np.maximum(art_obs - k.prev_art[r], 0.0)
     ey_obs = np.float64(k.obs[r, k.at[ObsEntry.EY]])
+    # squares as products: numba compiles x**2 to x * x, Python's x**2 is libm's pow(x, 2.0),
+    # which differs in the last bit for about one value in 1200; with products both paths agree
     if c[C.LANE_WORSE] > 0.5:
-        dev = np.maximum(np.abs(ey_obs), np.abs(toff))
-        r_lane = c[C.W_LANE] * (1.0 - np.minimum((dev / c[C.LANE_LIMIT]) ** 2, 1.0))
+        q = np.maximum(np.abs(ey_obs), np.abs(toff)) / c[C.LANE_LIMIT]
     else:
-        r_lane = c[C.W_LANE] * (1.0 - np.minimum((ey_obs / c[C.LANE_LIMIT]) ** 2, 1.0))
+        q = ey_obs / c[C.LANE_LIMIT]
+    r_lane = c[C.W_LANE] * (1.0 - np.minimum(q * q, 1.0))
     r_art = -c[C.W_ART] * (growth * (180.0 / np.pi))
-    r_steer = -c[C.W_STEER] * a * a - c[C.W_RATE] * (a - k.prev_a[r, 0]) ** 2
+    da = a - k.prev_a[r, 0]
+    r_steer = -c[C.W_STEER] * a * a - c[C.W_RATE] * (da * da)
     return r_lane, r_art, r_steer
 
 
