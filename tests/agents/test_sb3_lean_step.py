@@ -60,3 +60,33 @@ def test_step_arrays_checks_its_keys_and_mode():
     nxt.reset(seed=0)
     with pytest.raises(ValueError, match="SAME_STEP"):
         nxt.step_arrays(np.zeros(nxt.action_space.shape, np.float32))
+
+
+def test_lean_step_through_time_limit_truncations():
+    """The LQR keeps the linear v0 id's episodes to the 300-step limit: the truncation flags and
+    the terminal observations of the lean step are those of the full step."""
+    from agents.lqr import LQRController
+
+    env_id = trailer_env.V0_IDS[0]
+    lean, full = make_sb3_vec_env(env_id, num_envs=4), make_sb3_vec_env(env_id, num_envs=4)
+    full._lean = False
+    lqr = LQRController(lean.venv.config)
+    for venv in (lean, full):
+        venv.seed(7)
+    obs = lean.reset()
+    full.reset()
+    truncations = 0
+    for _ in range(320):
+        action = lqr.predict(obs)[0]
+        a, b = lean.step(action), full.step(action)
+        obs = a[0]
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and np.array_equal(a[2], b[2])
+        for da, db in zip(a[3], b[3], strict=True):
+            assert da.keys() == db.keys()
+            if "terminal_observation" in da:
+                assert np.array_equal(da["terminal_observation"], db["terminal_observation"])
+                assert da["TimeLimit.truncated"] == db["TimeLimit.truncated"]
+                truncations += da["TimeLimit.truncated"]
+    assert truncations > 0
+    lean.close()
+    full.close()
