@@ -90,3 +90,36 @@ def test_lean_step_through_time_limit_truncations():
     assert truncations > 0
     lean.close()
     full.close()
+
+
+def test_draw_arrays_after_lean_steps_are_the_full_steps():
+    """``step_arrays`` leaves the ``episode_draw`` arrays to the next infos; after lean steps a
+    full step's infos (and its ``final_info``) hold the same draws as after full steps only."""
+    import gymnasium as gym
+
+    make = lambda: gym.make_vec(trailer_env.V1_IDS[1], num_envs=5, vectorization_mode="vector_entry_point")  # noqa: E731
+    a, b = make(), make()
+    a.reset(seed=11)
+    b.reset(seed=11)
+    rng = np.random.default_rng(2)
+    for _ in range(60):
+        act = rng.uniform(-1, 1, a.action_space.shape).astype(np.float32)
+        a.step(act)
+        b.step_arrays(act)
+    ends = 0
+    for _ in range(40):
+        act = rng.uniform(-1, 1, a.action_space.shape).astype(np.float32)
+        ia, ib = a.step(act)[4], b.step(act)[4]
+        for key in ("episode_draw",) + (("final_info",) if "final_info" in ia else ()):
+            da, db = ia[key], ib[key]
+            if key == "final_info":
+                da, db = da["episode_draw"], db["episode_draw"]
+                ends += 1
+            assert da.keys() == db.keys()
+            for k in da:
+                assert da[k].dtype == db[k].dtype, k
+                same = [
+                    x == y or (x != x and y != y) for x, y in zip(da[k].tolist(), db[k].tolist(), strict=True)
+                ]
+                assert all(same), k
+    assert ends > 0

@@ -243,6 +243,7 @@ class TractorTrailerVectorEnv(VectorEnv):
         self._ready = False
         self._pending = np.zeros(self.num_envs, dtype=bool)  #: NEXT_STEP: sub-envs to reset next step
         self._draws: dict[str, np.ndarray] = {}  #: episode_draw as arrays, updated at each reset
+        self._unrecorded: list[int] = []  #: sub-envs reset since the arrays were last written
         self._all = np.ones(self.num_envs, dtype=bool)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
@@ -259,8 +260,20 @@ class TractorTrailerVectorEnv(VectorEnv):
         return self.core.last_obs.copy(), self._infos(None, self._all)
 
     def _reset_sub(self, i: int, options: dict[str, Any] | None) -> None:
-        """Reset sub-env ``i`` and record its draw in the ``episode_draw`` arrays."""
+        """Reset sub-env ``i``; its draw goes into the ``episode_draw`` arrays when the infos
+        are next built (:meth:`_record_draws`)."""
         self.core.reset_one(i, options)
+        self._unrecorded.append(i)
+
+    def _record_draws(self) -> None:
+        """Write the draws of the sub-envs reset since the last infos into the ``episode_draw``
+        arrays, in the order of their resets (:meth:`step_arrays` skips the infos, so the
+        adapters that use it skip this work too)."""
+        for i in self._unrecorded:
+            self._record_draw(i)
+        self._unrecorded.clear()
+
+    def _record_draw(self, i: int) -> None:
         draws = self._draws
         for key, val in self.core.episode[i].items():
             arr = draws.get(key)
@@ -375,6 +388,8 @@ class TractorTrailerVectorEnv(VectorEnv):
 
     def _infos(self, info: dict[str, np.ndarray] | None, stepped: np.ndarray) -> dict[str, Any]:
         """Vector infos: the single env's keys as arrays, each with its ``_key`` mask."""
+        if self._unrecorded:
+            self._record_draws()
         out: dict[str, Any] = {}
         if info is not None:
             info = dict(info)
