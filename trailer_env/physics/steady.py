@@ -56,10 +56,25 @@ def fiala_secant_factor(rho: float) -> float:
     """``C_sec / C`` of a Fiala tyre at friction use ``rho`` in [0, 1): ``rho / (3 z)``."""
     if not 0.0 <= rho < 1.0:
         raise ValueError(f"friction use {rho!r} must be in [0, 1)")
+    return _secant_factor(rho)
+
+
+@jitable
+def _secant_factor(rho):  # pragma: no cover - also compiled by numba
+    """:func:`fiala_secant_factor` for a checked ``rho`` (Python and compiled code)."""
     if rho < 1e-9:
         return 1.0
     z = 1.0 - (1.0 - rho) ** (1.0 / 3.0)
     return rho / (3.0 * z)
+
+
+@jitable
+def _trailer_offset(l_rear, l_rear_sq, l2, x, curvature):  # pragma: no cover - also compiled
+    """Steady trailer-axle offset of the lane state ``x``: ``-l_rear e_psi - l2 psi - kappa
+    l_rear^2 / 2`` (``l2 = e + h``).  ``l_rear_sq = l_rear**2`` comes from Python: Python's
+    ``x**2`` is libm's ``pow(x, 2.0)``, which differs from the ``x * x`` numba compiles ``x**2``
+    to in about one value in 1200 (``tests/physics/test_pcg.py``)."""
+    return -l_rear * x[_EPSI] - l2 * x[_PSI] - 0.5 * curvature * l_rear_sq
 
 
 def _scaled_stiffness(p: VehicleParams, f: float) -> VehicleParams:
@@ -134,26 +149,20 @@ _compiled_steady = lazy_njit(_steady_state_py)
 def steady_turn_compiled(coef, l_rear, l_rear_sq, speed, curvature, mu):  # pragma: no cover - numba
     """:func:`steady_turn` inside compiled code, for checked arguments: ``coef`` of
     :func:`~trailer_env.physics._linjit.coefficients`, ``l_rear = (d + e) + h``, ``l_rear_sq =
-    l_rear**2`` computed in Python, ``mu <= 0`` for linear tyres.  Returns ``(feasible,
-    articulation, trailer_offset)`` with the bits of :func:`steady_turn` (the same expressions
-    in the same order).  ``l_rear_sq`` comes from the caller because Python's ``x**2`` is libm's
-    ``pow(x, 2.0)``, which differs from the ``x * x`` numba compiles ``x**2`` to in about one
-    value in 1200 (``tests/physics/test_pcg.py``)."""
+    l_rear**2`` computed in Python (:func:`_trailer_offset`), ``mu <= 0`` for linear tyres.
+    Returns ``(feasible, articulation, trailer_offset)`` with the bits of :func:`steady_turn`
+    (the same expressions in the same order)."""
     ay = speed * speed * curvature
     q = coef
     if mu > 0.0:
         rho = abs(ay) / (mu * G)
         if rho >= 1.0:
             return False, 0.0, 0.0
-        f = 1.0
-        if rho >= 1e-9:  # fiala_secant_factor
-            z = 1.0 - (1.0 - rho) ** (1.0 / 3.0)
-            f = rho / (3.0 * z)
+        f = _secant_factor(rho)
         q = coef.copy()
         q[4], q[5], q[6] = coef[4] * f, coef[5] * f, coef[6] * f
     x = _steady_state_py(q, speed, curvature, _TAU, _RCOND)
-    offset = -l_rear * x[_EPSI] - coef[3] * x[_PSI] - 0.5 * curvature * l_rear_sq
-    return True, x[_PSI], offset
+    return True, x[_PSI], _trailer_offset(l_rear, l_rear_sq, coef[3], x, curvature)
 
 
 def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | None = None) -> SteadyTurn:
@@ -180,7 +189,7 @@ def steady_turn(p: VehicleParams, speed: float, curvature: float, mu: float | No
         q = _scaled_stiffness(p, f)
     x = _steady_state(q, speed, curvature)
     l_rear = p.d + p.e + p.h
-    offset = -l_rear * x[LaneState.EPSI] - (p.e + p.h) * x[LaneState.PSI] - 0.5 * curvature * l_rear**2
+    offset = _trailer_offset(l_rear, l_rear**2, p.e + p.h, x, curvature)
     return SteadyTurn(
         speed, curvature, ay, rho, float(x[LaneState.PSI]), float(x[LaneState.DELTA]), float(offset), True
     )
