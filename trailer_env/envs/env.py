@@ -244,6 +244,7 @@ class TractorTrailerVectorEnv(VectorEnv):
         self._pending = np.zeros(self.num_envs, dtype=bool)  #: NEXT_STEP: sub-envs to reset next step
         self._draws: dict[str, np.ndarray] = {}  #: episode_draw as arrays, updated at each reset
         self._unrecorded: list[int] = []  #: sub-envs reset since the arrays were last written
+        self._step_slots = dict(self.core._step_info)  #: per-step info key -> result slot
         self._all = np.ones(self.num_envs, dtype=bool)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
@@ -308,16 +309,10 @@ class TractorTrailerVectorEnv(VectorEnv):
         pending = self._pending.copy()
         obs, reward, terminated = self.core.step(a, skip=pending if pending.any() else None)
         obs, reward, info = obs.copy(), reward.copy(), self.core.step_info()
-        truncated = (
-            np.zeros(self.num_envs, dtype=bool)
-            if self.max_episode_steps is None
-            else (self.core.t >= self.max_episode_steps) & ~terminated
-        )
+        truncated = self._truncated(terminated)
         done = terminated | truncated
         if pending.any():  # NEXT_STEP: these sub-envs were not stepped; reset them now
-            for i in np.nonzero(pending)[0]:
-                self._reset_sub(int(i), None)
-                obs[i] = self.core.last_obs[i]
+            self._restart(pending, obs)
             reward[pending] = 0.0
             terminated[pending] = False
             truncated[pending] = False
@@ -335,9 +330,7 @@ class TractorTrailerVectorEnv(VectorEnv):
             infos["_final_obs"] = done.copy()
             infos["final_info"] = _masked({k: v for k, v in infos.items() if not k.startswith("_")}, done)
             infos["_final_info"] = done.copy()
-            for i in idx:
-                self._reset_sub(int(i), None)
-                obs[i] = self.core.last_obs[i]
+            self._restart(done, obs)
             # the restarted sub-envs' infos are their reset infos, as in Gymnasium's vector envs
             infos.update(self._infos(None, self._all))
             for key in info:
@@ -360,7 +353,7 @@ class TractorTrailerVectorEnv(VectorEnv):
             raise RuntimeError("step() called before reset(): call reset()")
         if self.autoreset_mode != AutoresetMode.SAME_STEP:
             raise ValueError("step_arrays() needs autoreset_mode SAME_STEP; use step()")
-        slots = dict(self.core._step_info)
+        slots = self._step_slots
         unknown = [k for k in keys if k != "termination" and k not in slots]
         if unknown:  # checked before the step: a bad call leaves the env as it was
             raise KeyError(f"step_arrays: no per-step info array {unknown}; choose from {sorted(slots)}")
@@ -370,21 +363,26 @@ class TractorTrailerVectorEnv(VectorEnv):
         arrays: dict[str, np.ndarray] = {}
         for key in keys:  # read before the resets below overwrite the finished rows
             if key == "termination":
-                codes = self.core.res[:, R.TERMINATION].astype(np.int64)
-                arrays[key] = np.array(TERMINATION_NAMES, dtype=object)[codes]
+                arrays[key] = _TERMINATION_NAMES[self.core.res[:, R.TERMINATION].astype(np.int64)]
             else:
                 arrays[key] = self.core.res[:, slots[key]].copy()
-        truncated = (
-            np.zeros(self.num_envs, dtype=bool)
-            if self.max_episode_steps is None
-            else (self.core.t >= self.max_episode_steps) & ~terminated
-        )
+        truncated = self._truncated(terminated)
         done = terminated | truncated
         final_obs = obs.copy()
-        for i in np.nonzero(done)[0]:
+        self._restart(done, obs)
+        return obs, reward.astype(np.float64), terminated, truncated, final_obs, arrays
+
+    def _truncated(self, terminated: np.ndarray) -> np.ndarray:
+        """The sub-envs at the time limit that did not terminate on this step."""
+        if self.max_episode_steps is None:
+            return np.zeros(self.num_envs, dtype=bool)
+        return (self.core.t >= self.max_episode_steps) & ~terminated
+
+    def _restart(self, which: np.ndarray, obs: np.ndarray) -> None:
+        """Reset the sub-envs in the mask ``which``, their first observations into ``obs``."""
+        for i in np.nonzero(which)[0]:
             self._reset_sub(int(i), None)
             obs[i] = self.core.last_obs[i]
-        return obs, reward.astype(np.float64), terminated, truncated, final_obs, arrays
 
     def _infos(self, info: dict[str, np.ndarray] | None, stepped: np.ndarray) -> dict[str, Any]:
         """Vector infos: the single env's keys as arrays, each with its ``_key`` mask."""
@@ -393,8 +391,8 @@ class TractorTrailerVectorEnv(VectorEnv):
         out: dict[str, Any] = {}
         if info is not None:
             info = dict(info)
-            info["termination"] = np.array(TERMINATION_NAMES, dtype=object)[info["termination"]]
-            info["jackknife_class"] = np.array(_EVENT_NAME_LIST, dtype=object)[info["jackknife_class"]]
+            info["termination"] = _TERMINATION_NAMES[info["termination"]]
+            info["jackknife_class"] = _EVENT_NAMES[info["jackknife_class"]]
             for key, arr in info.items():
                 out[key] = arr
                 out["_" + key] = stepped.copy()
@@ -424,4 +422,6 @@ def _masked(infos: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
     return out
 
 
-_EVENT_NAME_LIST = [jk.EVENT_NAMES[e] for e in sorted(jk.EVENT_NAMES)]
+#: names by code, as object arrays (indexing one with codes gives a new array of names)
+_TERMINATION_NAMES = np.array(TERMINATION_NAMES, dtype=object)
+_EVENT_NAMES = np.array([jk.EVENT_NAMES[e] for e in sorted(jk.EVENT_NAMES)], dtype=object)
