@@ -52,9 +52,13 @@ class SB3VecEnvAdapter(VecEnv):
         self._ep_ret = np.zeros(n)
         self._ep_len = np.zeros(n, dtype=np.int64)
         self._t0 = time.time()
-        # the native env unwrapped with same-step autoreset: its lean step (no info dicts built)
-        self._native = venv if isinstance(venv, TractorTrailerVectorEnv) else None
-        self._lean = self._native is not None and self._native.autoreset_mode == AutoresetMode.SAME_STEP
+        #: the native env, unwrapped, with same-step autoreset: stepped by its lean step (no info
+        #: dicts built); None for any other vector env
+        self._native = (
+            venv
+            if isinstance(venv, TractorTrailerVectorEnv) and venv.autoreset_mode == AutoresetMode.SAME_STEP
+            else None
+        )
         super().__init__(n, venv.single_observation_space, venv.single_action_space)
 
     # --------------------------------------------------------------------------- core API
@@ -77,7 +81,7 @@ class SB3VecEnvAdapter(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
-        if self._lean and self._native is not None:  # the native step without the info dicts (same bits)
+        if self._native is not None:  # the native step without the info dicts (same bits)
             keys = ("termination", "trailer_offset") if self.trailer_offset_weight > 0.0 else ("termination",)
             obs, reward, terminated, truncated, final, info = self._native.step_arrays(self._actions, keys)
         else:

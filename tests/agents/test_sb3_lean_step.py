@@ -17,8 +17,8 @@ from agents.sb3_vec import make_sb3_vec_env
 def test_lean_step_is_the_full_step(env_id, weight):
     lean = make_sb3_vec_env(env_id, num_envs=6, trailer_offset_weight=weight)
     full = make_sb3_vec_env(env_id, num_envs=6, trailer_offset_weight=weight)
-    assert lean._lean
-    full._lean = False
+    assert lean._native is not None
+    full._native = None
     for venv in (lean, full):
         venv.seed(123)
     o1, o2 = lean.reset(), full.reset()
@@ -69,7 +69,7 @@ def test_lean_step_through_time_limit_truncations():
 
     env_id = trailer_env.V0_IDS[0]
     lean, full = make_sb3_vec_env(env_id, num_envs=4), make_sb3_vec_env(env_id, num_envs=4)
-    full._lean = False
+    full._native = None
     lqr = LQRController(lean.venv.config)
     for venv in (lean, full):
         venv.seed(7)
