@@ -352,6 +352,7 @@ _ROW_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 _R1, _R2, _V1 = int(LaneState.R1), int(LaneState.R2), int(LaneState.V1)
 
 
+@jitable
 def _schedule_row(u, g, slope, table, out):  # pragma: no cover - compiled by numba
     """One row of :meth:`LQRController._schedule` into ``out``: ``searchsorted(g, u, "right")``
     (``nan`` sorts last), the clamped index, ``slope[j] dx + t[j]``, the end values outside."""
@@ -410,5 +411,4 @@ def _act_rows_py(
     return out
 
 
-_schedule_row = jitable(_schedule_row)
 _act_rows = lazy_njit(_act_rows_py)

@@ -363,6 +363,7 @@ def _critical_py(coef, speeds, tol, margin, xtol, rtol, maxiter):  # pragma: no 
 
 
 _critical = lazy_njit(_critical_py)
+_RTOL = 4 * float(np.finfo(float).eps)  # scipy.optimize.brentq's default rtol
 
 
 def critical(coef: np.ndarray, speeds: np.ndarray, tol: float) -> tuple[int, float, float, float]:
@@ -371,9 +372,6 @@ def critical(coef: np.ndarray, speeds: np.ndarray, tol: float) -> tuple[int, flo
     ``rtol=4 eps``, 100 iterations).  Needs numba."""
     status, u_c, re, im = _critical(coef, speeds, tol, MARGIN, 1e-10, _RTOL, 100)
     return int(status), float(u_c), float(re), float(im)
-
-
-_RTOL = 4 * float(np.finfo(float).eps)  # scipy.optimize.brentq's default rtol
 
 
 def scan(coef: np.ndarray, speeds: np.ndarray, tol: float, start: int = 0) -> tuple[int, int]:

@@ -446,5 +446,5 @@ def lane_model(
     B[_DELTA, _DELTA_CMD] = 1.0 / steer_tau
     if yaw_moment:
         B = np.column_stack([B, np.zeros(7)])
-        B[2:6, LaneInput.YAW_MOMENT] = np.linalg.solve(M, yaw_moment_matrix())[:, 0]
+        B[2:6, LaneInput.YAW_MOMENT] = _solve(M, yaw_moment_matrix())[:, 0]
     return A, B
