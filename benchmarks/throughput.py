@@ -132,7 +132,7 @@ def rhs_cost_ns(evals: int = 2_000_000) -> float:
     from trailer_env.physics import sim
 
     core = BatchCore(TrailerEnvConfig(), 1, 300)
-    core.rngs[0] = np.random.default_rng(0)
+    core.rngs = (np.random.default_rng(0),)
     core.reset_one(0)
     z = core.nl[0].copy()
     z[[sim.Z.V, sim.Z.R1, sim.Z.R2, sim.Z.DELTA, sim.Z.PSI]] = (0.3, 0.05, 0.04, 0.01, 0.02)

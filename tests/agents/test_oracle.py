@@ -35,7 +35,7 @@ def test_copied_state_reproduces_the_env(env_id):
         base, _ = oracle.base.predict(obs)
         a = base if k % 2 else np.clip(base + 0.3 * rng.standard_normal(base.shape), -1, 1).astype(np.float32)
         oracle.load()
-        oracle.core.rngs[0] = copy.deepcopy(env.unwrapped.core.rngs[0])  # the same sensor noise
+        oracle.core.rngs = (copy.deepcopy(env.unwrapped.core.rngs[0]), *oracle.core.rngs[1:])  # same noise
         obs2, rew2, term2 = oracle.core.step(np.tile(a, (oracle.samples, 1)))
         obs, rew, term, trunc, _ = env.step(a)
         assert np.array_equal(obs2[0], obs)

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.envs import _noise, kernels
 from trailer_env.envs import episode as v1draw
-from trailer_env.envs import kernels
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
 from trailer_env.envs.layout import (
     HISTORY,
@@ -83,9 +83,12 @@ class BatchCore:
     Each model's state has its own array with named columns: :attr:`lin` (N, :class:`Lin`) on
     the linear model, :attr:`nl` (N, :class:`Nl`) on the nonlinear one (the other is (N, 0));
     :attr:`z` is the active one.  All arrays the compiled step uses are in :attr:`arrays`.
+    ``parallel``: the step kernel's threading (:func:`trailer_env.envs.kernels.batch_kernel`).
     """
 
-    def __init__(self, cfg: TrailerEnvConfig, num_envs: int, max_steps: int | None = None):
+    def __init__(
+        self, cfg: TrailerEnvConfig, num_envs: int, max_steps: int | None = None, parallel: bool | None = None
+    ):
         self.cfg = cfg
         self.n = int(num_envs)
         self.max_steps = max_steps
@@ -119,7 +122,6 @@ class BatchCore:
         self.params: list[VehicleParams | None] = [None] * n
         self.l_eff = self.full.e + self.full.h + self.full.d - self.full.b  # psi_ss = -l_eff kappa
         self.l_rear = self.full.d + self.full.e + self.full.h
-        self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         #: per-env episode quantities as arrays (vector-env infos); NaN where not applicable
         self.episode_arrays = {
             k: np.full(n, np.nan) for k in ("speed", "mu", "payload_mass", "trailer_mass", "trailer_e")
@@ -169,7 +171,10 @@ class BatchCore:
         self.last_obs, self.res, self.consts = a.obs, a.res, a.c
         self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
         self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
-        self._kern = kernels.batch_kernel(n, self.use_numba)
+        self._no_skip = np.zeros(n, dtype=np.bool_)
+        self._noise_gens: Any = None  #: the compiled noise draw's view of :attr:`rngs` (or None)
+        self.rngs = tuple(np.random.default_rng() for _ in range(n))
+        self._kern = kernels.batch_kernel(n, self.use_numba, parallel)
         self._args = tuple(self.arrays)  #: the kernel's arguments (a plain tuple unpacks fastest)
         self._act = a.act
         #: (info key, result slot) of the step infos (v1 keys only with a v1 feature on)
@@ -499,8 +504,33 @@ class BatchCore:
             self.rngs[i].standard_normal(out=row)
             row *= self._noise_scale
 
+    @property
+    def rngs(self) -> tuple[np.random.Generator, ...]:
+        """Each env's random generator: its episode draws and its sensor noise.  A tuple, so
+        that replacing a generator means assigning a new sequence (which the compiled noise
+        draw of a batch then picks up)."""
+        return self._rngs
+
+    @rngs.setter
+    def rngs(self, value: Any) -> None:
+        rngs = tuple(value)
+        if len(rngs) != self.n:
+            raise ValueError(f"{len(rngs)} generators for {self.n} envs")
+        self._rngs = rngs
+        self._noise_gens = None
+        self._noise_fresh = self.n > 1 and self._noisy  # build the compiled draw's list on next use
+
     def _draw_noise_all(self, skip: np.ndarray | None) -> None:
-        """:meth:`_draw_noise` of every env in env order; envs in ``skip`` draw nothing (zeros)."""
+        """:meth:`_draw_noise` of every env in env order; envs in ``skip`` draw nothing (zeros).
+
+        Batches draw in one compiled call (:mod:`trailer_env.envs._noise`, numpy's draws bit
+        for bit), else one ``standard_normal`` call per env."""
+        if self._noise_fresh:
+            self._noise_gens, self._noise_fresh = _noise.generators(self._rngs), False
+        if self._noise_gens is not None:
+            _noise.fill(self._noise_gens, self._no_skip if skip is None else skip, self._noise_buf)
+            self._noise_buf *= self._noise_scale
+            return
         rows = self._noise_rows
         if skip is None:
             for rng, row in zip(self.rngs, rows, strict=True):

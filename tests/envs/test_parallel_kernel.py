@@ -1,0 +1,39 @@
+"""The threaded step kernel of the vector env against the serial one: the same bits."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trailer_env  # noqa: F401
+from trailer_env.envs import kernels
+from trailer_env.physics._jitable import HAVE_NUMBA
+
+pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="the threaded kernel needs numba")
+
+
+def _run(env_id, n, steps=150):
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    kern = env.unwrapped.core._kern
+    rng = np.random.default_rng(11)
+    out = [env.reset(seed=70)[0]]
+    shape = env.action_space.shape
+    for _ in range(steps):
+        obs, rew, term, trunc, _ = env.step(rng.uniform(-1, 1, shape).astype(np.float32))
+        out += [obs, rew, term, trunc]
+    env.close()
+    return kern, out
+
+
+@pytest.mark.parametrize(
+    "env_id", ["trailer_env/TractorTrailerNonlinear-v1", "trailer_env/TractorTrailerNonlinear-v0"]
+)
+def test_threaded_and_serial_kernels_give_the_same_episodes(env_id, monkeypatch):
+    n = kernels.VECTOR_PARALLEL_MIN + 4
+    kern, threaded = _run(env_id, n)
+    assert kern is kernels._compiled()["parallel"]
+    monkeypatch.setattr(kernels, "VECTOR_PARALLEL_MIN", 10**9)
+    kern, serial = _run(env_id, n)
+    assert kern is kernels._compiled()["serial"]
+    assert len(threaded) == len(serial)
+    for a, b in zip(threaded, serial, strict=True):
+        assert np.array_equal(a, b)

@@ -1,0 +1,68 @@
+"""Every sub-env's sensor noise of a step in one compiled call, from the sub-envs' own generators.
+
+A batch step draws two standard normals (articulation, articulation rate) from each sub-env's
+``numpy.random.Generator``.  One ``rng.standard_normal(out=row)`` per sub-env costs about 1 us
+of Python each, about a fifth of a step at N = 4096.  numba compiles ``Generator`` methods on
+the generator's own bit generator (through its ``ctypes`` interface, the state numpy's
+methods advance), and its ``standard_normal`` is numpy's ziggurat with numpy's tables.  So
+:func:`fill` gives numpy's draws, bit for bit, and leaves every generator in the state numpy's
+calls would have left it in; ``tests/envs/test_noise.py`` checks both, on the ziggurat's rare
+branches too.  :func:`generators` also checks them once per process, on two scratch
+generators, and returns ``None`` (the caller's Python loop) if they ever differ.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from trailer_env.physics._jitable import HAVE_NUMBA
+from trailer_env.physics._linjit import lazy_njit
+
+_CHECKED: list[bool] = []  #: the once-per-process check's verdict
+
+
+def _fill_py(gens, skip, out):  # pragma: no cover - compiled by numba
+    """``out[i] = gens[i].standard_normal(out.shape[1])`` for every ``i`` not in ``skip``
+    (whose rows become zeros and whose generators are not drawn from)."""
+    for i in range(out.shape[0]):
+        if skip[i]:
+            for j in range(out.shape[1]):
+                out[i, j] = 0.0
+        else:
+            g = gens[i]
+            for j in range(out.shape[1]):
+                out[i, j] = g.standard_normal()
+
+
+fill = lazy_njit(_fill_py)
+
+
+def _agrees() -> bool:
+    """Whether :func:`fill` gives numpy's draws and states here (two generators, 4096 draws
+    each: every ziggurat branch is taken)."""
+    from numba.typed import List
+
+    ours = [np.random.default_rng(s) for s in (0, 2**63)]
+    ref = [np.random.default_rng(s) for s in (0, 2**63)]
+    out = np.empty((2, 4096))
+    fill(List(ours), np.zeros(2, dtype=np.bool_), out)
+    want = np.stack([g.standard_normal(4096) for g in ref])
+    same_state = all(a.bit_generator.state == b.bit_generator.state for a, b in zip(ours, ref, strict=True))
+    return bool(np.array_equal(out, want) and same_state)
+
+
+def generators(rngs: tuple[Any, ...]) -> Any | None:
+    """The argument of :func:`fill` for ``rngs`` (a numba typed list holding them), or ``None``
+    where the compiled draw does not apply: numba missing, a generator that is not a
+    ``numpy.random.Generator``, or a numba whose draws differ from numpy's."""
+    if not HAVE_NUMBA or not all(type(g) is np.random.Generator for g in rngs):
+        return None
+    if not _CHECKED:
+        _CHECKED.append(_agrees())
+    if not _CHECKED[0]:
+        return None
+    from numba.typed import List
+
+    return List(rngs)
