@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
-from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
 from trailer_env.cli import OneLineParser, flag_name
 
@@ -105,6 +105,10 @@ class Args:
     """Directory under which the run directory is created."""
     exp_name: str = "ppo"
     """Experiment name, part of the run directory name."""
+    update_threads: int = 2
+    """Torch threads of the PPO update (the env is idle then; the rollouts run on one). At the
+    defaults 1 and 2 give the same weights, bit for bit; in general a thread count may round a
+    matrix product differently, so reproduce a run with its own value."""
     device: str = "cpu"
     """Torch device: cpu, cuda, cuda:N or auto (cuda if available, else cpu); cuda without a GPU
     is an error, not a silent fall-back to the CPU."""
@@ -175,6 +179,7 @@ _INT_RANGES = (
     ("n_epochs", 1, 10_000),
     ("checkpoint_freq", 1, 10**12),
     ("eval_episodes", 1, 1_000_000),
+    ("update_threads", 1, 1024),
 )
 #: ``(field, low, high, low end open)`` of the float fields
 _FLOAT_RANGES = (
@@ -512,6 +517,39 @@ class RolloutCheckpoint(CheckpointCallback):
             self.last_saved = self.trained_steps
 
 
+class UpdateThreads(BaseCallback):
+    """Torch's thread count by phase: ``threads`` for each PPO update, one for the rollouts
+    and after training.
+
+    During a rollout the env and the policy take turns on the batch (a forward pass of 64 rows
+    gains nothing from threads, and the vector env's step uses numba's own).  During the update
+    the env is idle, and minibatches of thousands of rows run on ``threads`` cores: with the
+    ``train.py`` defaults on 2 cores, 1.3-1.5x faster updates (``benchmarks/throughput.py``).
+
+    :param threads: torch threads of the update
+    """
+
+    def __init__(self, threads: int):
+        super().__init__()
+        self.threads = int(threads)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        import torch
+
+        torch.set_num_threads(1)
+
+    def _on_rollout_end(self) -> None:  # the update follows
+        import torch
+
+        torch.set_num_threads(self.threads)
+
+    def _on_training_end(self) -> None:
+        self._on_rollout_start()
+
+
 # ------------------------------------------------------------------------------- train
 def make_model(args: Args, env: Any, **overrides: Any) -> Any:
     """A new PPO learner with the hyperparameters of ``args`` on ``env``.
@@ -606,7 +644,8 @@ def train(args: Args) -> dict[str, Any]:
     if not args.resume or not (run_dir / "args.json").exists():
         atomic_write_text(run_dir / "args.json", json.dumps(record, indent=2))
 
-    cb = RolloutCheckpoint(model, vecnorm, ckpt_dir, args.checkpoint_freq, args.num_envs)
+    ckpt = RolloutCheckpoint(model, vecnorm, ckpt_dir, args.checkpoint_freq, args.num_envs)
+    cb = CallbackList([ckpt, UpdateThreads(args.update_threads)])
     remaining = args.total_timesteps - model.num_timesteps
     t0, start_steps = time.time(), model.num_timesteps
     try:
@@ -619,9 +658,9 @@ def train(args: Args) -> dict[str, Any]:
                 tb_log_name="PPO",
             )
     except KeyboardInterrupt:
-        path = save_checkpoint(model, vecnorm, ckpt_dir, cb.trained_steps)
+        path = save_checkpoint(model, vecnorm, ckpt_dir, ckpt.trained_steps)
         print(
-            f"\n[train] interrupted: checkpoint {path} (num_timesteps={cb.trained_steps}); "
+            f"\n[train] interrupted: checkpoint {path} (num_timesteps={ckpt.trained_steps}); "
             f"continue with: python train.py --resume {run_dir}"
         )
         env.close()

@@ -213,12 +213,24 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         inner_env = ResidualVecEnv(venv, base, args.residual_scale)
     env = VecNormalize(inner_env, gamma=args.gamma)
     model = training.make_model(args, env, seed=0, device="cpu")
+    update_time = [0.0]
+    update = model.train
+
+    def timed_update():
+        t = time.perf_counter()
+        update()
+        update_time[0] += time.perf_counter() - t
+
+    model.train = timed_update
     t0 = time.perf_counter()
-    model.learn(steps)
+    model.learn(steps, callback=training.UpdateThreads(args.update_threads))
     wall = time.perf_counter() - t0
     return {
         "residual": args.residual,
         "num_envs": args.num_envs,
+        "update_threads": args.update_threads,
+        # the PPO updates; the rest of the wall time is the rollouts (env, policy, VecNormalize)
+        "update_s": update_time[0],
         "steps": model.num_timesteps,
         "wall_s": wall,
         "env_s": spent[0],
@@ -621,7 +633,9 @@ def main(argv: list[str] | None = None) -> int:
         f"PPO default config ({p['num_envs']} envs, residual {p['residual']}, {p['steps']} steps): "
         f"{p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
         f"(+ base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s; "
-        f"with an env that cost nothing: {p['learner_cap_env_steps_per_s']:.0f} env-steps/s (learner's cap)"
+        f"with an env that cost nothing: {p['learner_cap_env_steps_per_s']:.0f} env-steps/s (learner's cap); "
+        f"updates ({p['update_threads']} torch threads) {p['update_s']:.2f} s, rollouts without the env "
+        f"{p['wall_s'] - p['update_s'] - p['env_s'] - p['base_controller_s']:.2f} s"
     )
     if res["shipped_run"] is not None:
         s = res["shipped_run"]

@@ -348,3 +348,34 @@ def test_same_seed_same_model_in_another_process(tmp_path):
     assert same.returncode == 0 and same.stdout.count("identical") == 3, same.stdout + same.stderr
     other = subprocess.run([*check, str(runs[0]), "--against", str(runs[2])], capture_output=True, text=True)
     assert other.returncode == 1 and "max abs difference" in other.stdout, other.stdout + other.stderr
+
+
+def test_update_threads_for_the_updates_one_thread_for_the_rollouts():
+    """UpdateThreads: torch runs the PPO updates on --update-threads threads, the rollouts
+    (env steps and the policy's forward passes) and everything after training on one."""
+    import torch
+
+    from agents import training
+    from agents.sb3_vec import make_sb3_vec_env
+
+    args = training.Args(num_envs=4, n_steps=32, batch_size=64, n_epochs=1, update_threads=3)
+    venv = make_sb3_vec_env(args.env_id, num_envs=args.num_envs)
+    model = training.make_model(args, venv, device="cpu")
+    seen: dict[str, set[int]] = {"update": set(), "rollout": set()}
+    update, step_wait = model.train, venv.step_wait
+
+    def train():
+        seen["update"].add(torch.get_num_threads())
+        update()
+
+    def stepped():
+        seen["rollout"].add(torch.get_num_threads())
+        return step_wait()
+
+    model.train, venv.step_wait = train, stepped
+    torch.set_num_threads(2)
+    model.learn(3 * 4 * 32, callback=training.UpdateThreads(args.update_threads))
+    assert seen == {"update": {3}, "rollout": {1}}
+    assert torch.get_num_threads() == 1
+    with pytest.raises(ValueError, match=r"--update-threads 0 is out of range: allowed \[1, 1024\]"):
+        training.Args(update_threads=0).validate()
