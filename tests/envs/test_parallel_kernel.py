@@ -1,4 +1,5 @@
-"""The threaded step kernel of the vector env against the serial one: the same bits."""
+"""The threaded step kernel (batches of kernels.PARALLEL_MIN_BATCH rows and more) against the
+serial one: the same bits."""
 
 import gymnasium as gym
 import numpy as np
@@ -28,10 +29,11 @@ def _run(env_id, n, steps=150):
     "env_id", ["trailer_env/TractorTrailerNonlinear-v1", "trailer_env/TractorTrailerNonlinear-v0"]
 )
 def test_threaded_and_serial_kernels_give_the_same_episodes(env_id, monkeypatch):
-    n = kernels.VECTOR_PARALLEL_MIN + 4
+    n = 20  # threaded below: the threshold lowered for the test (rows are rows, whatever N)
+    monkeypatch.setattr(kernels, "PARALLEL_MIN_BATCH", 16)
     kern, threaded = _run(env_id, n)
     assert kern is kernels._compiled()["parallel"]
-    monkeypatch.setattr(kernels, "VECTOR_PARALLEL_MIN", 10**9)
+    monkeypatch.setattr(kernels, "PARALLEL_MIN_BATCH", 10**9)
     kern, serial = _run(env_id, n)
     assert kern is kernels._compiled()["serial"]
     assert len(threaded) == len(serial)

@@ -11,7 +11,6 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from trailer_env.envs import kernels
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.core import BatchCore
 from trailer_env.envs.layout import (
@@ -228,9 +227,7 @@ class TractorTrailerVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps
-        # threaded from a few sub-envs: the same bits, up to twice as fast on 2 cores
-        parallel = self.num_envs >= kernels.VECTOR_PARALLEL_MIN
-        self.core = BatchCore(self.config, self.num_envs, max_episode_steps, parallel=parallel)
+        self.core = BatchCore(self.config, self.num_envs, max_episode_steps)
         lo, hi = obs_bounds(self.config)
         self.single_observation_space = spaces.Box(lo, hi, dtype=np.float32)
         self.action_index = action_index(self.config)

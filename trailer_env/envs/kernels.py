@@ -385,12 +385,7 @@ def step_row(k, r, work):
 
 # ------------------------------------------------------------------------------ kernels
 _KERNELS: dict = {}
-#: batches at least this large use the multi-threaded kernel unless the caller chooses
-#: (:func:`batch_kernel`); the vector env chooses it from :data:`VECTOR_PARALLEL_MIN` sub-envs
-PARALLEL_MIN_BATCH = 512
-#: the vector env's threshold.  Measured on 2 cores, the kernel alone, threaded against serial:
-#: 1.3x faster at 16 rows, 1.8x at 48, 1.9-2.0x from 96 (numba's omp layer)
-VECTOR_PARALLEL_MIN = 16
+PARALLEL_MIN_BATCH = 512  #: batches at least this large use the multi-threaded kernel
 
 
 @jitable
@@ -450,21 +445,11 @@ def observe(k: Arrays, r: int, use_numba: bool) -> float:
     return observe_row(k, r, work_buffer(k.obs.shape[1]))
 
 
-def batch_kernel(n: int, use_numba: bool, parallel: bool | None = None):
+def batch_kernel(n: int, use_numba: bool):
     """The function that runs :func:`step_row` for every env of a batch of ``n``, called as
-    ``fn(*arrays)`` with an :class:`Arrays`.
-
-    :param parallel: the multi-threaded kernel (numba's threads, one row each at a time) or
-        the serial one; ``None``: multi-threaded from :data:`PARALLEL_MIN_BATCH` rows.  The rows
-        are independent, so both give the same bits.  The default keeps smaller batches (the
-        oracle's rollouts) serial: they run in forked worker processes, and GNU OpenMP (numba's
-        ``omp`` layer) cannot start its threads in a child forked after the parent started
-        them; it terminates the child instead.
-    """
+    ``fn(*arrays)`` with an :class:`Arrays`."""
     if use_numba:
-        if parallel is None:
-            parallel = n >= PARALLEL_MIN_BATCH
-        return _compiled()["parallel" if parallel else "serial"]
+        return _compiled()["parallel" if n >= PARALLEL_MIN_BATCH else "serial"]
     return _python_batch
 
 
