@@ -1,6 +1,6 @@
 """Train PPO (stable-baselines3) on the tractor-semitrailer env, CleanRL style: one ``Args``.
 
-    python train.py                                   # defaults: 8M steps, ~13 min on 2 cores
+    python train.py                                   # defaults: 16M steps, ~11 min on 2 cores
     python train.py --env-id trailer_env/TractorTrailer-v0 --total-timesteps 100000
     python train.py --hyperparams-yaml ppo.yml        # RL-Zoo format overrides
     python train.py --resume runs/<run_dir> --total-timesteps 600000   # continue a run

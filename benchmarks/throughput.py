@@ -543,6 +543,11 @@ def main(argv: list[str] | None = None) -> int:
     rep = 1 if args.quick else args.repeats
     ppo_steps = args.ppo_steps if args.ppo_steps is not None else (16384 if args.quick else 163840)
     oracle_episodes = args.oracle_episodes if args.oracle_episodes is not None else (1 if args.quick else 3)
+    # torch before the first threaded kernel, as in train.py (agents.training imports it):
+    # loaded after numba's OpenMP threads have started, torch would use numba's libgomp instead
+    # of its own, where its two-thread PPO updates run slower than one thread (docs/env.md)
+    import torch  # noqa: F401
+
     from trailer_env._platform import numerics_platform
 
     res: dict = {
