@@ -29,6 +29,10 @@ from trailer_env.envs.env import TractorTrailerVectorEnv
 
 __all__ = ["SB3VecEnvAdapter", "make_sb3_vec_env"]
 
+#: sub-envs from which :func:`make_sb3_vec_env` steps them threaded (kernel alone on 2 cores,
+#: threaded against serial: 1.3x at 16, 1.85x at 64)
+THREADED_MIN = 16
+
 
 class SB3VecEnvAdapter(VecEnv):
     """Wrap a Gymnasium ``VectorEnv`` with same-step autoreset (``TractorTrailerVectorEnv``) as an
@@ -156,6 +160,12 @@ class SB3VecEnvAdapter(VecEnv):
 def make_sb3_vec_env(
     env_id: str, num_envs: int = 8, trailer_offset_weight: float = 0.0, **env_kwargs: Any
 ) -> SB3VecEnvAdapter:
-    """SB3 ``VecEnv`` over the native batched env of ``env_id`` (see :class:`SB3VecEnvAdapter`)."""
+    """SB3 ``VecEnv`` over the native batched env of ``env_id`` (see :class:`SB3VecEnvAdapter`).
+
+    The sub-envs step on numba's threads from :data:`THREADED_MIN` of them (unless
+    ``env_kwargs`` says ``threaded``): this module has imported torch (through SB3) before any
+    env steps, which is the import order a threaded step needs (``docs/env.md``).  On 2 cores
+    the step kernel alone runs 1.85x faster at 64 sub-envs, the same bits."""
+    env_kwargs.setdefault("threaded", True if num_envs >= THREADED_MIN else None)
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
     return SB3VecEnvAdapter(venv, trailer_offset_weight=trailer_offset_weight)

@@ -170,7 +170,11 @@ def vector_peak_memory(env_id: str, n: int) -> float:
 
 
 def ppo_env_share(steps: int) -> dict[str, float]:
-    """Share of wall time spent in the env during a default-configuration PPO run."""
+    """Share of wall time spent in the env during a default-configuration PPO run.
+
+    One rollout and its update run first, untimed: they load numba's cached kernels and build
+    the per-process state (about 0.4 s here, which a run of ``train.py``'s 16M steps spends
+    once); ``steps`` more are timed."""
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -222,8 +226,12 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         update_time[0] += time.perf_counter() - t
 
     model.train = timed_update
+    threads = training.UpdateThreads(args.update_threads)
+    model.learn(args.n_steps * args.num_envs, callback=threads)  # warm-up, not timed
+    start = model.num_timesteps
+    spent[0] = base_time[0] = update_time[0] = 0.0
     t0 = time.perf_counter()
-    model.learn(steps, callback=training.UpdateThreads(args.update_threads))
+    model.learn(steps, callback=threads, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
     return {
         "residual": args.residual,
@@ -231,15 +239,16 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         "update_threads": args.update_threads,
         # the PPO updates; the rest of the wall time is the rollouts (env, policy, VecNormalize)
         "update_s": update_time[0],
-        "steps": model.num_timesteps,
+        "steps": model.num_timesteps - start,
         "wall_s": wall,
         "env_s": spent[0],
         "env_share": spent[0] / wall,
         "base_controller_s": base_time[0],
         "base_controller_share": base_time[0] / wall,
-        "env_steps_per_s": model.num_timesteps / wall,
+        "env_steps_per_s": (model.num_timesteps - start) / wall,
         # the learner's own cap: the rate with an env (and base controller) that cost nothing
-        "learner_cap_env_steps_per_s": model.num_timesteps / max(wall - spent[0] - base_time[0], 1e-9),
+        "learner_cap_env_steps_per_s": (model.num_timesteps - start)
+        / max(wall - spent[0] - base_time[0], 1e-9),
     }
 
 

@@ -10,6 +10,7 @@ from trailer_env.envs import kernels
 from trailer_env.physics._jitable import HAVE_NUMBA
 
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="the threaded kernel needs numba")
+NONLINEAR_V1 = "trailer_env/TractorTrailerNonlinear-v1"
 
 
 def _run(env_id, n, steps=150):
@@ -39,3 +40,31 @@ def test_threaded_and_serial_kernels_give_the_same_episodes(env_id, monkeypatch)
     assert len(threaded) == len(serial)
     for a, b in zip(threaded, serial, strict=True):
         assert np.array_equal(a, b)
+
+
+def test_threaded_is_chosen_by_the_caller_or_by_size():
+    def kern(**kw):
+        env = gym.make_vec(
+            "trailer_env/TractorTrailerNonlinear-v1", vectorization_mode="vector_entry_point", **kw
+        )
+        return env.unwrapped.core._kern
+
+    ks = kernels._compiled()
+    assert kern(num_envs=4) is ks["serial"]
+    assert kern(num_envs=4, threaded=True) is ks["parallel"]
+    assert kern(num_envs=kernels.PARALLEL_MIN_BATCH) is ks["parallel"]
+    assert kern(num_envs=kernels.PARALLEL_MIN_BATCH, threaded=False) is ks["serial"]
+    with pytest.raises(ValueError, match="threaded='yes'; choose None"):
+        kern(num_envs=2, threaded="yes")
+
+
+def test_sb3_adapter_steps_threaded_from_16_envs():
+    pytest.importorskip("stable_baselines3")
+    from agents.sb3_vec import THREADED_MIN, make_sb3_vec_env
+
+    ks = kernels._compiled()
+    assert make_sb3_vec_env(NONLINEAR_V1, num_envs=THREADED_MIN).venv.unwrapped.core._kern is ks["parallel"]
+    assert make_sb3_vec_env(NONLINEAR_V1, num_envs=THREADED_MIN - 1).venv.unwrapped.core._kern is ks["serial"]
+    assert (
+        make_sb3_vec_env(NONLINEAR_V1, num_envs=64, threaded=False).venv.unwrapped.core._kern is ks["serial"]
+    )

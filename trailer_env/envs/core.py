@@ -83,9 +83,12 @@ class BatchCore:
     Each model's state has its own array with named columns: :attr:`lin` (N, :class:`Lin`) on
     the linear model, :attr:`nl` (N, :class:`Nl`) on the nonlinear one (the other is (N, 0));
     :attr:`z` is the active one.  All arrays the compiled step uses are in :attr:`arrays`.
+    ``threaded``: the step kernel's threading (:func:`trailer_env.envs.kernels.batch_kernel`).
     """
 
-    def __init__(self, cfg: TrailerEnvConfig, num_envs: int, max_steps: int | None = None):
+    def __init__(
+        self, cfg: TrailerEnvConfig, num_envs: int, max_steps: int | None = None, threaded: bool | None = None
+    ):
         self.cfg = cfg
         self.n = int(num_envs)
         self.max_steps = max_steps
@@ -171,7 +174,7 @@ class BatchCore:
         self._no_skip = np.zeros(n, dtype=np.bool_)
         self._noise_gens: Any = None  #: the compiled noise draw's view of :attr:`rngs` (or None)
         self.rngs = tuple(np.random.default_rng() for _ in range(n))
-        self._kern = kernels.batch_kernel(n, self.use_numba)
+        self._kern = kernels.batch_kernel(n, self.use_numba, threaded)
         self._args = tuple(self.arrays)  #: the kernel's arguments (a plain tuple unpacks fastest)
         self._act = a.act
         #: (info key, result slot) of the step infos (v1 keys only with a v1 feature on)

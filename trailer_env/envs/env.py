@@ -204,6 +204,10 @@ class TractorTrailerVectorEnv(VectorEnv):
         ``info["final_info"]`` hold the last ones, masked by ``_final_obs``/``_final_info``) or
         ``AutoresetMode.NEXT_STEP`` (Gymnasium's default: the step after an episode's end resets
         that sub-env and returns its first observation with reward 0).
+    :param threaded: step the sub-envs on numba's threads (``True``) or on one (``False``);
+        the default, ``None``, threads from 512 sub-envs.  The same episodes either way.  A
+        threaded step brings GNU OpenMP's rules to the process: import torch before the first
+        step, and fork no child that steps threaded too (``docs/env.md``).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": [], "render_fps": 10}
@@ -214,6 +218,7 @@ class TractorTrailerVectorEnv(VectorEnv):
         max_episode_steps: int | None = 300,
         config: TrailerEnvConfig | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
+        threaded: bool | None = None,
         **kwargs: Any,
     ):
         kwargs.pop("render_mode", None)
@@ -227,7 +232,11 @@ class TractorTrailerVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps
-        self.core = BatchCore(self.config, self.num_envs, max_episode_steps)
+        if threaded not in (None, True, False):
+            raise ValueError(
+                f"threaded={threaded!r}; choose None (threaded from 512 sub-envs), True or False"
+            )
+        self.core = BatchCore(self.config, self.num_envs, max_episode_steps, threaded)
         lo, hi = obs_bounds(self.config)
         self.single_observation_space = spaces.Box(lo, hi, dtype=np.float32)
         self.action_index = action_index(self.config)

@@ -445,11 +445,18 @@ def observe(k: Arrays, r: int, use_numba: bool) -> float:
     return observe_row(k, r, work_buffer(k.obs.shape[1]))
 
 
-def batch_kernel(n: int, use_numba: bool):
+def batch_kernel(n: int, use_numba: bool, threaded: bool | None = None):
     """The function that runs :func:`step_row` for every env of a batch of ``n``, called as
-    ``fn(*arrays)`` with an :class:`Arrays`."""
+    ``fn(*arrays)`` with an :class:`Arrays`.
+
+    :param threaded: the multi-threaded kernel (numba's threads) or the serial one; ``None``:
+        threaded from :data:`PARALLEL_MIN_BATCH` rows.  Rows are independent: the same bits
+        either way.  A threaded kernel brings GNU OpenMP's rules to the process (docs/env.md).
+    """
     if use_numba:
-        return _compiled()["parallel" if n >= PARALLEL_MIN_BATCH else "serial"]
+        if threaded is None:
+            threaded = n >= PARALLEL_MIN_BATCH
+        return _compiled()["parallel" if threaded else "serial"]
     return _python_batch
 
 
