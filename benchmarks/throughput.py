@@ -43,6 +43,7 @@ import subprocess
 import sys
 import time
 import tracemalloc
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -189,47 +190,32 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         trailer_offset_weight=args.trailer_offset_weight,
         **training.training_env_kwargs(args.env_kwargs),
     )
-    spent = [0.0]
-    inner = venv.step_wait
+    clock = {"env": 0.0, "base": 0.0, "update": 0.0}  #: seconds inside each timed call
 
-    def timed():
-        t = time.perf_counter()
-        out = inner()
-        spent[0] += time.perf_counter() - t
-        return out
+    def timed(key: str, fn: Any) -> Any:
+        def call(*a: Any, **k: Any) -> Any:
+            t = time.perf_counter()
+            out = fn(*a, **k)
+            clock[key] += time.perf_counter() - t
+            return out
 
-    venv.step_wait = timed
+        return call
+
+    venv.step_wait = timed("env", venv.step_wait)
     inner_env = venv
-    base_time = [0.0]
     if args.residual != "none":
         from agents.residual import ResidualVecEnv, make_base
 
         base = make_base(args.residual, gym.make(args.env_id).unwrapped.config)
-        predict = base.predict
-
-        def timed_predict(obs, *a, **k):
-            t = time.perf_counter()
-            out = predict(obs, *a, **k)
-            base_time[0] += time.perf_counter() - t
-            return out
-
-        base.predict = timed_predict
+        base.predict = timed("base", base.predict)
         inner_env = ResidualVecEnv(venv, base, args.residual_scale)
     env = VecNormalize(inner_env, gamma=args.gamma)
     model = training.make_model(args, env, seed=0, device="cpu")
-    update_time = [0.0]
-    update = model.train
-
-    def timed_update():
-        t = time.perf_counter()
-        update()
-        update_time[0] += time.perf_counter() - t
-
-    model.train = timed_update
+    model.train = timed("update", model.train)
     threads = training.UpdateThreads(args.update_threads)
     model.learn(args.n_steps * args.num_envs, callback=threads)  # warm-up, not timed
     start = model.num_timesteps
-    spent[0] = base_time[0] = update_time[0] = 0.0
+    clock.update(env=0.0, base=0.0, update=0.0)
     t0 = time.perf_counter()
     model.learn(steps, callback=threads, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
@@ -238,17 +224,17 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         "num_envs": args.num_envs,
         "update_threads": args.update_threads,
         # the PPO updates; the rest of the wall time is the rollouts (env, policy, VecNormalize)
-        "update_s": update_time[0],
+        "update_s": clock["update"],
         "steps": model.num_timesteps - start,
         "wall_s": wall,
-        "env_s": spent[0],
-        "env_share": spent[0] / wall,
-        "base_controller_s": base_time[0],
-        "base_controller_share": base_time[0] / wall,
+        "env_s": clock["env"],
+        "env_share": clock["env"] / wall,
+        "base_controller_s": clock["base"],
+        "base_controller_share": clock["base"] / wall,
         "env_steps_per_s": (model.num_timesteps - start) / wall,
         # the learner's own cap: the rate with an env (and base controller) that cost nothing
         "learner_cap_env_steps_per_s": (model.num_timesteps - start)
-        / max(wall - spent[0] - base_time[0], 1e-9),
+        / max(wall - clock["env"] - clock["base"], 1e-9),
     }
 
 

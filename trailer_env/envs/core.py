@@ -77,6 +77,9 @@ class EpisodeDraw:
     brake: tuple[float, float, str, float]
 
 
+_UNBUILT = object()  #: BatchCore._noise_gens before its first batch draw
+
+
 class BatchCore:
     """N episodes of the lane-keeping task, advanced together.
 
@@ -172,7 +175,6 @@ class BatchCore:
         self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
         self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
         self._no_skip = np.zeros(n, dtype=np.bool_)
-        self._noise_gens: Any = None  #: the compiled noise draw's view of :attr:`rngs` (or None)
         self.rngs = tuple(np.random.default_rng() for _ in range(n))
         self._kern = kernels.batch_kernel(n, self.use_numba, threaded)
         self._args = tuple(self.arrays)  #: the kernel's arguments (a plain tuple unpacks fastest)
@@ -517,18 +519,20 @@ class BatchCore:
         if len(rngs) != self.n:
             raise ValueError(f"{len(rngs)} generators for {self.n} envs")
         self._rngs = rngs
-        self._noise_gens = None
-        self._noise_fresh = self.n > 1 and self._noisy  # build the compiled draw's list on next use
+        #: the compiled noise draw's view of the generators, built on the first batch draw
+        #: (None: the Python loop; single envs and noise-free configurations never build it)
+        self._noise_gens: Any = _UNBUILT if self.n > 1 and self._noisy else None
 
     def _draw_noise_all(self, skip: np.ndarray | None) -> None:
         """:meth:`_draw_noise` of every env in env order; envs in ``skip`` draw nothing (zeros).
 
         Batches draw in one compiled call (:mod:`trailer_env.envs._noise`, numpy's draws bit
         for bit), else one ``standard_normal`` call per env."""
-        if self._noise_fresh:
-            self._noise_gens, self._noise_fresh = _noise.generators(self._rngs), False
-        if self._noise_gens is not None:
-            _noise.fill(self._noise_gens, self._no_skip if skip is None else skip, self._noise_buf)
+        gens = self._noise_gens
+        if gens is _UNBUILT:
+            gens = self._noise_gens = _noise.generators(self._rngs)
+        if gens is not None:
+            _noise.fill(gens, self._no_skip if skip is None else skip, self._noise_buf)
             self._noise_buf *= self._noise_scale
             return
         rows = self._noise_rows
