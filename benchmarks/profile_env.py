@@ -13,11 +13,13 @@ clock around each part, no profiler overhead), in one process:
   vector, the first observation, and the rest (draws, records, options);
 * the single env's ``step`` through ``gym.make`` against CartPole-v1's, in the same run;
 * the floor of a bit-exact reset: the numerical calls it makes, timed one by one, and the
-  single env's kernel call alone.
+  single env's kernel call alone; the batch step kernel alone at N = 64, serial and threaded,
+  and the sensor noise of a step at N = 64 and 4096.
 
 Run: ``python benchmarks/profile_env.py [--steps N] [--out profile.json]``;
-``--resets-only`` prints :func:`reset_costs` alone, ``--package=DIR`` times the ``trailer_env``
-of another checkout (the README's before/after figures: the previous release against this one).
+``--resets-only`` prints :func:`reset_costs` alone, ``--batch-only`` :func:`batch_costs`
+alone, ``--package=DIR`` times the ``trailer_env`` of another checkout (the README's
+before/after figures: the previous release against this one).
 """
 
 from __future__ import annotations
@@ -169,6 +171,42 @@ def exact_floor() -> dict[str, float]:
     return out
 
 
+def batch_costs() -> dict[str, float]:
+    """Microseconds, best of 5 runs: the vector env's step kernel alone at N = 64, serial and
+    threaded, on the arrays of a batch after 30 random steps, and the sensor noise of one step
+    (``BatchCore._draw_noise_all``) at N = 64 and 4096."""
+    kerns = kernels._compiled()
+
+    def best(fn: Any, n: int) -> float:
+        fn()
+        times = []
+        for _ in range(5):
+            t = time.perf_counter()
+            for _ in range(n):
+                fn()
+            times.append((time.perf_counter() - t) / n)
+        return 1e6 * min(times)
+
+    out = {}
+    for n in (64, 4096):
+        venv = gym.make_vec(V1, num_envs=n, vectorization_mode="vector_entry_point").unwrapped
+        venv.reset(seed=0)
+        rng = np.random.default_rng(0)
+        for _ in range(30):
+            venv.step(rng.uniform(-0.3, 0.3, venv.action_space.shape).astype(np.float32))
+        core = venv.core
+        if n == 64:
+            for name in ("serial", "parallel"):
+                out[f"step kernel alone, N = 64, {name}"] = best(
+                    lambda k=kerns[name], a=core._args: k(*a), 200
+                )
+        out[f"sensor noise of a step, N = {n}"] = best(
+            lambda c=core: c._draw_noise_all(None), 200 if n == 64 else 20
+        )
+        venv.close()
+    return out
+
+
 def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
     """Microseconds, best of ``repeats`` runs of ``n`` calls: one v1 reset of the single env's
     core (``BatchCore._reset_v1``), the critical speed of a rear load and the steady turn on a
@@ -214,16 +252,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=200, help="step calls per vector configuration")
     ap.add_argument("--out", default=None)
     ap.add_argument("--resets-only", action="store_true", help="print reset_costs() and stop")
+    ap.add_argument("--batch-only", action="store_true", help="print batch_costs() and stop")
     ap.add_argument("--package", default=None, help="DIR: profile the trailer_env of that checkout")
     args = ap.parse_args(argv)
     print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
+    if args.batch_only:
+        for k, v in batch_costs().items():
+            print(f"{k:42s} {v:9.1f} us (best of 5)")
+        return 0
     resets = reset_costs()
     for k, v in resets.items():
         print(f"{k:42s} {v:9.1f} us (best of 5 x 400)")
     if args.resets_only:
         return 0
     single = single_vs_cartpole(20000)
-    floor = exact_floor()
+    floor = {**exact_floor(), **batch_costs()}
     _instrument()
     runs = [vector_profile(n, pol, args.steps if n <= 64 else max(20, args.steps // 8))
             for n in (64, 4096) for pol in ("random", "neutral")]  # fmt: skip

@@ -29,7 +29,10 @@ It ends with the targets, all for ``trailer_env/TractorTrailerNonlinear-v1`` at 
    wall time;
 5. the oracle <= 3 s of CPU per episode on one core.
 
-Run: ``python benchmarks/throughput.py [--quick] [--ppo-steps N] [--oracle-episodes N] [--out perf.json]``.
+Run: ``python benchmarks/throughput.py [--quick] [--ppo-steps N] [--oracle-episodes N] [--out perf.json]``;
+``--ppo-only`` prints the PPO figures alone, ``--package=DIR`` measures the ``trailer_env`` and
+``agents`` of another checkout (the README's before/after PPO rows: the previous release
+against this one, alternately).
 """
 
 from __future__ import annotations
@@ -48,7 +51,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+# --package=DIR: the trailer_env and agents of another checkout (e.g. the previous release)
+_PACKAGE = next((a.split("=", 1)[1] for a in sys.argv[1:] if a.startswith("--package=")), None)
+sys.path.insert(0, _PACKAGE or os.path.join(os.path.dirname(__file__), ".."))
 import trailer_env
 
 BASELINES = ("CartPole-v1", "Pendulum-v1")
@@ -212,7 +217,8 @@ def ppo_env_share(steps: int) -> dict[str, float]:
     env = VecNormalize(inner_env, gamma=args.gamma)
     model = training.make_model(args, env, seed=0, device="cpu")
     model.train = timed("update", model.train)
-    threads = training.UpdateThreads(args.update_threads)
+    # None: an older checkout (--package) without update threads
+    threads = training.UpdateThreads(args.update_threads) if hasattr(training, "UpdateThreads") else None
     model.learn(args.n_steps * args.num_envs, callback=threads)  # warm-up, not timed
     start = model.num_timesteps
     clock.update(env=0.0, base=0.0, update=0.0)
@@ -222,7 +228,7 @@ def ppo_env_share(steps: int) -> dict[str, float]:
     return {
         "residual": args.residual,
         "num_envs": args.num_envs,
-        "update_threads": args.update_threads,
+        "update_threads": getattr(args, "update_threads", 1),
         # the PPO updates; the rest of the wall time is the rollouts (env, policy, VecNormalize)
         "update_s": clock["update"],
         "steps": model.num_timesteps - start,
@@ -509,6 +515,18 @@ def speed_table(res: dict) -> str:
     return "\n".join(lines)
 
 
+def _print_ppo(p: dict) -> None:
+    """The line of :func:`ppo_env_share`'s figures."""
+    print(
+        f"PPO default config ({p['num_envs']} envs, residual {p['residual']}, {p['steps']} steps): "
+        f"{p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
+        f"(+ base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s; "
+        f"with an env that cost nothing: {p['learner_cap_env_steps_per_s']:.0f} env-steps/s (learner's cap); "
+        f"updates ({p['update_threads']} torch threads) {p['update_s']:.2f} s, rollouts without the env "
+        f"{p['wall_s'] - p['update_s'] - p['env_s'] - p['base_controller_s']:.2f} s"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -529,6 +547,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--table", metavar="JSON", default=None, help="print the README table of a stored run and exit"
     )
+    ap.add_argument("--ppo-only", action="store_true", help="print the PPO figures alone and exit")
+    ap.add_argument(
+        "--package", default=None, help="DIR: measure the trailer_env and agents of that checkout"
+    )
     args = ap.parse_args(argv)
     if args.table:
         with open(args.table) as fh:
@@ -543,6 +565,10 @@ def main(argv: list[str] | None = None) -> int:
     # of its own, where its two-thread PPO updates run slower than one thread (docs/env.md)
     import torch  # noqa: F401
 
+    if args.ppo_only:
+        print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
+        _print_ppo(ppo_env_share(ppo_steps))
+        return 0
     from trailer_env._platform import numerics_platform
 
     res: dict = {
@@ -628,15 +654,7 @@ def main(argv: list[str] | None = None) -> int:
         "peak memory at N=4096 [MiB]: "
         + ", ".join(f"{k}: {v:.1f}" for k, v in res["peak_memory_mib_4096"].items())
     )
-    p = res["ppo"]
-    print(
-        f"PPO default config ({p['num_envs']} envs, residual {p['residual']}, {p['steps']} steps): "
-        f"{p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
-        f"(+ base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s; "
-        f"with an env that cost nothing: {p['learner_cap_env_steps_per_s']:.0f} env-steps/s (learner's cap); "
-        f"updates ({p['update_threads']} torch threads) {p['update_s']:.2f} s, rollouts without the env "
-        f"{p['wall_s'] - p['update_s'] - p['env_s'] - p['base_controller_s']:.2f} s"
-    )
+    _print_ppo(res["ppo"])
     if res["shipped_run"] is not None:
         s = res["shipped_run"]
         print(
