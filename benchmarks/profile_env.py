@@ -6,11 +6,12 @@ clock around each part, no profiler overhead), in one process:
 * one ``step`` call at N = 64 (the PPO baseline's batch) and N = 4096, with random actions and
   with the neutral action, split into the compiled kernel, the sensor-noise draws, the infos
   and the resets of the episodes that ended (the rest: action checks and bookkeeping);
-* one reset, split into its stages: the critical-speed search of rear loads (one compiled
-  call: certified scan, Brent's method, the root), the compiled road stage (the random road,
-  the bend feasibility check and the reference steady turn; the steady-turn and road rows are
-  the Python path, used without numba or by older checkouts), the loaded vehicle, the plant
-  vector, the first observation, and the rest (draws, records, options);
+* one reset, split into its stages: the compiled reset's draws (generators, load, vehicle), the
+  critical-speed search of rear loads (one compiled call: certified scan, Brent's method, the
+  root), its finish (the road stage, the plant, the first observation) and the episode records
+  built when the infos read them; for older checkouts the Python reset's stages (the compiled
+  road stage, the steady-turn and road rows of the Python path, the loaded vehicle, the plant
+  vector, the first observation);
 * the single env's ``step`` through ``gym.make`` against CartPole-v1's, in the same run;
 * the floor of a bit-exact reset: the numerical calls it makes, timed one by one, and the
   single env's kernel call alone; the batch step kernel alone at N = 64, serial and threaded,
@@ -76,7 +77,26 @@ def _instrument() -> None:
     trk.loaded_vehicle = _timed("reset: loaded vehicle", trk.loaded_vehicle)
     core_mod.plant_vector = _timed("reset: plant vector", core_mod.plant_vector)
     kernels.observe = _timed("reset: first observation", kernels.observe)
-    core_mod.BatchCore.reset_one = _timed("reset (all)", core_mod.BatchCore.reset_one)
+    if hasattr(core_mod.BatchCore, "reset_many"):  # the vector env's resets: one call per step
+        many = core_mod.BatchCore.reset_many
+
+        def reset_many(self: Any, idx: Any) -> None:
+            t = time.perf_counter()
+            try:
+                many(self, idx)
+            finally:
+                SPENT["reset (all)"] += time.perf_counter() - t
+                CALLS["reset (all)"] += len(idx)
+
+        core_mod.BatchCore.reset_many = reset_many
+        reset_mod = sys.modules["trailer_env.envs._reset"]
+        reset_mod.draws = _timed("reset: compiled draws (generators, load, vehicle)", reset_mod.draws)
+        reset_mod.finish = _timed(
+            "reset: compiled finish (road stage, plant, first observation)", reset_mod.finish
+        )
+        reset_mod.record = _timed("reset: records, built in the infos", reset_mod.record)
+    else:  # an older checkout: one reset_one per sub-env
+        core_mod.BatchCore.reset_one = _timed("reset (all)", core_mod.BatchCore.reset_one)
     core_mod.BatchCore._draw_noise_all = _timed("step: sensor noise", core_mod.BatchCore._draw_noise_all)
     env_mod = sys.modules["trailer_env.envs.env"]
     env_mod.TractorTrailerVectorEnv._infos = _timed("step: infos", env_mod.TractorTrailerVectorEnv._infos)
@@ -209,8 +229,9 @@ def batch_costs() -> dict[str, float]:
 
 def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
     """Microseconds, best of ``repeats`` runs of ``n`` calls: one v1 reset of the single env's
-    core (``BatchCore._reset_v1``), the critical speed of a rear load and the steady turn on a
-    bend (with and without friction).  Only public calls of the package, so that
+    core on the Python path (``BatchCore._reset_v1``) and compiled (``BatchCore.reset_many``,
+    for one env and per env of a batch of 256, when the checkout has it), the critical speed of
+    a rear load and the steady turn on a bend (with and without friction).  Only public calls of the package, so that
     ``--package=DIR`` times an older checkout the same way."""
     from trailer_env.physics import linear
 
@@ -219,19 +240,26 @@ def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
     core = env.unwrapped.core
     rear = trk.loaded_vehicle(trk.US_5AXLE_53FT_VAN, trk.Payload(15000.0, 13.5, 3.0))
 
-    def best(fn: Any) -> float:
-        for _ in range(20):
+    def best(fn: Any, calls: int = n) -> float:
+        for _ in range(min(20, calls)):
             fn()
         times = []
         for _ in range(repeats):
             t = time.perf_counter()
-            for _ in range(n):
+            for _ in range(calls):
                 fn()
-            times.append((time.perf_counter() - t) / n)
+            times.append((time.perf_counter() - t) / calls)
         return 1e6 * min(times)
 
+    out = {"one v1 reset (BatchCore._reset_v1)": best(lambda: core._reset_v1(0, {}))}
+    if hasattr(core, "reset_many"):  # the compiled reset: one env, then per env of a batch of 256
+        out["one v1 reset, compiled (reset_many)"] = best(lambda: core.reset_many(np.zeros(1, np.int64)))
+        batch = gym.make_vec(V1, num_envs=256, vectorization_mode="vector_entry_point").unwrapped.core
+        batch.rngs = [np.random.default_rng(s) for s in range(256)]
+        all_envs = np.arange(256)
+        out["v1 reset, compiled, per env of 256"] = best(lambda: batch.reset_many(all_envs), 8) / 256
     return {
-        "one v1 reset (BatchCore._reset_v1)": best(lambda: core._reset_v1(0, {})),
+        **out,
         "critical speed of a rear load (to 28.6 m/s)": best(
             lambda: linear.critical_speed(rear, u_max=30 / 1.05)
         ),

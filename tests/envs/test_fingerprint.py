@@ -9,6 +9,7 @@ import gymnasium as gym
 import pytest
 
 import trailer_env
+from trailer_env.envs import _reset
 from trailer_env.envs import core as core_mod
 from trailer_env.envs import fingerprint as fp
 
@@ -43,9 +44,13 @@ def test_a_change_of_settings_changes_the_digest(change):
 
 def test_one_ulp_of_behaviour_changes_the_digest(monkeypatch):
     """A code change with the same settings: the steady-articulation coefficient of every
-    episode one part in 1e15 off (it enters the reward of every step)."""
+    episode one part in 1e15 off (it enters the reward of every step).  The change is made in
+    the Python reset, which the compiled reset reproduces bit for bit: the same digest."""
     cfg = _cfg()
     before = fp.dynamics_digest(cfg)
+    monkeypatch.setattr(_reset, "agrees", lambda: False)  # every reset on the Python path
+    fp.battery_digest.cache_clear()
+    assert fp.dynamics_digest(cfg) == before
     real = core_mod.steady_articulation_coefficient
     monkeypatch.setattr(
         core_mod, "steady_articulation_coefficient", lambda *a, **k: real(*a, **k) * (1 + 1e-15)

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from trailer_env.envs import _noise, kernels
+from trailer_env.envs import _noise, _reset, kernels
 from trailer_env.envs import episode as v1draw
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
 from trailer_env.envs.layout import (
@@ -78,6 +78,39 @@ class EpisodeDraw:
 
 
 _UNBUILT = object()  #: BatchCore._noise_gens before its first batch draw
+_T = TypeVar("_T")
+
+
+class Records(Generic[_T]):
+    """Per-env records (``BatchCore.episode``, ``BatchCore.params``) indexed like a list; the
+    compiled reset's are built from its record rows when first read (:meth:`defer`)."""
+
+    __slots__ = ("_items", "_make", "_lazy")
+
+    def __init__(self, items: list[_T], make: Any) -> None:
+        self._items = items
+        self._make = make  #: ``make(i)``: env i's record from its record row
+        self._lazy: set[int] = set()
+
+    def __getitem__(self, i: int) -> _T:
+        if i in self._lazy:
+            self._lazy.discard(i)
+            self._items[i] = self._make(i)
+        return self._items[i]
+
+    def __setitem__(self, i: int, value: _T) -> None:
+        self._items[i] = value
+        self._lazy.discard(i)
+
+    def defer(self, idx: list[int]) -> None:
+        """The records of envs ``idx`` are to be built from their record rows when read."""
+        self._lazy.update(idx)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __iter__(self) -> Any:
+        return (self[i] for i in range(len(self._items)))
 
 
 class BatchCore:
@@ -121,8 +154,9 @@ class BatchCore:
         self.z = self.lin if self.linear else self.nl  #: the active model's state array
         self.obs_lo, self.obs_hi = obs_bounds(cfg)
         self.lo64, self.hi64 = self.obs_lo.astype(np.float64), self.obs_hi.astype(np.float64)
-        self.episode: list[dict[str, Any]] = [{} for _ in range(n)]
-        self.params: list[VehicleParams | None] = [None] * n
+        #: each env's episode record (``info["episode_draw"]``) and vehicle
+        self.episode: Records[dict[str, Any]] = Records([{} for _ in range(n)], self._record)
+        self.params: Records[VehicleParams | None] = Records([None] * n, self._vehicle)
         self.l_eff = self.full.e + self.full.h + self.full.d - self.full.b  # psi_ss = -l_eff kappa
         self.l_rear = self.full.d + self.full.e + self.full.h
         #: per-env episode quantities as arrays (vector-env infos); NaN where not applicable
@@ -175,8 +209,24 @@ class BatchCore:
         self.use_numba = cfg.backend == "numba" or (cfg.backend == "auto" and HAVE_NUMBA)
         self._noisy = cfg.articulation_noise > 0 or cfg.articulation_rate_noise > 0
         self._no_skip = np.zeros(n, dtype=np.bool_)
+        self._rngs: tuple[np.random.Generator, ...] = ()
+        #: the compiled reset's view of :attr:`rngs` (a numba typed list), built on first use
+        self._typed_rngs: Any = _UNBUILT
         self.rngs = tuple(np.random.default_rng() for _ in range(n))
         self._kern = kernels.batch_kernel(n, self.use_numba, threaded)
+        #: the compiled v1 reset (:mod:`trailer_env.envs._reset`): nonlinear v1 with numba;
+        #: ``_compiled_reset = False`` makes every reset take the Python path (the tests' oracle)
+        self._compiled_reset = self.v1 and not self.linear and self.truck is not None and HAVE_NUMBA
+        if self._compiled_reset:
+            self._rec = np.zeros((n, _reset.N_REC))
+            self._seeds = np.zeros(n, dtype=np.int64)
+            self._bad_load = np.zeros(n, dtype=np.bool_)
+            self._kc = _reset.constants(self)
+            self._probs = tuple(
+                np.asarray(x, dtype=np.float64)
+                for x in (cfg.load_class_probs, cfg.mu_class_probs, cfg.mu_classes)
+            )
+            self._u_max = cfg.speed_range[1] / cfg.sway_speed_factor_range[0]
         self._args = tuple(self.arrays)  #: the kernel's arguments (a plain tuple unpacks fastest)
         self._act = a.act
         #: (info key, result slot) of the step infos (v1 keys only with a v1 feature on)
@@ -267,6 +317,10 @@ class BatchCore:
             unknown = sorted(set(opts) - _OPTION_SET)
             raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
         if self.v1:
+            gens = self._compiled_gens() if not opts and self._compiled_reset else None
+            if gens is not None:
+                self._reset_compiled(np.array([i], dtype=np.int64), gens)
+                return
             self._reset_v1(i, opts)
             self._draw_noise(i)
             self.arrays.prev_art[i] = kernels.observe(self.arrays, i, self.use_numba)
@@ -295,6 +349,64 @@ class BatchCore:
             arr[i] = np.nan if val is None else val
         self._draw_noise(i)
         self.arrays.prev_art[i] = kernels.observe(self.arrays, i, self.use_numba)
+
+    def reset_many(self, idx: np.ndarray) -> None:
+        """:meth:`reset_one` without options for the envs ``idx`` (int64, ascending): the
+        compiled v1 reset of :mod:`trailer_env.envs._reset` where it applies (same bits, same
+        generator states), else one :meth:`reset_one` each."""
+        gens = self._compiled_gens() if self._compiled_reset else None
+        if gens is None:
+            for i in idx.tolist():
+                self.reset_one(i)
+        else:
+            self._reset_compiled(idx, gens)
+
+    def _reset_compiled(self, idx: np.ndarray, gens: Any) -> None:
+        """The compiled v1 reset of envs ``idx`` (:mod:`trailer_env.envs._reset`)."""
+        assert self.truck is not None
+        rec, probs = self._rec, self._probs
+        _reset.draws(gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds)
+        ids = idx.tolist()
+        for i in idx[rec[idx, _reset.Rec.INVALID] != 0.0].tolist():
+            trk.loaded_vehicle(self.truck, _reset.payload(self, i))  # raises the check's error
+            raise AssertionError(f"env {i}: a load the compiled check rejects passed loaded_vehicle")
+        built = []
+        for i in idx[rec[idx, _reset.Rec.CLS] == _reset.REAR].tolist():  # the rear loads' sway speed
+            p = self._vehicle(i)
+            cs = v1draw.critical_speed(p, u_max=self._u_max)
+            rec[i, _reset.Rec.CRIT] = np.nan if cs.speed is None else cs.speed
+            rec[i, _reset.Rec.MODE] = _reset.MODES.index(cs.mode)
+            self.params[i] = p
+            built.append(i)
+        if _reset.finish(gens, idx, self._kc, rec, self._seeds, self._bad_load, _OBSERVED, *self._args):
+            for i in np.nonzero(self._bad_load)[0].tolist():
+                self._bad_load[i] = False
+                plant_vector(self._vehicle(i), self.plant_cfg, float(rec[i, _reset.Rec.MU]))  # raises
+            raise AssertionError("a vehicle the compiled check rejects passed plant_vector")
+        self.episode.defer(ids)
+        self.params.defer([i for i in ids if i not in built] if built else ids)
+        for key, col in _reset.EPISODE_ARRAYS.items():
+            self.episode_arrays[key][idx] = rec[idx, col]
+
+    def _compiled_gens(self) -> Any:
+        """The generators as the compiled reset takes them (a numba typed list), or ``None``
+        where it does not apply (a generator that is not a ``numpy.random.Generator``, or a
+        numba whose primitives differ from numpy's here: :func:`trailer_env.envs._reset.agrees`)."""
+        gens = self._typed_rngs
+        if gens is _UNBUILT:
+            gens = None
+            if all(type(g) is np.random.Generator for g in self._rngs) and _reset.agrees():
+                from numba.typed import List
+
+                gens = List(self._rngs)
+            self._typed_rngs = gens
+        return gens
+
+    def _record(self, i: int) -> dict[str, Any]:
+        return _reset.record(self, i)
+
+    def _vehicle(self, i: int) -> VehicleParams:
+        return _reset.vehicle(self, i)
 
     def draw(self, rng: np.random.Generator) -> EpisodeDraw:
         """Every random quantity of an episode, in the order of :meth:`reset_one` (steps 1-8)."""
@@ -518,6 +630,9 @@ class BatchCore:
         rngs = tuple(value)
         if len(rngs) != self.n:
             raise ValueError(f"{len(rngs)} generators for {self.n} envs")
+        old = self._rngs
+        if len(old) != len(rngs) or any(a is not b for a, b in zip(old, rngs, strict=True)):
+            self._typed_rngs = _UNBUILT  # other generators: the typed list is built again
         self._rngs = rngs
         #: the compiled noise draw's view of the generators, built on the first batch draw
         #: (None: the Python loop; single envs and noise-free configurations never build it)
@@ -639,6 +754,7 @@ class BatchCore:
 _TERMINATION, _BRAKING, _REWARD = int(R.TERMINATION), int(R.BRAKING), int(R.REWARD)
 #: result slots the observation reads (the brake entries of v1)
 _OBSERVED_SLOTS = (int(R.BRAKING), int(R.BRAKE_USE_FRONT), int(R.BRAKE_USE_DRIVE), int(R.BRAKE_USE_TRAILER))
+_OBSERVED = np.array(_OBSERVED_SLOTS, dtype=np.int64)
 _OPTION_SET = frozenset(OPTION_KEYS)
 
 

@@ -263,8 +263,12 @@ class TractorTrailerVectorEnv(VectorEnv):
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
             self.core.rngs = [np.random.default_rng(s) for s in seeds]
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seeds[0])
-        for i in range(self.num_envs):
-            self._reset_sub(i, options)
+        if options:
+            for i in range(self.num_envs):
+                self._reset_sub(i, options)
+        else:
+            self.core.reset_many(np.arange(self.num_envs))
+            self._unrecorded.extend(range(self.num_envs))
         self._pending[:] = False
         self._ready = True
         return self.core.last_obs.copy(), self._infos(None, self._all)
@@ -279,9 +283,35 @@ class TractorTrailerVectorEnv(VectorEnv):
         """Write the draws of the sub-envs reset since the last infos into the ``episode_draw``
         arrays, in the order of their resets (:meth:`step_arrays` skips the infos, so the
         adapters that use it skip this work too)."""
-        for i in self._unrecorded:
-            self._record_draw(i)
+        ids = list(dict.fromkeys(self._unrecorded))  # each sub-env once: its current draw
         self._unrecorded.clear()
+        if len(ids) < 2 or not self._record_columns(ids):
+            for i in ids:
+                self._record_draw(i)
+
+    def _record_columns(self, ids: list[int]) -> bool:
+        """:meth:`_record_draw` of the sub-envs ``ids`` key by key, when every key has its array
+        and every value fits it without a change of type (else ``False``, nothing written)."""
+        draws, episode = self._draws, self.core.episode
+        records = [episode[i] for i in ids]
+        keys = records[0].keys()
+        if not all(k in draws for k in keys) or any(r.keys() != keys for r in records):
+            return False
+        columns = []
+        for key in keys:
+            arr, vals = draws[key], [r[key] for r in records]
+            if arr.dtype != object:
+                if not all(type(v) is float or type(v) is int or v is None for v in vals):
+                    return False
+                vals = [np.nan if v is None else v for v in vals]
+            columns.append((arr, vals))
+        for arr, vals in columns:
+            if arr.dtype == object:
+                for i, v in zip(ids, vals, strict=True):
+                    arr[i] = v
+            else:
+                arr[ids] = vals
+        return True
 
     def _record_draw(self, i: int) -> None:
         draws = self._draws
@@ -389,9 +419,11 @@ class TractorTrailerVectorEnv(VectorEnv):
 
     def _restart(self, which: np.ndarray, obs: np.ndarray) -> None:
         """Reset the sub-envs in the mask ``which``, their first observations into ``obs``."""
-        for i in np.nonzero(which)[0]:
-            self._reset_sub(int(i), None)
-            obs[i] = self.core.last_obs[i]
+        idx = np.nonzero(which)[0]
+        if idx.size:
+            self.core.reset_many(idx)
+            self._unrecorded.extend(idx.tolist())
+            obs[idx] = self.core.last_obs[idx]
 
     def _infos(self, info: dict[str, np.ndarray] | None, stepped: np.ndarray) -> dict[str, Any]:
         """Vector infos: the single env's keys as arrays, each with its ``_key`` mask."""

@@ -40,7 +40,7 @@ import numpy as np
 from trailer_env.physics import road as road_mod
 from trailer_env.physics import steady
 from trailer_env.physics import truck as trk
-from trailer_env.physics._jitable import HAVE_NUMBA
+from trailer_env.physics._jitable import HAVE_NUMBA, jitable
 from trailer_env.physics._linjit import coefficients, lazy_njit
 from trailer_env.physics.brakes import LOCK_PRESSURE
 from trailer_env.physics.linear import critical_speed
@@ -207,6 +207,7 @@ def feasible_road(
         flattened += 1
 
 
+@jitable
 def _road_stage_py(seed, length, ds, kmax, coef, l_rear, l_rear_sq, speed, mu, limit):  # pragma: no cover
     """Step 4 of the draw compiled: the random road of ``seed`` made feasible
     (:func:`feasible_road`), its bend-entry time (-1: no bend) and the vehicle's

@@ -1,0 +1,153 @@
+"""The compiled v1 reset (:mod:`trailer_env.envs._reset`) gives the bits of the Python reset.
+
+Oracle: ``BatchCore._reset_v1`` (the Python draw, the loaded vehicle, the plant vector, the
+first observation), selected with ``core._compiled_reset = False``.  Compared: observations,
+rewards, the ``episode_draw`` infos, every sub-env's episode record and vehicle, and the
+generator states after the episodes, on the vector env (both autoreset modes) and the single
+env, with the rear loads' sway-speed rule, the bend flattening, and noise-free sensors.
+"""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import trailer_env
+from trailer_env.envs import _reset
+from trailer_env.physics import truck as trk
+
+V1 = trailer_env.V1_IDS[1]
+pytestmark = pytest.mark.skipif(not _reset.HAVE_NUMBA, reason="the compiled reset needs numba")
+
+
+def _episodes(compiled: bool, n: int, steps: int, **kwargs):
+    env = gym.make_vec(V1, n, vectorization_mode="vector_entry_point", **kwargs)
+    core = env.unwrapped.core
+    assert core._compiled_reset
+    core._compiled_reset = compiled
+    obs, info = env.reset(seed=7)
+    out = [obs.copy(), json.dumps(info["episode_draw"], default=repr)]
+    rng = np.random.default_rng(3)
+    ended = 0
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, env.action_space.shape))
+        ended += int(np.sum(terminated | truncated))
+        out += [obs.copy(), reward.copy(), terminated.copy(), truncated.copy()]
+        out.append(
+            json.dumps({k: np.asarray(v).tolist() for k, v in info["episode_draw"].items()}, default=repr)
+        )
+    records = [json.dumps(core.episode[i], sort_keys=True, default=repr) for i in range(n)]
+    vehicles = [repr(core.params[i]) for i in range(n)]
+    states = [g.bit_generator.state for g in core.rngs]
+    env.close()
+    return out, records, vehicles, states, ended
+
+
+def _same(a, b) -> None:
+    for x, y in zip(a[0], b[0], strict=True):
+        if isinstance(x, np.ndarray):
+            assert np.array_equal(x, y)
+        else:
+            assert x == y
+    assert a[1:4] == b[1:4]
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"autoreset_mode": AutoresetMode.NEXT_STEP},
+        {"articulation_noise": 0.0, "articulation_bias_max": 0.0},  # noise-free sensors
+        {"steady_margin": 1.0, "load_class_probs": (0.0, 0.0, 0.2, 0.8)},  # flattening, rear loads
+    ],
+    ids=["default", "next-step", "noise-free", "flattened-rear"],
+)
+def test_vector_env_episodes_equal_the_python_reset(kwargs):
+    fast = _episodes(True, 48, 120, **kwargs)
+    plain = _episodes(False, 48, 120, **kwargs)
+    _same(fast, plain)
+    assert fast[4] > 150  # random actions end many episodes: the autoresets ran
+
+
+def test_records_cover_every_branch():
+    """The Python records of one compiled run take every value the record builder maps: all
+    load and friction classes, both sway modes, braking with and without a lock in either group
+    and in bends, gusts on and off, flattened bends."""
+    env = gym.make_vec(
+        V1, 64, vectorization_mode="vector_entry_point", steady_margin=1.0,
+        load_class_probs=(0.2, 0.2, 0.2, 0.4),
+    )  # fmt: skip
+    core = env.unwrapped.core
+    seen: dict[str, set] = {}
+    for seed in range(12):
+        env.reset(seed=100 * seed)
+        for i in range(core.n):
+            for key in ("load_class", "mu_class", "critical_mode", "lock_axle", "brake_in_bend"):
+                seen.setdefault(key, set()).add(core.episode[i][key])
+            seen.setdefault("gust", set()).add(core.episode[i]["gust"] is None)
+            seen.setdefault("flattened", set()).add(core.episode[i]["bends_flattened"] > 0)
+    env.close()
+    assert seen["load_class"] == {"empty", "light", "normal", "rear"}
+    assert seen["mu_class"] == {"dry", "wet", "snow", "ice"}
+    assert {"oscillatory", None} <= seen["critical_mode"]
+    assert seen["lock_axle"] == {None, "drive", "trailer"}
+    assert seen["brake_in_bend"] == {None, True, False}
+    assert seen["gust"] == seen["flattened"] == {True, False}
+
+
+def test_single_env_resets_equal_the_python_reset():
+    """``gym.make`` resets (a batch of one) over many seeds, also with an MT19937 generator."""
+    fast, plain = gym.make(V1), gym.make(V1)
+    plain.unwrapped.core._compiled_reset = False
+    for seed in range(150):
+        a, ia = fast.reset(seed=seed)
+        b, ib = plain.reset(seed=seed)
+        assert np.array_equal(a, b), seed
+        assert repr(ia) == repr(ib), seed
+        ca, cb = fast.unwrapped.core, plain.unwrapped.core
+        assert repr(ca.params[0]) == repr(cb.params[0]), seed
+        assert np.array_equal(ca.P, cb.P) and np.array_equal(ca.K, cb.K) and np.array_equal(ca.nl, cb.nl)
+        for _ in range(5):
+            a = fast.step(np.zeros(fast.action_space.shape))[0]
+            b = plain.step(np.zeros(plain.action_space.shape))[0]
+            assert np.array_equal(a, b), seed
+    for core in (fast.unwrapped.core, plain.unwrapped.core):
+        core.rngs = (np.random.Generator(np.random.MT19937(11)),)
+        core.reset_one(0)
+    assert repr(fast.unwrapped.core.episode[0]) == repr(plain.unwrapped.core.episode[0])
+    assert np.array_equal(fast.unwrapped.core.last_obs, plain.unwrapped.core.last_obs)
+    # the generators were left in the same state: the same next draws
+    assert fast.unwrapped.core.rngs[0].random(8).tolist() == plain.unwrapped.core.rngs[0].random(8).tolist()
+
+
+def test_deferred_vehicle_is_loaded_vehicle():
+    env = gym.make_vec(V1, 32, vectorization_mode="vector_entry_point")
+    env.reset(seed=1)
+    core = env.unwrapped.core
+    for i in range(core.n):
+        d = core.episode[i]
+        load = trk.Payload(d["payload_mass"], d["payload_cg"], d["payload_length"])
+        assert core.params[i] == trk.loaded_vehicle(core.truck, load)
+    env.close()
+
+
+def test_platform_primitives_agree():
+    """numba's generator draws, run-time ``pow`` and tyre law give numpy's and Python's bits
+    here (else every reset would take the Python path, and the tests above would compare the
+    Python path with itself)."""
+    assert _reset.agrees()
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_invalid_load_raises_the_python_error(compiled):
+    """A light-load limit above the trailer's payload limit: the drawn load does not fit, and
+    both paths raise the payload check's error."""
+    env = gym.make(V1, load_class_probs=(0.0, 1.0, 0.0, 0.0), light_payload_max=1e5)
+    env.unwrapped.core._compiled_reset = compiled
+    mass = float(np.random.default_rng(0).random(2)[1]) * 1e5  # the draw of seed 0: 26,979 kg
+    with pytest.raises(ValueError, match=rf"payload mass {mass!r} kg outside \[0, 21000\]"):
+        env.reset(seed=0)
