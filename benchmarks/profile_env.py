@@ -231,8 +231,8 @@ def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
     """Microseconds, best of ``repeats`` runs of ``n`` calls: one v1 reset of the single env's
     core on the Python path (``BatchCore._reset_v1``) and compiled (``BatchCore.reset_many``,
     for one env and per env of a batch of 256, when the checkout has it), the critical speed of
-    a rear load and the steady turn on a bend (with and without friction).  Only public calls of the package, so that
-    ``--package=DIR`` times an older checkout the same way."""
+    a rear load and the steady turn on a bend (with and without friction).  Only public calls
+    of the package, so that ``--package=DIR`` times an older checkout the same way."""
     from trailer_env.physics import linear
 
     env = gym.make(V1)
