@@ -30,8 +30,9 @@ It ends with the targets, all for ``trailer_env/TractorTrailerNonlinear-v1`` at 
 5. the oracle <= 3 s of CPU per episode on one core.
 
 Run: ``python benchmarks/throughput.py [--quick] [--ppo-steps N] [--oracle-episodes N] [--out perf.json]``;
-``--ppo-only`` prints the PPO figures alone, ``--package=DIR`` measures the ``trailer_env`` and
-``agents`` of another checkout (the README's before/after PPO rows: the previous release
+``--ppo-only`` prints the PPO figures alone, ``--vector-only`` the v1 vector env's rates at
+N = 64 and 4096 (random actions and step only), ``--package=DIR`` measures the ``trailer_env``
+and ``agents`` of another checkout (the README's before/after rows: the previous release
 against this one, alternately).
 """
 
@@ -549,6 +550,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--ppo-only", action="store_true", help="print the PPO figures alone and exit")
     ap.add_argument(
+        "--vector-only",
+        action="store_true",
+        help="print the v1 nonlinear vector env's random-action and step-only rates (N = 64, 4096), exit",
+    )
+    ap.add_argument(
         "--package", default=None, help="DIR: measure the trailer_env and agents of that checkout"
     )
     args = ap.parse_args(argv)
@@ -568,6 +574,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.ppo_only:
         print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
         _print_ppo(ppo_env_share(ppo_steps))
+        return 0
+    if args.vector_only:
+        print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
+        v1 = trailer_env.V1_IDS[1]
+        for n in (64, 4096):
+            budget = steps * (20 if n >= 1024 else 2)
+            rand = statistics.median(vector_rate(v1, n, budget) for _ in range(rep))
+            only = statistics.median(vector_step_rate(v1, n, budget) for _ in range(rep))
+            print(f"v1 nonlinear N={n}: random actions {rand:.0f}, step only {only:.0f} env-steps/s "
+                  f"(random / step only {rand / only:.2f}), median of {rep}")  # fmt: skip
         return 0
     from trailer_env._platform import numerics_platform
 

@@ -63,8 +63,9 @@ def _same(a, b) -> None:
         {"autoreset_mode": AutoresetMode.NEXT_STEP},
         {"articulation_noise": 0.0, "articulation_bias_max": 0.0},  # noise-free sensors
         {"steady_margin": 1.0, "load_class_probs": (0.0, 0.0, 0.2, 0.8)},  # flattening, rear loads
+        {"threaded": True},  # the finish on numba's threads
     ],
-    ids=["default", "next-step", "noise-free", "flattened-rear"],
+    ids=["default", "next-step", "noise-free", "flattened-rear", "threaded"],
 )
 def test_vector_env_episodes_equal_the_python_reset(kwargs):
     fast = _episodes(True, 48, 120, **kwargs)
@@ -151,3 +152,25 @@ def test_invalid_load_raises_the_python_error(compiled):
     mass = float(np.random.default_rng(0).random(2)[1]) * 1e5  # the draw of seed 0: 26,979 kg
     with pytest.raises(ValueError, match=rf"payload mass {mass!r} kg outside \[0, 21000\]"):
         env.reset(seed=0)
+
+
+def test_critical_speed_left_to_python(monkeypatch):
+    """A rear load whose compiled search ends in its ``FALLBACK`` is finished after the
+    Python search: emulated by holding every rear load back from the first finish call."""
+    real = _reset.finish
+    given = []
+
+    def finish(threaded, idx, c, rec, *rest):
+        rear = (rec[idx, _reset.Rec.CLS] == _reset.REAR) & (rec[idx, _reset.Rec.CRIT_GIVEN] == 0.0)
+        if rear.any():  # left to Python, as the compiled search's FALLBACK leaves them
+            rec[idx[rear], _reset.Rec.CRIT_GIVEN] = -1.0
+            return real(threaded, idx[~rear], c, rec, *rest) + int(rear.sum())
+        given.append(int(np.sum(rec[idx, _reset.Rec.CRIT_GIVEN] == 1.0)))
+        return real(threaded, idx, c, rec, *rest)
+
+    monkeypatch.setattr(_reset, "finish", finish)
+    kwargs = {"load_class_probs": (0.0, 0.0, 0.5, 0.5)}
+    fast = _episodes(True, 16, 60, **kwargs)
+    monkeypatch.setattr(_reset, "finish", real)
+    _same(fast, _episodes(False, 16, 60, **kwargs))
+    assert sum(given) > 20  # rear loads finished with the critical speed of the Python search

@@ -102,6 +102,10 @@ class Records(Generic[_T]):
         self._items[i] = value
         self._lazy.discard(i)
 
+    def deferred(self, i: int) -> bool:
+        """Is env ``i``'s record still to be built from its record row?"""
+        return i in self._lazy
+
     def defer(self, idx: list[int]) -> None:
         """The records of envs ``idx`` are to be built from their record rows when read."""
         self._lazy.update(idx)
@@ -227,6 +231,9 @@ class BatchCore:
                 for x in (cfg.load_class_probs, cfg.mu_class_probs, cfg.mu_classes)
             )
             self._u_max = cfg.speed_range[1] / cfg.sway_speed_factor_range[0]
+            self._crit_speeds = np.linspace(0.5, self._u_max, 320)  #: linear.critical_speed's grid
+            #: the finish of a batch's resets on numba's threads: as the step kernel
+            self._threaded_reset = (n >= kernels.PARALLEL_MIN_BATCH) if threaded is None else bool(threaded)
         self._args = tuple(self.arrays)  #: the kernel's arguments (a plain tuple unpacks fastest)
         self._act = a.act
         #: (info key, result slot) of the step infos (v1 keys only with a v1 feature on)
@@ -365,26 +372,29 @@ class BatchCore:
         """The compiled v1 reset of envs ``idx`` (:mod:`trailer_env.envs._reset`)."""
         assert self.truck is not None
         rec, probs = self._rec, self._probs
-        _reset.draws(gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds)
-        ids = idx.tolist()
+        _reset.draws(gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds, self._noise_buf)
         for i in idx[rec[idx, _reset.Rec.INVALID] != 0.0].tolist():
             trk.loaded_vehicle(self.truck, _reset.payload(self, i))  # raises the check's error
             raise AssertionError(f"env {i}: a load the compiled check rejects passed loaded_vehicle")
-        built = []
-        for i in idx[rec[idx, _reset.Rec.CLS] == _reset.REAR].tolist():  # the rear loads' sway speed
-            p = self._vehicle(i)
-            cs = v1draw.critical_speed(p, u_max=self._u_max)
-            rec[i, _reset.Rec.CRIT] = np.nan if cs.speed is None else cs.speed
-            rec[i, _reset.Rec.MODE] = _reset.MODES.index(cs.mode)
-            self.params[i] = p
-            built.append(i)
-        if _reset.finish(gens, idx, self._kc, rec, self._seeds, self._bad_load, _OBSERVED, *self._args):
+        threaded = self._threaded_reset and idx.size > 1
+        args = (self._kc, rec, self._seeds, self._crit_speeds, self._bad_load, _OBSERVED, *self._args)
+        status = _reset.finish(threaded, idx, *args)
+        if status % 1000:  # rear loads whose critical-speed search needs the Python path
+            left = idx[rec[idx, _reset.Rec.CRIT_GIVEN] < 0.0]
+            for i in left.tolist():
+                cs = v1draw.critical_speed(self._vehicle(i), u_max=self._u_max)
+                rec[i, _reset.Rec.CRIT] = np.nan if cs.speed is None else cs.speed
+                rec[i, _reset.Rec.MODE] = _reset.MODES.index(cs.mode)
+                rec[i, _reset.Rec.CRIT_GIVEN] = 1.0
+            status = _reset.finish(False, left, *args)
+        if status >= 1000:
             for i in np.nonzero(self._bad_load)[0].tolist():
                 self._bad_load[i] = False
                 plant_vector(self._vehicle(i), self.plant_cfg, float(rec[i, _reset.Rec.MU]))  # raises
             raise AssertionError("a vehicle the compiled check rejects passed plant_vector")
+        ids = idx.tolist()
         self.episode.defer(ids)
-        self.params.defer([i for i in ids if i not in built] if built else ids)
+        self.params.defer(ids)
         for key, col in _reset.EPISODE_ARRAYS.items():
             self.episode_arrays[key][idx] = rec[idx, col]
 
@@ -401,6 +411,13 @@ class BatchCore:
                 gens = List(self._rngs)
             self._typed_rngs = gens
         return gens
+
+    def record_columns(self, idx: list[int]) -> dict[str, Any] | None:
+        """The episode records of envs ``idx`` key by key (:func:`trailer_env.envs._reset.columns`)
+        when all of them are still to be built from the compiled reset's rows, else ``None``."""
+        if not all(self.episode.deferred(i) for i in idx):
+            return None
+        return _reset.columns(self, np.asarray(idx, dtype=np.int64))
 
     def _record(self, i: int) -> dict[str, Any]:
         return _reset.record(self, i)

@@ -292,15 +292,23 @@ class TractorTrailerVectorEnv(VectorEnv):
     def _record_columns(self, ids: list[int]) -> bool:
         """:meth:`_record_draw` of the sub-envs ``ids`` key by key, when every key has its array
         and every value fits it without a change of type (else ``False``, nothing written)."""
-        draws, episode = self._draws, self.core.episode
-        records = [episode[i] for i in ids]
-        keys = records[0].keys()
-        if not all(k in draws for k in keys) or any(r.keys() != keys for r in records):
+        draws = self._draws
+        cols = self.core.record_columns(ids)  # the compiled resets' records, unbuilt
+        if cols is None:
+            records = [self.core.episode[i] for i in ids]
+            keys = records[0].keys()
+            if any(r.keys() != keys for r in records):
+                return False
+            cols = {key: [r[key] for r in records] for key in keys}
+        if not all(k in draws for k in cols):
             return False
         columns = []
-        for key in keys:
-            arr, vals = draws[key], [r[key] for r in records]
-            if arr.dtype != object:
+        for key, vals in cols.items():
+            arr = draws[key]
+            if isinstance(vals, np.ndarray):  # numbers, NaN for None
+                if arr.dtype == object:
+                    vals = [None if v != v else v for v in vals.tolist()]
+            elif arr.dtype != object:
                 if not all(type(v) is float or type(v) is int or v is None for v in vals):
                     return False
                 vals = [np.nan if v is None else v for v in vals]

@@ -319,6 +319,7 @@ def _brentq(M, coef, xa, xb, xtol, rtol, maxiter, S, a, wr, wi, v):  # pragma: n
     return xcur, False
 
 
+@jitable
 def _critical_py(coef, speeds, tol, margin, xtol, rtol, maxiter):  # pragma: no cover - numba
     """:func:`~trailer_env.physics.linear.critical_speed` in one compiled call: the certified
     scan with LAPACK at its unsure points (the index of the full LAPACK scan), Brent's method
