@@ -309,8 +309,9 @@ def _stiffness_c(c, n, fz):  # pragma: no cover - compiled by numba
 def _draws_py(gens, idx, c, load_probs, mu_probs, mu_classes, rec, seeds, noise):  # pragma: no cover
     """Every generator draw of the resets of the sub-envs ``idx`` (the draw's 24 uniforms and
     road seed, then the first observation's sensor noise into ``noise``) and steps 1-3 of the
-    draw, into their rows of ``rec`` and ``seeds``."""
+    draw, into their rows of ``rec`` and ``seeds``.  Returns how many loads fail a check."""
     two = c[K.TWO]
+    n_invalid = 0
     for j in range(idx.size):
         i = idx[j]
         g = gens[i]
@@ -363,6 +364,7 @@ def _draws_py(gens, idx, c, load_probs, mu_probs, mu_classes, rec, seeds, noise)
         row[Rec.CR] = _stiffness_c(c, c[K.N_DRIVE], drive)
         row[Rec.CT] = _stiffness_c(c, c[K.N_TRAILER], rear)
         row[Rec.INVALID] = 1.0 if bad else 0.0
+        n_invalid += 1 if bad else 0
         # 2. friction, 3. speed
         mu_k = _choice_c(u[4], mu_probs)
         row[Rec.MU_K] = mu_k
@@ -373,6 +375,7 @@ def _draws_py(gens, idx, c, load_probs, mu_probs, mu_classes, rec, seeds, noise)
         if c[K.NOISY] != 0.0:  # _draw_noise: after the draw's uniforms, from the same generator
             noise[i, 0] = g.standard_normal() * c[K.NOISE_A]
             noise[i, 1] = g.standard_normal() * c[K.NOISE_R]
+    return n_invalid
 
 
 def _make_finish(loop, _finish_row):  # pragma: no cover - compiled by numba

@@ -372,10 +372,10 @@ class BatchCore:
         """The compiled v1 reset of envs ``idx`` (:mod:`trailer_env.envs._reset`)."""
         assert self.truck is not None
         rec, probs = self._rec, self._probs
-        _reset.draws(gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds, self._noise_buf)
-        for i in idx[rec[idx, _reset.Rec.INVALID] != 0.0].tolist():
-            trk.loaded_vehicle(self.truck, _reset.payload(self, i))  # raises the check's error
-            raise AssertionError(f"env {i}: a load the compiled check rejects passed loaded_vehicle")
+        if _reset.draws(gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds, self._noise_buf):
+            for i in idx[rec[idx, _reset.Rec.INVALID] != 0.0].tolist():
+                trk.loaded_vehicle(self.truck, _reset.payload(self, i))  # raises the check's error
+            raise AssertionError("a load the compiled check rejects passed loaded_vehicle")
         threaded = self._threaded_reset and idx.size > 1
         args = (self._kc, rec, self._seeds, self._crit_speeds, self._bad_load, _OBSERVED, *self._args)
         status = _reset.finish(threaded, idx, *args)
@@ -395,8 +395,15 @@ class BatchCore:
         ids = idx.tolist()
         self.episode.defer(ids)
         self.params.defer(ids)
-        for key, col in _reset.EPISODE_ARRAYS.items():
-            self.episode_arrays[key][idx] = rec[idx, col]
+        arrays = self.episode_arrays
+        if len(ids) > 8:
+            for key, col in _reset.EPISODE_ARRAYS.items():
+                arrays[key][idx] = rec[idx, col]
+        else:  # a few resets: element by element costs less than fancy indexing
+            for i in ids:
+                row = rec[i]
+                for key, col in _reset.EPISODE_ARRAYS.items():
+                    arrays[key][i] = row[col]
 
     def _compiled_gens(self) -> Any:
         """The generators as the compiled reset takes them (a numba typed list), or ``None``
