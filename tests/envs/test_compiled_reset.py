@@ -174,3 +174,20 @@ def test_critical_speed_left_to_python(monkeypatch):
     monkeypatch.setattr(_reset, "finish", real)
     _same(fast, _episodes(False, 16, 60, **kwargs))
     assert sum(given) > 20  # rear loads finished with the critical speed of the Python search
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_bad_axle_load_raises_the_python_error(compiled):
+    """A tractor whose fifth wheel sits 2 m behind its drive tandem with 1 % of its weight on the
+    steer axle: the kingpin load lifts the steer axle, and both paths raise plant_vector's
+    error (the compiled finish flags the row, the Python path builds the message)."""
+    import dataclasses
+
+    env = gym.make(V1, load_class_probs=(0.0, 0.0, 1.0, 0.0))
+    core = env.unwrapped.core
+    tractor = dataclasses.replace(core.truck.tractor, front_load_share=0.01, fifth_wheel_lead=-2.0)
+    core.truck = dataclasses.replace(core.truck, tractor=tractor)
+    core._kc = _reset.constants(core)
+    core._compiled_reset = compiled
+    with pytest.raises(ValueError, match=r"static front axle load -\d+\.\d N must be > 0"):
+        env.reset(seed=0)

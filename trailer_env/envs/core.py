@@ -379,6 +379,7 @@ class BatchCore:
         threaded = self._threaded_reset and idx.size > 1
         args = (self._kc, rec, self._seeds, self._crit_speeds, self._bad_load, _OBSERVED, *self._args)
         status = _reset.finish(threaded, idx, *args)
+        bad_load = status >= 1000
         if status % 1000:  # rear loads whose critical-speed search needs the Python path
             left = idx[rec[idx, _reset.Rec.CRIT_GIVEN] < 0.0]
             for i in left.tolist():
@@ -386,8 +387,8 @@ class BatchCore:
                 rec[i, _reset.Rec.CRIT] = np.nan if cs.speed is None else cs.speed
                 rec[i, _reset.Rec.MODE] = _reset.MODES.index(cs.mode)
                 rec[i, _reset.Rec.CRIT_GIVEN] = 1.0
-            status = _reset.finish(False, left, *args)
-        if status >= 1000:
+            bad_load = _reset.finish(False, left, *args) >= 1000 or bad_load
+        if bad_load:
             for i in np.nonzero(self._bad_load)[0].tolist():
                 self._bad_load[i] = False
                 plant_vector(self._vehicle(i), self.plant_cfg, float(rec[i, _reset.Rec.MU]))  # raises
