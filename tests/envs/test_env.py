@@ -689,3 +689,33 @@ def test_native_vector_env_equals_gymnasium_sync_mode(env_id, mode):
         assert list(inf1["termination"][stepped]) == list(inf2["termination"][stepped])
         ends += int(np.sum(s1[2] | s1[3]))
     assert ends >= 2
+
+
+def test_final_info_shares_no_array_with_the_infos():
+    """Same-step autoreset: ``final_info`` holds the finished sub-envs' infos, the infos hold
+    the restarted ones'; no array is the same object in both (writing one leaves the other)."""
+
+    def arrays(d):
+        for v in d.values():
+            if isinstance(v, dict):
+                yield from arrays(v)
+            elif isinstance(v, np.ndarray):
+                yield v
+
+    venv = gym.make_vec(trailer_env.V1_IDS[1], 16, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        *_, infos = venv.step(rng.uniform(-1, 1, venv.action_space.shape))
+        if "final_info" in infos:
+            break
+    final = infos["final_info"]
+    top = {k: v for k, v in infos.items() if k not in ("final_info", "final_obs")}
+    assert {id(a) for a in arrays(final)}.isdisjoint(id(a) for a in arrays(top))
+    assert (
+        np.shares_memory(
+            infos["final_obs"][np.nonzero(infos["_final_obs"])[0][0]], venv.unwrapped.core.last_obs
+        )
+        is False
+    )
+    venv.close()

@@ -613,11 +613,20 @@ def columns(core: Any, idx: np.ndarray) -> dict[str, Any]:
     """The records of sub-envs ``idx`` key by key (the values :func:`record` gives): an array
     (NaN where the record has ``None``) for number keys, a list for the others."""
     r = core._rec[idx]
-    rows = r.tolist()
+
+    def col(c: int) -> list[Any]:
+        return r[:, c].tolist()
+
     gust_on, brake_on = r[:, Rec.GUST_ON] != 0.0, r[:, Rec.BRAKE_ON] != 0.0
     crit, speed = r[:, Rec.CRIT], r[:, Rec.SPEED]
+    gusts = zip(gust_on.tolist(), col(Rec.GUST_START), col(Rec.GUST_DUR), col(Rec.GUST_FORCE), strict=True)
+    brakes = list(zip(
+        brake_on.tolist(), col(Rec.P_FRONT), col(Rec.P_DRIVE), col(Rec.P_TRAILER), col(Rec.LOCK),
+        col(Rec.IN_BEND), strict=True,
+    ))  # fmt: skip
+    classes, mu_classes = v1draw.LOAD_CLASSES, v1draw.MU_CLASS_NAMES
     return {
-        "load_class": [v1draw.LOAD_CLASSES[int(q[Rec.CLS])] for q in rows],
+        "load_class": [classes[int(x)] for x in col(Rec.CLS)],
         "payload_mass": r[:, Rec.MASS],
         "payload_cg": r[:, Rec.CG],
         "payload_length": r[:, Rec.LEN],
@@ -625,23 +634,19 @@ def columns(core: Any, idx: np.ndarray) -> dict[str, Any]:
         "trailer_e": r[:, Rec.E],
         "trailer_h": r[:, Rec.H],
         "trailer_I2": r[:, Rec.I2],
-        "mu_class": [v1draw.MU_CLASS_NAMES[int(q[Rec.MU_K])] for q in rows],
+        "mu_class": [mu_classes[int(x)] for x in col(Rec.MU_K)],
         "mu": r[:, Rec.MU],
         "speed": speed,
-        "gust": [
-            (q[Rec.GUST_START], q[Rec.GUST_DUR], q[Rec.GUST_FORCE]) if q[Rec.GUST_ON] else None for q in rows
-        ],
+        "gust": [(s, d, f) if on else None for on, s, d, f in gusts],
         "gust_per_trailer_mass": np.where(gust_on, r[:, Rec.GUST_FORCE] / r[:, Rec.M2], np.nan),
         "brake_start": np.where(brake_on, r[:, Rec.BRAKE_START], np.nan),
         "brake_duration": np.where(brake_on, r[:, Rec.BRAKE_DUR], np.nan),
-        "brake_pressure": [
-            (q[Rec.P_FRONT], q[Rec.P_DRIVE], q[Rec.P_TRAILER]) if q[Rec.BRAKE_ON] else None for q in rows
-        ],
-        "lock_axle": [_LOCKS[int(q[Rec.LOCK])] if q[Rec.BRAKE_ON] else None for q in rows],
-        "brake_in_bend": [bool(q[Rec.IN_BEND]) if q[Rec.BRAKE_ON] else None for q in rows],
+        "brake_pressure": [(f, d, t) if on else None for on, f, d, t, _, _ in brakes],
+        "lock_axle": [_LOCKS[int(k)] if on else None for on, _, _, _, k, _ in brakes],
+        "brake_in_bend": [bool(b) if on else None for on, _, _, _, _, b in brakes],
         "articulation_bias": r[:, Rec.BIAS],
         "critical_speed": crit,
-        "critical_mode": [MODES[int(q[Rec.MODE])] for q in rows],
+        "critical_mode": [MODES[int(x)] for x in col(Rec.MODE)],
         "above_critical_speed": (speed > crit).tolist(),  # False where there is none (NaN)
         "sharpest_bend": r[:, Rec.SHARPEST],
         "steady_offtracking": r[:, Rec.OFFTRACK],

@@ -106,6 +106,10 @@ class Records(Generic[_T]):
         """Is env ``i``'s record still to be built from its record row?"""
         return i in self._lazy
 
+    def all_deferred(self, idx: list[int]) -> bool:
+        """Are the records of all envs ``idx`` still to be built from their record rows?"""
+        return self._lazy.issuperset(idx)
+
     def defer(self, idx: list[int]) -> None:
         """The records of envs ``idx`` are to be built from their record rows when read."""
         self._lazy.update(idx)
@@ -423,7 +427,7 @@ class BatchCore:
     def record_columns(self, idx: list[int]) -> dict[str, Any] | None:
         """The episode records of envs ``idx`` key by key (:func:`trailer_env.envs._reset.columns`)
         when all of them are still to be built from the compiled reset's rows, else ``None``."""
-        if not all(self.episode.deferred(i) for i in idx):
+        if not self.episode.all_deferred(idx):
             return None
         return _reset.columns(self, np.asarray(idx, dtype=np.int64))
 

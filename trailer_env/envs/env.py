@@ -371,16 +371,21 @@ class TractorTrailerVectorEnv(VectorEnv):
         idx = np.nonzero(done)[0]
         if idx.size:
             final_obs = np.empty(self.num_envs, dtype=object)
-            for i in idx:
-                final_obs[i] = obs[i].copy()
+            rows = obs[idx]  # a copy: the rows below are views into it, not into obs
+            for j, i in enumerate(idx.tolist()):
+                final_obs[i] = rows[j]
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done.copy()
-            infos["final_info"] = _masked({k: v for k, v in infos.items() if not k.startswith("_")}, done)
+            # final_info takes the arrays just built; the ones the infos keep are copied below
+            infos["final_info"] = _masked(
+                {k: v for k, v in infos.items() if not k.startswith("_")}, done, False
+            )
             infos["_final_info"] = done.copy()
             self._restart(done, obs)
             # the restarted sub-envs' infos are their reset infos, as in Gymnasium's vector envs
             infos.update(self._infos(None, self._all))
             for key in info:
+                infos[key] = infos[key].copy()
                 infos["_" + key] = ~done
         return obs, reward.astype(np.float64), terminated, truncated, infos
 
@@ -462,11 +467,15 @@ class TractorTrailerVectorEnv(VectorEnv):
         return TERMINATION_NAMES[int(code)]
 
 
-def _masked(infos: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
-    """A copy of vector ``infos`` whose ``_key`` masks are ``mask`` (the finished sub-envs)."""
+def _masked(infos: dict[str, Any], mask: np.ndarray, copy: bool = True) -> dict[str, Any]:
+    """Vector ``infos`` with ``_key`` masks ``mask`` (the finished sub-envs): new dicts, with
+    copies of the arrays (``copy``) or the arrays themselves."""
     out: dict[str, Any] = {}
     for k, v in infos.items():
-        out[k] = _masked(v, mask) if isinstance(v, dict) else (v.copy() if isinstance(v, np.ndarray) else v)
+        if isinstance(v, dict):
+            out[k] = _masked(v, mask, copy)
+        else:
+            out[k] = v.copy() if copy and isinstance(v, np.ndarray) else v
         out["_" + k] = mask.copy()
     return out
 
