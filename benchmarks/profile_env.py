@@ -95,6 +95,7 @@ def _instrument() -> None:
             "reset: compiled finish (road stage, plant, first observation)", reset_mod.finish
         )
         reset_mod.record = _timed("reset: records, built in the infos", reset_mod.record)
+        reset_mod.columns = _timed("reset: records, built in the infos", reset_mod.columns)
     else:  # an older checkout: one reset_one per sub-env
         core_mod.BatchCore.reset_one = _timed("reset (all)", core_mod.BatchCore.reset_one)
     core_mod.BatchCore._draw_noise_all = _timed("step: sensor noise", core_mod.BatchCore._draw_noise_all)

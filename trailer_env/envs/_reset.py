@@ -51,7 +51,7 @@ from trailer_env.physics import truck as trk
 from trailer_env.physics._jitable import HAVE_NUMBA
 from trailer_env.physics._linjit import lazy_njit
 from trailer_env.physics.brakes import LOCK_PRESSURE
-from trailer_env.physics.linear import _STABILITY_TOL
+from trailer_env.physics.linear import _STABILITY_TOL, OSCILLATORY_IMAG
 from trailer_env.physics.nonlinear import PIdx
 from trailer_env.physics.params import G
 from trailer_env.physics.steady import steady_turn_compiled  # noqa: F401 - compiled callee
@@ -431,13 +431,14 @@ def _finish_row(k, c, row, i, seed, speeds, bad_load, obs_slots):  # pragma: no 
     speed = row[Rec.SPEED]
     if cls == REAR and row[Rec.CRIT_GIVEN] == 0.0:  # linear.critical_speed, compiled
         status, u_c, _, im = _eigscan._critical_py(
-            coef, speeds, _STABILITY_TOL, _eigscan.MARGIN, 1e-10, _eigscan._RTOL, 100
-        )
+            coef, speeds, _STABILITY_TOL, _eigscan.MARGIN, _eigscan.BRENT_XTOL, _eigscan._RTOL,
+            _eigscan.BRENT_MAXITER,
+        )  # fmt: skip
         if status == _eigscan.FALLBACK:
             row[Rec.CRIT_GIVEN] = -1.0
             return 1
         if status == _eigscan.FOUND:
-            row[Rec.CRIT], row[Rec.MODE] = u_c, 1.0 if abs(im) > 1e-6 else 2.0
+            row[Rec.CRIT], row[Rec.MODE] = u_c, 1.0 if abs(im) > OSCILLATORY_IMAG else 2.0
     crit = row[Rec.CRIT]
     if cls == REAR and crit == crit and row[Rec.MODE] == 1.0:
         x = crit * row[Rec.FACTOR]

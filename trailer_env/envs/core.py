@@ -102,10 +102,6 @@ class Records(Generic[_T]):
         self._items[i] = value
         self._lazy.discard(i)
 
-    def deferred(self, i: int) -> bool:
-        """Is env ``i``'s record still to be built from its record row?"""
-        return i in self._lazy
-
     def all_deferred(self, idx: list[int]) -> bool:
         """Are the records of all envs ``idx`` still to be built from their record rows?"""
         return self._lazy.issuperset(idx)

@@ -365,13 +365,15 @@ def _critical_py(coef, speeds, tol, margin, xtol, rtol, maxiter):  # pragma: no 
 
 _critical = lazy_njit(_critical_py)
 _RTOL = 4 * float(np.finfo(float).eps)  # scipy.optimize.brentq's default rtol
+BRENT_XTOL = 1e-10  #: [m/s] brentq's ``xtol`` in :func:`~trailer_env.physics.linear.critical_speed`
+BRENT_MAXITER = 100  #: brentq's default ``maxiter``
 
 
 def critical(coef: np.ndarray, speeds: np.ndarray, tol: float) -> tuple[int, float, float, float]:
     """``(status, critical speed, root.real, root.imag)`` of :func:`_critical_py` with scipy's
     ``brentq`` settings of :func:`~trailer_env.physics.linear.critical_speed` (``xtol=1e-10``,
     ``rtol=4 eps``, 100 iterations).  Needs numba."""
-    status, u_c, re, im = _critical(coef, speeds, tol, MARGIN, 1e-10, _RTOL, 100)
+    status, u_c, re, im = _critical(coef, speeds, tol, MARGIN, BRENT_XTOL, _RTOL, BRENT_MAXITER)
     return int(status), float(u_c), float(re), float(im)
 
 

@@ -169,6 +169,7 @@ def thesis_printed_matrices(p: VehicleParams, U: float) -> tuple[np.ndarray, np.
 # Analyses
 # ---------------------------------------------------------------------------------------------
 _STABILITY_TOL = 1e-9  # [1/s] eigenvalues with Re below this count as not unstable
+OSCILLATORY_IMAG = 1e-6  #: [rad/s] a critical root with a larger imaginary part is an oscillatory mode
 
 
 def eigenvalues(p: VehicleParams, U: float) -> np.ndarray:
@@ -285,7 +286,8 @@ def critical_speed(
         if status == _eigscan.STABLE:
             return CriticalSpeed(None, None, None)
         if status == _eigscan.FOUND:
-            return CriticalSpeed(u_c, "oscillatory" if abs(im) > 1e-6 else "divergent", complex(re, im))
+            mode = "oscillatory" if abs(im) > OSCILLATORY_IMAG else "divergent"
+            return CriticalSpeed(u_c, mode, complex(re, im))
     k = _first_unstable(p, speeds)
     if k is None:
         return CriticalSpeed(None, None, None)
@@ -295,12 +297,15 @@ def critical_speed(
         M = mass_matrix(p)
         u_c = float(
             optimize.brentq(
-                lambda U: _max_re(_solve(M, stiffness_matrix(p, U))), speeds[k - 1], speeds[k], xtol=1e-10
+                lambda U: _max_re(_solve(M, stiffness_matrix(p, U))),
+                speeds[k - 1],
+                speeds[k],
+                xtol=_eigscan.BRENT_XTOL,
             )
         )
     lam = eigenvalues(p, u_c * (1 + 1e-7))
     root = complex(lam[0])
-    mode = "oscillatory" if abs(root.imag) > 1e-6 else "divergent"
+    mode = "oscillatory" if abs(root.imag) > OSCILLATORY_IMAG else "divergent"
     return CriticalSpeed(u_c, mode, root)
 
 
