@@ -19,7 +19,8 @@ clock around each part, no profiler overhead), in one process:
 
 Run: ``python benchmarks/profile_env.py [--steps N] [--out profile.json]``;
 ``--resets-only`` prints :func:`reset_costs` alone, ``--batch-only`` :func:`batch_costs`
-alone, ``--package=DIR`` times the ``trailer_env`` of another checkout (the README's
+alone, ``--first-use`` :func:`first_use` alone (``NUMBA_CACHE_DIR=$(mktemp -d)``: the cold
+compilation), ``--package=DIR`` times the ``trailer_env`` of another checkout (the README's
 before/after figures: the previous release against this one).
 """
 
@@ -269,6 +270,21 @@ def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
     }
 
 
+def first_use() -> dict[str, float]:
+    """Seconds of the first reset and step of a v1 vector env at N = 64, then at N = 600 (the
+    threaded variants) in the same process: numba's compilation when its cache is empty (run
+    with ``NUMBA_CACHE_DIR`` set to an empty directory), its cache loads otherwise."""
+    out = {}
+    for n in (64, 600):
+        t = time.perf_counter()
+        venv = gym.make_vec(V1, num_envs=n, vectorization_mode="vector_entry_point")
+        venv.reset(seed=0)
+        venv.step(np.zeros(venv.action_space.shape, np.float32))
+        out[f"first reset and step, N = {n}"] = time.perf_counter() - t
+        venv.close()
+    return out
+
+
 def single_vs_cartpole(steps: int) -> dict[str, float]:
     sys.path.insert(0, os.path.dirname(__file__))
     from throughput import single_env_rate
@@ -282,9 +298,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None)
     ap.add_argument("--resets-only", action="store_true", help="print reset_costs() and stop")
     ap.add_argument("--batch-only", action="store_true", help="print batch_costs() and stop")
+    ap.add_argument("--first-use", action="store_true", help="print first_use() and stop")
     ap.add_argument("--package", default=None, help="DIR: profile the trailer_env of that checkout")
     args = ap.parse_args(argv)
     print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
+    if args.first_use:
+        for k, v in first_use().items():
+            print(f"{k:42s} {v:9.1f} s")
+        return 0
     if args.batch_only:
         for k, v in batch_costs().items():
             print(f"{k:42s} {v:9.1f} us (best of 5)")
