@@ -1,7 +1,7 @@
 """The ``trailer-env`` console script (:func:`main`).
 
 Its subcommands: the physics ones of :mod:`trailer_env.cli` (analyze, simulate, figures,
-inertia, pbs) and those of this module: ``bench`` (the fixed benchmark), ``evaluate`` (one-episode
+inertia, pbs, compile) and those of this module: ``bench`` (the fixed benchmark), ``evaluate`` (one-episode
 reports) and ``train`` (PPO training, ``train.py``'s arguments).  The controllers and the
 suite are imported lazily, so the physics subcommands do not need the agents' dependencies.
 """
@@ -21,6 +21,7 @@ import numpy as np
 
 import trailer_env
 from trailer_env import cli as physics_cli
+from trailer_env.envs import warmup
 
 
 def _env_id(text: str) -> str:
@@ -518,6 +519,26 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 SUBCOMMANDS.append(("sweep", add_sweep_parser))
+
+
+def _compile_controllers() -> None:
+    """The compiled steering of the LQR (the ESC's, hence the oracle's base policy's) on a
+    batch of v1 observations, float32 as the envs give them and float64."""
+    import gymnasium as gym
+
+    from agents.controllers import make_controller
+    from trailer_env.envs.env import TractorTrailerVectorEnv
+
+    spec = gym.spec(trailer_env.V1_IDS[1])
+    venv = TractorTrailerVectorEnv(2, **spec.kwargs)
+    obs, _ = venv.reset(seed=0)
+    ctrl = make_controller("lqr", venv.config)
+    ctrl.predict(obs, deterministic=True)  # one signature per observation dtype, not per id
+    ctrl.predict(obs.astype(np.float64), deterministic=True)
+    venv.close()
+
+
+warmup.register_part("agents: LQR steering (ESC, oracle base policy)", _compile_controllers)
 
 
 def subcommands() -> list[tuple[str, physics_cli.AddParser]]:

@@ -378,10 +378,13 @@ def _draws_py(gens, idx, c, load_probs, mu_probs, mu_classes, rec, seeds, noise)
     return n_invalid
 
 
-def _make_finish(loop, _finish_row):  # pragma: no cover - compiled by numba
+def _make_finish(loop):  # pragma: no cover - compiled by numba
     """:func:`_finish_py` over ``loop`` (``range``, or ``numba.prange``: the threaded variant, a
     distinct function so that numba's cache keeps the two apart), calling the compiled row
-    function ``_finish_row`` (compiled once for both, so that the threaded loop stays small)."""
+    function :data:`_FINISH_ROW` (compiled once for both, so that the threaded loop stays
+    small).  The row is a module global, not a closure variable: numba keys a cached closure by
+    the pickle of its cells, and a dispatcher's pickle holds a per-process id, so a dispatcher
+    in a cell would make every process compile the loop again."""
 
     def _finish_py(
         idx, c, rec, seeds, speeds, bad_load, obs_slots,
@@ -405,7 +408,7 @@ def _make_finish(loop, _finish_row):  # pragma: no cover - compiled by numba
         n_bad = 0
         for j in loop(idx.size):
             i = idx[j]
-            n_bad += _finish_row(k, c, rec[i], i, seeds[i], speeds, bad_load, obs_slots)
+            n_bad += _FINISH_ROW(k, c, rec[i], i, seeds[i], speeds, bad_load, obs_slots)
         return n_bad
 
     return _finish_py
@@ -542,20 +545,21 @@ def _finish_row(k, c, row, i, seed, speeds, bad_load, obs_slots):  # pragma: no 
 
 
 draws = lazy_njit(_draws_py)
-_COMPILED: dict[Any, Any] = {}  #: the finish row, and the serial (False) and threaded (True) loops
+_COMPILED: dict[Any, Any] = {}  #: the serial (False) and threaded (True) loops of the finish
+_FINISH_ROW: Any = None  #: :func:`_finish_row` compiled (numba's dispatcher), set on first use
 
 
 def finish(threaded: bool, *args: Any) -> int:
     """The finish of :func:`_make_finish` compiled, on numba's threads (``threaded``) or
     serial: the same bits."""
+    global _FINISH_ROW
     fn = _COMPILED.get(threaded)
     if fn is None:
         import numba
 
-        row = _COMPILED.get("row")
-        if row is None:
-            row = _COMPILED["row"] = numba.njit(cache=True)(_finish_row)
-        body = _make_finish(numba.prange if threaded else range, row)
+        if _FINISH_ROW is None:
+            _FINISH_ROW = numba.njit(cache=True)(_finish_row)
+        body = _make_finish(numba.prange if threaded else range)
         fn = _COMPILED[threaded] = numba.njit(cache=True, parallel=threaded)(body)
     return int(fn(*args))
 
