@@ -93,3 +93,16 @@ def test_generators_are_replaced_by_assignment_only():
     with pytest.raises(ValueError, match="3 generators for 2 envs"):
         core.rngs = [np.random.default_rng(i) for i in range(3)]
     env.close()
+
+
+def test_typed_list_is_numbas_list_of_the_same_objects():
+    """``typed_list`` (built by this package's cached functions) is ``numba.typed.List(items)``:
+    the same numba type, so the same compiled kernels take it, holding the very generators."""
+    import numba
+    from numba.typed import List
+
+    gens = [np.random.default_rng(s) for s in range(5)]
+    ours = _noise.typed_list(gens)
+    assert numba.typeof(ours) == numba.typeof(List(gens))
+    assert len(ours) == 5 and all(a is b for a, b in zip(ours, gens, strict=True))
+    assert list(_noise.typed_list([2.5])) == [2.5]

@@ -36,9 +36,6 @@ def test_counter_counts_compilations_not_cache_loads():
     assert len(names) == 1 and names[0].endswith(
         "test_counter_counts_compilations_not_cache_loads.<locals>.double"
     )
-    assert warmup.own(names) == [] and warmup.own(["trailer_env.envs.x.f", "numba.g"]) == [
-        "trailer_env.envs.x.f"
-    ]
     with warmup.compile_counter() as names:
         double(1.5)  # a new signature compiles again
         double(3)
@@ -131,13 +128,13 @@ USER = textwrap.dedent(
                 for _ in range(30):
                     obs, *_ = venv.step(np.clip(ctrl.predict(obs)[0], -1, 1))
                     venv.step(venv.action_space.sample())
-    print(json.dumps(warmup.own(names)))
+    print(json.dumps(names))
     """
 )
 
 
 def _user(env_ids, env=None):
-    """This project's functions numba compiled in a fresh process running :data:`USER`."""
+    """The functions numba compiled in a fresh process running :data:`USER`."""
     out = subprocess.run(
         [sys.executable, "-c", USER, *env_ids],
         cwd=ROOT,
@@ -152,9 +149,11 @@ def _user(env_ids, env=None):
 
 def test_a_second_process_loads_every_kernel():
     """numba's cache keeps every kernel of the v1 task across processes: the first process
-    compiles what the cache lacks, the second compiles none of this project's functions (a
-    compiled closure whose cells hold a dispatcher, whose pickle has a per-process id, used to
-    be compiled again by every process: 20 s for the first threaded reset)."""
+    compiles what the cache lacks, the second compiles nothing, not even numba's own helpers.
+    Two causes of compiling in every process are guarded here: a compiled closure whose cells
+    hold a dispatcher (its pickle has a per-process id; the reset's loop was one: 20 s before
+    the first threaded reset) and ``numba.typed.List(items)``, whose helpers numba never
+    caches (``_noise.typed_list`` builds the lists instead: about a second)."""
     _user([V1])
     assert _user([V1]) == []
 

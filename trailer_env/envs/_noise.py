@@ -39,15 +39,40 @@ def _fill_py(gens, skip, out):  # pragma: no cover - compiled by numba
 fill = lazy_njit(_fill_py)
 
 
+def _first_py(x):  # pragma: no cover - compiled by numba
+    out = List()
+    out.append(x)
+    return out
+
+
+def _push_py(out, x):  # pragma: no cover - compiled by numba
+    out.append(x)
+
+
+if HAVE_NUMBA:  # the global of the two above
+    from numba.typed import List
+
+_first, _push = lazy_njit(_first_py), lazy_njit(_push_py)
+
+
+def typed_list(items: Any) -> Any:
+    """``numba.typed.List(items)`` (a non-empty sequence of one type), built by two compiled
+    functions of this module, which numba's cache keeps: ``List(items)`` itself runs numba's
+    own compiled helpers, which numba never caches, so each process compiled them again
+    (about a second)."""
+    out = _first(items[0])
+    for x in items[1:]:
+        _push(out, x)
+    return out
+
+
 def _agrees() -> bool:
     """Whether :func:`fill` gives numpy's draws and states here (two generators, 4096 draws
     each: every ziggurat branch is taken)."""
-    from numba.typed import List
-
     ours = [np.random.default_rng(s) for s in (0, 2**63)]
     ref = [np.random.default_rng(s) for s in (0, 2**63)]
     out = np.empty((2, 4096))
-    fill(List(ours), np.zeros(2, dtype=np.bool_), out)
+    fill(typed_list(ours), np.zeros(2, dtype=np.bool_), out)
     want = np.stack([g.standard_normal(4096) for g in ref])
     same_state = all(a.bit_generator.state == b.bit_generator.state for a, b in zip(ours, ref, strict=True))
     return bool(np.array_equal(out, want) and same_state)
@@ -63,6 +88,4 @@ def generators(rngs: tuple[Any, ...]) -> Any | None:
         _CHECKED.append(_agrees())
     if not _CHECKED[0]:
         return None
-    from numba.typed import List
-
-    return List(rngs)
+    return typed_list(rngs)

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from trailer_env.envs import episode as v1draw
+from trailer_env.envs._noise import typed_list
 from trailer_env.envs.kernels import Arrays, observe_row, work_buffer
 from trailer_env.envs.layout import Nl
 from trailer_env.physics import _eigscan
@@ -692,11 +693,9 @@ def agrees() -> bool:
 
 
 def _check() -> bool:
-    from numba.typed import List
-
     ours = [np.random.default_rng(s) for s in (0, 2**63 + 5)]
     ref = [np.random.default_rng(s) for s in (0, 2**63 + 5)]
-    got = _probe(List(ours), 2000)
+    got = _probe(typed_list(ours), 2000)
     want = np.zeros_like(got)
     for j, g in enumerate(ref):
         for q in range(2000):

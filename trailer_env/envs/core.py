@@ -414,9 +414,7 @@ class BatchCore:
         if gens is _UNBUILT:
             gens = None
             if all(type(g) is np.random.Generator for g in self._rngs) and _reset.agrees():
-                from numba.typed import List
-
-                gens = List(self._rngs)
+                gens = _noise.typed_list(self._rngs)
             self._typed_rngs = gens
         return gens
 

@@ -40,10 +40,8 @@ class Part:
 @contextmanager
 def compile_counter() -> Iterator[list[str]]:
     """A list that collects the name (``module.qualname``) of every function numba compiles,
-    rather than loads from its cache, inside the ``with`` block, nested compilations included.
-
-    Some of numba's own functions are never cached (those behind ``numba.typed.List``, about
-    a second in each process that builds one); :func:`own` keeps the names of this project's."""
+    rather than loads from its cache, inside the ``with`` block, nested compilations included
+    (numba's own helpers too)."""
     names: list[str] = []
     if not HAVE_NUMBA:
         yield names
@@ -65,11 +63,6 @@ def compile_counter() -> Iterator[list[str]]:
         yield names
     finally:
         event.unregister("numba:compile", listener)
-
-
-def own(names: Sequence[str]) -> list[str]:
-    """The names of :func:`compile_counter` that are this project's functions."""
-    return [n for n in names if n.startswith(("trailer_env.", "agents."))]
 
 
 def _episodes(env: Any, steps: int, seed: int) -> None:
@@ -186,7 +179,6 @@ def cache_location() -> str:
 __all__ = [
     "Part",
     "compile_counter",
-    "own",
     "compile_kernels",
     "env_parts",
     "register_part",
