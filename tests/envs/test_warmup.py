@@ -25,6 +25,13 @@ ROOT = Path(__file__).resolve().parents[2]
 V1 = trailer_env.V1_IDS[1]
 
 
+def _run(*args: str, timeout: float, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """``python ARGS`` from the repository root, output captured as text."""
+    return subprocess.run(
+        [sys.executable, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
+    )
+
+
 def test_counter_counts_compilations_not_cache_loads():
     @numba.njit  # a fresh function: compiled on its first call, per signature
     def double(x):
@@ -70,13 +77,7 @@ def test_register_part_refuses_a_label_twice(monkeypatch):
 
 def test_console_script_lists_every_part(tmp_path):
     """The installed command on one id (the shared cache: compiles only what is missing)."""
-    out = subprocess.run(
-        [sys.executable, "-m", "agents.cli", "compile", "--env", trailer_env.V0_IDS[0]],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    out = _run("-m", "agents.cli", "compile", "--env", trailer_env.V0_IDS[0], timeout=900)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0].startswith("numba's cache: ")
@@ -93,13 +94,7 @@ def test_console_script_lists_every_part(tmp_path):
 
 
 def test_bad_env_id_is_a_usage_error():
-    out = subprocess.run(
-        [sys.executable, "-m", "trailer_env.cli", "compile", "--env", "Nope-v0"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    out = _run("-m", "trailer_env.cli", "compile", "--env", "Nope-v0", timeout=120)
     assert out.returncode == 2
     assert "invalid choice: 'Nope-v0'" in out.stderr and out.stdout == ""
 
@@ -135,14 +130,7 @@ USER = textwrap.dedent(
 
 def _user(env_ids, env=None):
     """The functions numba compiled in a fresh process running :data:`USER`."""
-    out = subprocess.run(
-        [sys.executable, "-c", USER, *env_ids],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=1800,
-    )
+    out = _run("-c", USER, *env_ids, env=env, timeout=1800)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.splitlines()[-1])
 
@@ -163,14 +151,7 @@ def test_after_compile_a_user_process_compiles_nothing(tmp_path):
     """Empty cache directory: ``compile`` fills it; the quick start, vector envs of 8 and 600
     sub-envs (serial and threaded) and the LQR of every id then load every kernel from it."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
-    out = subprocess.run(
-        [sys.executable, "-m", "agents.cli", "compile"],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=3000,
-    )
+    out = _run("-m", "agents.cli", "compile", env=env, timeout=3000)
     assert out.returncode == 0, out.stderr
     assert str(tmp_path / "cache") in out.stdout.splitlines()[0]
     total = int(out.stdout.splitlines()[-1].split(": ")[1].split()[0])
