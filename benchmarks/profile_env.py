@@ -19,7 +19,8 @@ clock around each part, no profiler overhead), in one process:
 
 Run: ``python benchmarks/profile_env.py [--steps N] [--out profile.json]``;
 ``--resets-only`` prints :func:`reset_costs` alone, ``--batch-only`` :func:`batch_costs`
-alone, ``--first-use`` :func:`first_use` alone (``NUMBA_CACHE_DIR=$(mktemp -d)``: the cold
+alone, ``--threads-only`` :func:`thread_scaling` alone (why the threaded reset gains little),
+``--first-use`` :func:`first_use` alone (``NUMBA_CACHE_DIR=$(mktemp -d)``: the cold
 compilation), ``--package=DIR`` times the ``trailer_env`` of another checkout (the README's
 before/after figures: the previous release against this one).
 """
@@ -270,6 +271,64 @@ def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
     }
 
 
+def thread_scaling(repeats: int = 5) -> dict[str, tuple[float, float]]:
+    """Microseconds per row (best of ``repeats``) on one numba thread and on two, part by part:
+    the step kernel at N = 4096 (arithmetic alone: the threads scale), the compiled reset of 256
+    sub-envs (serial, then threaded), and the two LAPACK calls that dominate its finish, each
+    alone in a parallel loop over 4000 rows of its own: numba's ``np.linalg.lstsq`` of a 7 x 7
+    system (``dgelsd``, the steady state's) and ``np.linalg.solve`` of a 4 x 4 (``dgesv``)."""
+    import numba
+
+    @numba.njit(parallel=True)
+    def lstsq_rows(m: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+        for i in numba.prange(m.shape[0]):
+            out[i] = np.linalg.lstsq(m[i], b, 1e-15)[0][0]
+
+    @numba.njit(parallel=True)
+    def solve_rows(m: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+        for i in numba.prange(m.shape[0]):
+            out[i] = np.linalg.solve(m[i][:4, :4], b[:4])[0]
+
+    def best(fn: Any, rows: int, calls: int) -> float:
+        fn()
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            times.append((time.perf_counter() - t) / calls)
+        return 1e6 * min(times) / rows
+
+    rng = np.random.default_rng(0)
+    m = rng.standard_normal((4000, 7, 7)) + 4.0 * np.eye(7)
+    b, out = rng.standard_normal(7), np.zeros(4000)
+    res: dict[str, tuple[float, float]] = {}
+    kerns = kernels._compiled()
+    venv = gym.make_vec(V1, num_envs=4096, vectorization_mode="vector_entry_point").unwrapped
+    venv.reset(seed=0)
+    a = venv.core._args
+    res["step kernel, N = 4096"] = (
+        best(lambda: kerns["serial"](*a), 4096, 5),
+        best(lambda: kerns["parallel"](*a), 4096, 5),
+    )
+    batch = gym.make_vec(V1, num_envs=256, vectorization_mode="vector_entry_point").unwrapped.core
+    if hasattr(batch, "_threaded_reset"):
+        all_envs = np.arange(256)
+        times = []
+        for threaded in (False, True):
+            batch._threaded_reset = threaded
+            times.append(best(lambda: batch.reset_many(all_envs), 256, 8))
+        res["compiled reset, 256 sub-envs"] = (times[0], times[1])
+    for name, fn in (("lstsq 7 x 7 (dgelsd)", lstsq_rows), ("solve 4 x 4 (dgesv)", solve_rows)):
+        times = []
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            times.append(best(lambda f=fn: f(m, b, out), 4000, 5))
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        res[name] = (times[0], times[1])
+    return res
+
+
 def first_use() -> dict[str, float]:
     """Seconds of the first reset and step of a v1 vector env at N = 64, then at N = 600 (the
     threaded variants) in the same process: numba's compilation when its cache is empty (run
@@ -299,12 +358,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resets-only", action="store_true", help="print reset_costs() and stop")
     ap.add_argument("--batch-only", action="store_true", help="print batch_costs() and stop")
     ap.add_argument("--first-use", action="store_true", help="print first_use() and stop")
+    ap.add_argument("--threads-only", action="store_true", help="print thread_scaling() and stop")
     ap.add_argument("--package", default=None, help="DIR: profile the trailer_env of that checkout")
     args = ap.parse_args(argv)
     print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
     if args.first_use:
         for k, v in first_use().items():
             print(f"{k:42s} {v:9.1f} s")
+        return 0
+    if args.threads_only:
+        for k, (one, two) in thread_scaling().items():
+            print(f"{k:34s} {one:8.2f} us per row on 1 thread, {two:8.2f} on 2: {one / two:4.2f} x")
         return 0
     if args.batch_only:
         for k, v in batch_costs().items():
