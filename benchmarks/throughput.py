@@ -17,7 +17,9 @@ repetitions and, where a peer exists, is given as a ratio to it measured in the 
   policy's short episodes, i.e. many resets);
 * CPU seconds (``time.process_time``) per episode of the oracle (``agents.oracle``, default
   horizon 25 and 96 samples) on one core, on the first test seeds (20_000_000 + k);
-* peak memory (tracemalloc) of the batched env at N = 4096, and the import time of the package.
+* peak memory (tracemalloc) of the batched env at N = 4096, and the import time of the package;
+* the machine's effective cores (:func:`parallel_capacity`): a CPU-bound loop in one process per
+  core at once against one alone, since every "2 cores" target assumes two cores' worth of work.
 
 It ends with the targets, all for ``trailer_env/TractorTrailerNonlinear-v1`` at its defaults
 (also stored as ``targets`` in the JSON, with the platform, the integrator and the date):
@@ -30,10 +32,10 @@ It ends with the targets, all for ``trailer_env/TractorTrailerNonlinear-v1`` at 
 5. the oracle <= 3 s of CPU per episode on one core.
 
 Run: ``python benchmarks/throughput.py [--quick] [--ppo-steps N] [--oracle-episodes N] [--out perf.json]``;
-``--ppo-only`` prints the PPO figures alone, ``--vector-only`` the v1 vector env's rates at
-N = 64 and 4096 (random actions and step only), ``--package=DIR`` measures the ``trailer_env``
-and ``agents`` of another checkout (the README's before/after rows: the previous release
-against this one, alternately).
+``--ppo-only`` prints the PPO figures alone, ``--capacity-only`` the effective cores,
+``--vector-only`` the v1 vector env's rates at N = 64 and 4096 (random actions and step only),
+``--package=DIR`` measures the ``trailer_env`` and ``agents`` of another checkout (the README's
+before/after rows: the previous release against this one, alternately).
 """
 
 from __future__ import annotations
@@ -276,6 +278,47 @@ def shipped_run(path: str = SHIPPED_MODEL) -> dict | None:
     return None
 
 
+#: the CPU-bound loop of :func:`parallel_capacity`: waits for a start time (argv[1]) so that
+#: the processes of one round run side by side, then prints its own loop's seconds
+_CAPACITY_LOOP = """
+import sys, time
+while time.time() < float(sys.argv[1]):
+    pass
+t = time.perf_counter()
+acc = 0
+for i in range(4_000_000):
+    acc += i * i
+print(time.perf_counter() - t)
+"""
+
+
+def parallel_capacity(repeats: int = 3) -> dict[str, float]:
+    """How many cores' worth of work the machine gives a run: the same CPU-bound Python loop
+    timed in one process alone, then in one process per core at once (each pinned to its core
+    where the platform allows).  ``effective_cores = cpus * alone / together``: ``cpus`` on a
+    machine whose cores are its own, less where they share a physical core (SMT siblings of a
+    virtual machine) or are busy with other work.  Best of ``repeats`` rounds each."""
+    cpus = os.cpu_count() or 1
+
+    def round_(k: int) -> float:
+        start = time.time() + 0.5  # after every process of the round has started
+        procs = []
+        for c in range(k):
+            cmd = [sys.executable, "-c", _CAPACITY_LOOP, repr(start)]
+            pin = (lambda c=c: os.sched_setaffinity(0, {c})) if hasattr(os, "sched_setaffinity") else None
+            procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, preexec_fn=pin))
+        return max(float(proc.communicate()[0]) for proc in procs)
+
+    alone = min(round_(1) for _ in range(repeats))
+    together = min(round_(cpus) for _ in range(repeats))
+    return {
+        "cpus": cpus,
+        "alone_s": alone,
+        "together_s": together,
+        "effective_cores": cpus * alone / together,
+    }
+
+
 def integrator(env_id: str = TARGET_ID) -> dict[str, float]:
     """The nonlinear plant's integration step of ``env_id`` at its defaults (RK4 sub-steps)."""
     env = gym.make(env_id)
@@ -435,6 +478,9 @@ def speed_table(res: dict) -> str:
     ns = (1, 64, 1024, 4096)
     p, o, integ = res["ppo"], res["oracle"], res["integrator"]
     ceiling = res["machine"]["cpus"] / (21 * res["rhs_ns"] * 1e-9)
+    #: effective cores at the start and the end of the run (None in older runs)
+    eff = res["machine"].get("capacity", {}).get("effective_cores")
+    eff_end = res["machine"].get("capacity_end", {}).get("effective_cores", eff)
     r4, s4, n2 = _at(vec[v1], 4096), _at(so[v1], 4096), res["v1_step_only_nsub2_4096"]
     pr = res["single_pairs"]
     cap = p.get("learner_cap_env_steps_per_s")
@@ -475,7 +521,13 @@ def speed_table(res: dict) -> str:
         (
             "one compiled right-hand side of the nonlinear plant (v0)",
             f"{res['rhs_ns']:.0f} ns",
-            f"21 per step: physics alone caps {res['machine']['cpus']} cores at {_k(ceiling)} env-steps/s",
+            f"21 per step: physics alone caps {res['machine']['cpus']} cores at {_k(ceiling)} env-steps/s"
+            + (
+                f" ({_k(ceiling * min(eff, eff_end) / res['machine']['cpus'])}-"
+                f"{_k(ceiling * max(eff, eff_end) / res['machine']['cpus'])} at this run's effective cores)"
+                if eff
+                else ""
+            ),
         ),
         (
             f"PPO, `train.py` defaults ({p['num_envs']} envs, plain PPO), this run ({p['steps']} steps)",
@@ -510,10 +562,25 @@ def speed_table(res: dict) -> str:
     lines.append("")
     lines.append(
         f"Integrator of v1: RK4, dt = {integ['dt']:g} s, n_substeps = {integ['n_substeps']} "
-        f"(h = {integ['h']:g} s). Platform: {res['platform']}, {res['machine']['cpus']} cores, "
-        f"{res['date'][:10]}, median of {res['repeats']}."
+        f"(h = {integ['h']:g} s). Platform: {res['platform']}, {res['machine']['cpus']} cores"
+        + (
+            f" ({eff:.2f} effective at the start of the run, {eff_end:.2f} at its end: `--capacity-only`,"
+            " one busy process per core against one alone)"
+            if eff
+            else ""
+        )
+        + f", {res['date'][:10]}, median of {res['repeats']}."
     )
     return "\n".join(lines)
+
+
+def _print_capacity(c: dict, when: str = "") -> None:
+    """The line of :func:`parallel_capacity`'s figures."""
+    print(
+        f"effective cores{' ' + when if when else ''}: {c['effective_cores']:.2f} of {c['cpus']} "
+        f"(a CPU-bound loop {c['alone_s']:.3f} s alone, {c['together_s']:.3f} s with one process per "
+        "core at once)"
+    )
 
 
 def _print_ppo(p: dict) -> None:
@@ -555,6 +622,11 @@ def main(argv: list[str] | None = None) -> int:
         help="print the v1 nonlinear vector env's random-action and step-only rates (N = 64, 4096), exit",
     )
     ap.add_argument(
+        "--capacity-only",
+        action="store_true",
+        help="print the machine's effective cores (one busy process per core against one alone), exit",
+    )
+    ap.add_argument(
         "--package", default=None, help="DIR: measure the trailer_env and agents of that checkout"
     )
     args = ap.parse_args(argv)
@@ -571,6 +643,9 @@ def main(argv: list[str] | None = None) -> int:
     # of its own, where its two-thread PPO updates run slower than one thread (docs/env.md)
     import torch  # noqa: F401
 
+    if args.capacity_only:
+        _print_capacity(parallel_capacity())
+        return 0
     if args.ppo_only:
         print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
         _print_ppo(ppo_env_share(ppo_steps))
@@ -590,7 +665,7 @@ def main(argv: list[str] | None = None) -> int:
     res: dict = {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "platform": numerics_platform(),
-        "machine": {"cpus": os.cpu_count()},
+        "machine": {"cpus": os.cpu_count(), "capacity": parallel_capacity()},
         "quick": bool(args.quick),
         "repeats": rep,
         "integrator": integrator(),
@@ -632,6 +707,7 @@ def main(argv: list[str] | None = None) -> int:
     res["oracle"] = oracle_cpu_per_episode(oracle_episodes)
     res["import_s"] = import_time()
     res["targets"] = targets(res)
+    res["machine"]["capacity_end"] = parallel_capacity()  # the host's capacity drifts over a run
     print(f"{'single env (gym.make)':42s} {'steps/s':>12s} {'x CartPole':>10s}")
     for eid, v in res["single"].items():
         print(f"{eid:42s} {v:12.0f} {v / cart:10.2f}")
@@ -691,6 +767,8 @@ def main(argv: list[str] | None = None) -> int:
         f"(h = {ig['h']:g} s); accuracy per n_substeps: docs/nonlinear.md, section 8 (Integration)"
     )
     print(f"platform: {res['platform']}; {os.cpu_count()} cpus; {res['date']}")
+    _print_capacity(res["machine"]["capacity"], "at the start of the run")
+    _print_capacity(res["machine"]["capacity_end"], "at its end")
     print(f"\ntargets ({TARGET_ID.split('/')[-1]} at its defaults)")
     for t in res["targets"]:
         print(
