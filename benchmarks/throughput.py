@@ -278,10 +278,13 @@ def shipped_run(path: str = SHIPPED_MODEL) -> dict | None:
     return None
 
 
-#: the CPU-bound loop of :func:`parallel_capacity`: waits for a start time (argv[1]) so that
-#: the processes of one round run side by side, then prints its own loop's seconds
+#: the CPU-bound loop of :func:`parallel_capacity`: pins itself to core argv[2] where the
+#: platform allows, waits for a start time (argv[1]) so that the processes of one round run
+#: side by side, then prints its own loop's seconds
 _CAPACITY_LOOP = """
-import sys, time
+import os, sys, time
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {int(sys.argv[2])})
 while time.time() < float(sys.argv[1]):
     pass
 t = time.perf_counter()
@@ -298,15 +301,16 @@ def parallel_capacity(repeats: int = 3) -> dict[str, float]:
     where the platform allows).  ``effective_cores = cpus * alone / together``: ``cpus`` on a
     machine whose cores are its own, less where they share a physical core (SMT siblings of a
     virtual machine) or are busy with other work.  Best of ``repeats`` rounds each."""
-    cpus = os.cpu_count() or 1
+    # the cores this process may run on (where the platform says), else all of them
+    cores = (
+        sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else range(os.cpu_count() or 1)
+    )
+    cpus = len(cores)
 
     def round_(k: int) -> float:
         start = time.time() + 0.5  # after every process of the round has started
-        procs = []
-        for c in range(k):
-            cmd = [sys.executable, "-c", _CAPACITY_LOOP, repr(start)]
-            pin = (lambda c=c: os.sched_setaffinity(0, {c})) if hasattr(os, "sched_setaffinity") else None
-            procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, preexec_fn=pin))
+        cmd = [sys.executable, "-c", _CAPACITY_LOOP, repr(start)]
+        procs = [subprocess.Popen([*cmd, str(c)], stdout=subprocess.PIPE, text=True) for c in cores[:k]]
         return max(float(proc.communicate()[0]) for proc in procs)
 
     alone = min(round_(1) for _ in range(repeats))
