@@ -65,6 +65,20 @@ def _timed(name: str, fn: Any) -> Any:
     return wrapper
 
 
+def _best_us(fn: Any, calls: int, repeats: int = 5, warm: int = 1) -> float:
+    """Microseconds per call of ``fn``: the best of ``repeats`` runs of ``calls`` calls, after
+    ``warm`` untimed ones."""
+    for _ in range(warm):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        times.append((time.perf_counter() - t) / calls)
+    return 1e6 * min(times)
+
+
 def _instrument() -> None:
     """Wrap every timed part (the env's modules look them up as attributes at call time)."""
     episode_mod.critical_speed = _timed(
@@ -200,15 +214,7 @@ def batch_costs() -> dict[str, float]:
     (``BatchCore._draw_noise_all``) at N = 64 and 4096."""
     kerns = kernels._compiled()
 
-    def best(fn: Any, n: int) -> float:
-        fn()
-        times = []
-        for _ in range(5):
-            t = time.perf_counter()
-            for _ in range(n):
-                fn()
-            times.append((time.perf_counter() - t) / n)
-        return 1e6 * min(times)
+    best = _best_us
 
     out = {}
     for n in (64, 4096):
@@ -244,15 +250,7 @@ def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
     rear = trk.loaded_vehicle(trk.US_5AXLE_53FT_VAN, trk.Payload(15000.0, 13.5, 3.0))
 
     def best(fn: Any, calls: int = n) -> float:
-        for _ in range(min(20, calls)):
-            fn()
-        times = []
-        for _ in range(repeats):
-            t = time.perf_counter()
-            for _ in range(calls):
-                fn()
-            times.append((time.perf_counter() - t) / calls)
-        return 1e6 * min(times)
+        return _best_us(fn, calls, repeats, warm=min(20, calls))
 
     out = {"one v1 reset (BatchCore._reset_v1)": best(lambda: core._reset_v1(0, {}))}
     if hasattr(core, "reset_many"):  # the compiled reset: one env, then per env of a batch of 256
@@ -290,14 +288,7 @@ def thread_scaling(repeats: int = 5) -> dict[str, tuple[float, float]]:
             out[i] = np.linalg.solve(m[i][:4, :4], b[:4])[0]
 
     def best(fn: Any, rows: int, calls: int) -> float:
-        fn()
-        times = []
-        for _ in range(repeats):
-            t = time.perf_counter()
-            for _ in range(calls):
-                fn()
-            times.append((time.perf_counter() - t) / calls)
-        return 1e6 * min(times) / rows
+        return _best_us(fn, calls, repeats) / rows
 
     rng = np.random.default_rng(0)
     m = rng.standard_normal((4000, 7, 7)) + 4.0 * np.eye(7)
