@@ -214,8 +214,6 @@ def batch_costs() -> dict[str, float]:
     (``BatchCore._draw_noise_all``) at N = 64 and 4096."""
     kerns = kernels._compiled()
 
-    best = _best_us
-
     out = {}
     for n in (64, 4096):
         venv = gym.make_vec(V1, num_envs=n, vectorization_mode="vector_entry_point").unwrapped
@@ -226,10 +224,10 @@ def batch_costs() -> dict[str, float]:
         core = venv.core
         if n == 64:
             for name in ("serial", "parallel"):
-                out[f"step kernel alone, N = 64, {name}"] = best(
+                out[f"step kernel alone, N = 64, {name}"] = _best_us(
                     lambda k=kerns[name], a=core._args: k(*a), 200
                 )
-        out[f"sensor noise of a step, N = {n}"] = best(
+        out[f"sensor noise of a step, N = {n}"] = _best_us(
             lambda c=core: c._draw_noise_all(None), 200 if n == 64 else 20
         )
         venv.close()
@@ -271,10 +269,10 @@ def reset_costs(repeats: int = 5, n: int = 400) -> dict[str, float]:
 
 def thread_scaling(repeats: int = 5) -> dict[str, tuple[float, float]]:
     """Microseconds per row (best of ``repeats``) on one numba thread and on two, part by part:
-    the step kernel at N = 4096 (arithmetic alone: the threads scale), the compiled reset of 256
-    sub-envs (serial, then threaded), and the two LAPACK calls that dominate its finish, each
+    the step kernel at N = 4096 (arithmetic on independent rows, no LAPACK), the compiled reset
+    of 256 sub-envs (serial, then threaded), and the two LAPACK calls of its steady turns, each
     alone in a parallel loop over 4000 rows of its own: numba's ``np.linalg.lstsq`` of a 7 x 7
-    system (``dgelsd``, the steady state's) and ``np.linalg.solve`` of a 4 x 4 (``dgesv``)."""
+    system (``dgelsd``, most of a reset's time) and ``np.linalg.solve`` of a 4 x 4 (``dgesv``)."""
     import numba
 
     @numba.njit(parallel=True)
