@@ -75,7 +75,7 @@ def test_register_part_refuses_a_label_twice(monkeypatch):
         warmup.register_part("x", lambda: None)
 
 
-def test_console_script_lists_every_part(tmp_path):
+def test_console_script_lists_every_part():
     """The installed command on one id (the shared cache: compiles only what is missing)."""
     out = _run("-m", "agents.cli", "compile", "--env", trailer_env.V0_IDS[0], timeout=900)
     assert out.returncode == 0, out.stderr
