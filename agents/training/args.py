@@ -23,7 +23,7 @@ from agents.controllers.registry import residual_bases
 from agents.controllers.residual import DEFAULT_BRAKE_SCALE, DEFAULT_SCALE
 from agents.training.zoo import hyperparams_from_yaml
 from trailer_env.cli import OneLineParser, flag_name
-from trailer_env.tasks import TASKS
+from trailer_env.tasks import TASKS, task_version
 
 #: ``--help`` description and program name (``trailer-env train --help`` prints the same)
 DESCRIPTION = "Train PPO (stable-baselines3) on the tractor-semitrailer env, CleanRL style: one ``Args``."
@@ -32,13 +32,14 @@ PROG = "train.py"
 
 @dataclass
 class Args:
-    env_id: str = "trailer_env/TractorTrailerNonlinear-v1"
-    """Gymnasium id of the environment to train on (``trailer_env/TractorTrailer-v1`` is the linear
-    one; the v0 ids are the thesis vehicle with steering only)."""
+    env_id: str = "trailer_env/TractorTrailerNonlinear-v2"
+    """Gymnasium id of the environment to train on (``trailer_env/TractorTrailer-v2`` is the linear
+    one; the v1 ids are the earlier task, the v0 ids the thesis vehicle with steering only). On
+    the command line an id's task version sets the defaults of TASK_DEFAULTS below the flags."""
     env_kwargs: str = ""
     """JSON object of env settings (fields of trailer_env.envs.config.TrailerEnvConfig) for the
     training envs only, e.g. '{"speed_range": [16, 30]}'; eval.json always uses the env's defaults."""
-    total_timesteps: int = 16_000_000
+    total_timesteps: int = 3_000_000
     """Total env steps (over all sub-envs) to train for; with ``--resume`` the total including the
     steps already done."""
     num_envs: int = 64
@@ -63,7 +64,7 @@ class Args:
     """Entropy bonus coefficient."""
     net_arch: str = "64,64"
     """Hidden layer sizes of the policy and value MLPs, comma separated."""
-    residual: str = "none"
+    residual: str = "esc"
     """Base controller under a residual policy: "none" (plain PPO), "lqr" (PPO learns a
     bounded correction to the LQR's action, see agents/controllers/residual.py) or "esc" (to the classical
     stability system's action on every channel of a v1 id)."""
@@ -80,6 +81,12 @@ class Args:
     trailer_offset_weight: float = 0.0
     """Training-reward shaping: subtract this times min((trailer-axle offset / lane_limit)^2, 1)
     per step (the trailer axle's counterpart of the lane term); eval.json uses the env's reward."""
+    cost_limit: float = -1.0
+    """PPO-Lagrangian: the allowed mean safety cost per episode (sum of info["cost"]); the
+    reward becomes r - lambda * cost with lambda learned by dual ascent
+    (agents/training/lagrangian.py). -1: no constraint, plain PPO."""
+    lagrange_lr: float = 0.05
+    """Step size of the Lagrange multiplier per rollout, relative to max(cost_limit, 1)."""
     hyperparams_yaml: str = ""
     """Optional RL-Zoo format YAML (top-level key = env id) overriding hyperparameters; explicit flags win."""
     out_dir: str = "runs"
@@ -132,6 +139,13 @@ class Args:
                 + (f"; e.g. --batch-size {hint}" if hint else "")
             )
         parse_net_arch(self.net_arch)
+        if self.cost_limit < 0.0 and self.cost_limit != -1.0:
+            raise ValueError(f"--cost-limit {self.cost_limit!r}: a cost limit is >= 0 (-1: no constraint)")
+        if self.cost_limit >= 0.0 and task_version(self.env_id) == 0:
+            raise ValueError(
+                f"--cost-limit {self.cost_limit!r}: {self.env_id} has no safety cost (info['cost']); "
+                "the v1 and v2 ids have one"
+            )
         if self.residual not in residual_bases():
             raise ValueError(f"--residual {self.residual!r}; choose one of {', '.join(residual_bases())}")
         if not self.exp_name or "/" in self.exp_name or "\\" in self.exp_name:
@@ -145,6 +159,14 @@ class Args:
 
 
 # ------------------------------------------------------------------------------- arguments
+#: the defaults of a task version's training run where they differ from the fields' (which are
+#: the v2 ones): the command line (:func:`parse_args`) puts them below an RL-Zoo file and the flags
+TASK_DEFAULTS: dict[int, dict[str, Any]] = {
+    0: {"residual": "none", "total_timesteps": 16_000_000},
+    1: {"residual": "none", "total_timesteps": 16_000_000},
+    2: {},
+}
+
 #: ``(field, min, max)`` of the integer fields (seed: sub-env seeds seed * 1000 + i < 2**32)
 _INT_RANGES = (
     ("total_timesteps", 1, 10**12),
@@ -168,6 +190,8 @@ _FLOAT_RANGES = (
     ("residual_brake_scale", 0.0, 2.0, False),
     ("log_std_init", -20.0, 2.0, False),
     ("trailer_offset_weight", 0.0, 1e4, False),
+    ("cost_limit", -1.0, 1e6, False),
+    ("lagrange_lr", 0.0, 100.0, True),
 )
 
 
@@ -239,6 +263,25 @@ def _field_docs() -> dict[str, str]:
     return docs
 
 
+def defaults_for(env_id: str) -> dict[str, Any]:
+    """Every field's default for a run on ``env_id``: the fields' own, then the id's task
+    version's (:data:`TASK_DEFAULTS`), as ``train.py --env-id ID`` takes them."""
+    return (
+        {f.name: f.default for f in dataclasses.fields(Args)}
+        | {"env_id": env_id}
+        | dict(TASK_DEFAULTS[task_version(env_id)])
+    )
+
+
+def _other_defaults(name: str) -> str:
+    """``--help``'s note of the task versions whose default of ``name`` differs."""
+    diff = {v: d[name] for v, d in TASK_DEFAULTS.items() if name in d}
+    by_value: dict[Any, list[str]] = {}
+    for v, value in diff.items():
+        by_value.setdefault(value, []).append(f"v{v}")
+    return "".join(f"; {' and '.join(vs)} ids: {value!r}" for value, vs in by_value.items())
+
+
 def str2bool(v: str) -> bool:
     """A boolean flag's value: 1/true/yes/y/on or 0/false/no/n/off (any case)."""
     if v.lower() in ("1", "true", "yes", "y", "on"):
@@ -260,7 +303,7 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         kw: dict[str, Any] = {
             "type": typ,
             "default": argparse.SUPPRESS,
-            "help": f"{docs.get(f.name, '')} (default: {f.default!r})",
+            "help": f"{docs.get(f.name, '')} (default: {f.default!r}{_other_defaults(f.name)})",
         }
         if typ is str2bool:
             kw.update(nargs="?", const=True, metavar="BOOL")
@@ -309,8 +352,10 @@ def parse_args(argv: list[str] | None = None, prog: str = PROG) -> Args:
             values.update({k: v for k, v in saved.items() if k in {f.name for f in dataclasses.fields(Args)}})
         else:
             env_id = explicit.get("env_id", Args.env_id)
+            if env_id in TASKS:  # else validate() names the bad id
+                values.update(TASK_DEFAULTS[task_version(env_id)])
             if explicit.get("hyperparams_yaml"):
-                defaults = {f.name: f.default for f in dataclasses.fields(Args)}
+                defaults = {f.name: f.default for f in dataclasses.fields(Args)} | values
                 values.update(hyperparams_from_yaml(explicit["hyperparams_yaml"], env_id, defaults))
         values.update(explicit)
         return Args(**values).validate()

@@ -44,6 +44,7 @@ from agents.training.callbacks import (
     save_checkpoint,
     save_model_atomic,
 )
+from agents.training.lagrangian import HISTORY_FILE, LagrangeUpdate, LagrangianVecEnv
 from trailer_env._io import atomic_write
 
 if TYPE_CHECKING:
@@ -66,7 +67,16 @@ def seed_everything(seed: int) -> None:
 
 def print_summary(evals: dict[str, Any]) -> None:
     """The ``eval.json`` results as a table on stdout."""
-    cols = ("mean_return", "success_rate", "jackknife_rate", "lane_departure_rate", "spin_out_rate")
+    cols: tuple[str, ...] = (
+        "mean_return",
+        "success_rate",
+        "jackknife_rate",
+        "lane_departure_rate",
+        "spin_out_rate",
+    )
+    if all("decel_delivered" in r for r in evals["controllers"].values()):  # v2
+        cols = ("mean_return", "success_rate", "jackknife_rate", "lane_departure_rate", "collision_rate",
+                "rollover_rate", "decel_delivered", "mean_cost")  # fmt: skip
     try:
         from rich.console import Console
         from rich.table import Table
@@ -76,12 +86,19 @@ def print_summary(evals: dict[str, Any]) -> None:
         for c in cols:
             t.add_column(c, justify="right")
         for name, r in evals["controllers"].items():
-            t.add_row(name, *(f"{r[c]:.2f}" if c == "mean_return" else f"{r[c]:.0%}" for c in cols))
+            t.add_row(name, *(_cell(c, r[c]) for c in cols))
         Console().print(t)
     except ImportError:  # pragma: no cover
         print("controller  " + "  ".join(cols))
         for name, r in evals["controllers"].items():
             print(f"{name:10s}  " + "  ".join(f"{r[c]:.3f}" for c in cols))
+
+
+def _cell(column: str, value: float) -> str:
+    """A figure of the summary table: returns and costs as numbers, the rest as shares."""
+    if column in ("mean_return", "mean_cost"):
+        return f"{value:.2f}"
+    return f"{value:.1%}" if column == "decel_delivered" else f"{value:.0%}"
 
 
 def make_model(args: Args, env: Any, **overrides: Any) -> Any:
@@ -128,8 +145,13 @@ def train(args: Args) -> dict[str, Any]:
     tb_dir = run_dir / "tb"
 
     env_kwargs = training_env_kwargs(args.env_kwargs)
+    constrained = args.cost_limit >= 0.0
     adapter = sb3_vec.make_sb3_vec_env(  # looked up at the call: tests replace it
-        args.env_id, num_envs=args.num_envs, trailer_offset_weight=args.trailer_offset_weight, **env_kwargs
+        args.env_id,
+        num_envs=args.num_envs,
+        trailer_offset_weight=args.trailer_offset_weight,
+        info_keys=("cost",) if constrained else (),
+        **env_kwargs,
     )
     cfg = unwrapped(gym.make(args.env_id)).config  # the env's defaults: evaluation
     train_cfg = cast("TractorTrailerVectorEnv", adapter.venv.unwrapped).config  # the training envs'
@@ -137,6 +159,10 @@ def train(args: Args) -> dict[str, Any]:
     venv: VecEnv = adapter
     if base is not None:
         venv = sb3_vec.ResidualVecEnv(adapter, base, args.residual_scale, args.residual_brake_scale)
+    lagrange: LagrangianVecEnv | None = None
+    if constrained:
+        lagrange = LagrangianVecEnv(venv, args.cost_limit, args.lagrange_lr)
+        venv = lagrange
     if args.resume:
         steps, model_path, vn_path = latest_checkpoint(ckpt_dir)
         env = VecNormalize.load(str(vn_path), venv) if vn_path is not None else venv
@@ -166,7 +192,11 @@ def train(args: Args) -> dict[str, Any]:
         atomic_write(run_dir / "args.json", json.dumps(record, indent=2))
 
     ckpt = RolloutCheckpoint(model, vecnorm, ckpt_dir, args.checkpoint_freq, args.num_envs)
-    cb = CallbackList([ckpt, UpdateThreads(args.update_threads)])
+    callbacks: list[Any] = [ckpt, UpdateThreads(args.update_threads)]
+    if lagrange is not None:  # resumed: the multiplier of the checkpoint's step count
+        update = LagrangeUpdate(lagrange, run_dir / HISTORY_FILE, upto=model.num_timesteps)
+        callbacks.append(update)
+    cb = CallbackList(callbacks)
     remaining = args.total_timesteps - model.num_timesteps
     t0, start_steps = time.time(), model.num_timesteps
     try:

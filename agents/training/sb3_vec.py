@@ -48,12 +48,20 @@ class SB3VecEnvAdapter(VecEnv):
         learner is the env's reward minus ``w * min((trailer_offset / lane_limit)^2, 1)`` (the
         trailer axle's counterpart of the env's lane term).  The episode statistics
         (``info["episode"]``, ``ep_rew_mean``) stay the env's own return.
+    :param info_keys: per-step info arrays of the env copied into every sub-env's info dict on
+        every step, as floats (e.g. ``("cost",)`` for :mod:`agents.training.lagrangian`)
     """
 
-    def __init__(self, venv: gym.vector.VectorEnv, trailer_offset_weight: float = 0.0):
+    def __init__(
+        self,
+        venv: gym.vector.VectorEnv,
+        trailer_offset_weight: float = 0.0,
+        info_keys: Sequence[str] = (),
+    ):
         if not (np.isfinite(trailer_offset_weight) and trailer_offset_weight >= 0.0):
             raise ValueError(f"trailer_offset_weight={trailer_offset_weight!r} must be finite and >= 0")
         self.trailer_offset_weight = float(trailer_offset_weight)
+        self.info_keys = tuple(info_keys)
         self.venv = venv
         self._actions: np.ndarray | None = None
         n = int(venv.num_envs)
@@ -90,7 +98,10 @@ class SB3VecEnvAdapter(VecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
         if self._native is not None:  # the native step without the info dicts (same bits)
-            keys = ("termination", "trailer_offset") if self.trailer_offset_weight > 0.0 else ("termination",)
+            keys: tuple[str, ...] = ("termination",)
+            if self.trailer_offset_weight > 0.0:
+                keys += ("trailer_offset",)
+            keys += tuple(k for k in self.info_keys if k not in keys)
             obs, reward, terminated, truncated, final, info = self._native.step_arrays(self._actions, keys)
         else:
             obs, reward, terminated, truncated, info = self.venv.step(self._actions)
@@ -103,6 +114,10 @@ class SB3VecEnvAdapter(VecEnv):
         self._ep_ret += reward
         self._ep_len += 1
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for key in self.info_keys:
+            values = np.asarray(info[key], dtype=np.float64).tolist()
+            for d, v in zip(infos, values, strict=True):
+                d[key] = v
         term_codes = info.get("termination")
         for i in np.nonzero(dones)[0]:
             d = infos[i]
@@ -162,7 +177,11 @@ class SB3VecEnvAdapter(VecEnv):
 
 
 def make_sb3_vec_env(
-    env_id: str, num_envs: int = 8, trailer_offset_weight: float = 0.0, **env_kwargs: Any
+    env_id: str,
+    num_envs: int = 8,
+    trailer_offset_weight: float = 0.0,
+    info_keys: Sequence[str] = (),
+    **env_kwargs: Any,
 ) -> SB3VecEnvAdapter:
     """SB3 ``VecEnv`` over the native batched env of ``env_id`` (see :class:`SB3VecEnvAdapter`).
 
@@ -172,7 +191,7 @@ def make_sb3_vec_env(
     the step kernel alone runs 1.85x faster at 64 sub-envs, the same bits."""
     env_kwargs.setdefault("threaded", True if num_envs >= THREADED_MIN else None)
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
-    return SB3VecEnvAdapter(venv, trailer_offset_weight=trailer_offset_weight)
+    return SB3VecEnvAdapter(venv, trailer_offset_weight=trailer_offset_weight, info_keys=info_keys)
 
 
 class ResidualVecEnv(VecEnvWrapper):
