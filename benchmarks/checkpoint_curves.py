@@ -66,8 +66,13 @@ def wall_clock(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     return steps, wall - wall.min()
 
 
+#: the figures of a v2 evaluation beside the return and the rates (the curves' extra panels)
+V2_KEYS = ("decel_delivered", "mean_cost", "collision_rate", "rollover_rate")
+
+
 def _summary(res: dict[str, Any]) -> dict[str, Any]:
     keys = ("mean_return", "success_rate", "jackknife_rate", "lane_departure_rate")
+    keys += tuple(k for k in V2_KEYS if k in res)
     return {k: res[k] for k in keys} | {"returns": res["returns"]}
 
 
@@ -188,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         print(f"  first checkpoint at least esc: {first}")
     for n, lv in levels.items():
-        print(f"{n}: return {lv['mean_return']:.2f}  success {lv['success_rate']:.0%}")
+        extra = "".join(f"  {k} {lv[k]:.3f}" for k in V2_KEYS if k in lv)
+        print(f"{n}: return {lv['mean_return']:.2f}  success {lv['success_rate']:.0%}{extra}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1) + "\n")
     if args.out is not None:
@@ -197,37 +203,36 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def plot(data: dict[str, Any], path: Path) -> None:
-    """Mean validation return of every checkpoint, with the levels as dashed lines."""
+    """Mean validation return of every checkpoint, with the levels as dashed lines; on a v2 id
+    also the success rate, ``decel_delivered`` and the episode cost, a panel each."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.5, 4.2), dpi=110)
+    first = next(iter(data["runs"].values()))["curve"][0]
+    panels = [("mean_return", "mean return")]
+    if "decel_delivered" in first:
+        panels += [("success_rate", "success rate"), ("decel_delivered", "decel_delivered"),
+                   ("mean_cost", "cost per episode")]  # fmt: skip
+    fig = Figure(figsize=(7.5, 4.2) if len(panels) == 1 else (11.0, 7.5), dpi=110)
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    for label, run in data["runs"].items():
-        xs = [c["steps"] / 1e6 for c in run["curve"]]
-        ax.plot(xs, [c["mean_return"] for c in run["curve"]], marker=".", lw=1.3, label=label)
-    colors = {"lqr": "C7", "esc": "C3", "oracle": "k", "oracle_clairvoyant": "0.4"}
-    for j, (name, lv) in enumerate(data["levels"].items()):
-        ax.axhline(lv["mean_return"], ls="--", lw=1, color=colors.get(name, f"C{5 + j}"))
-        ax.text(
-            0.995,
-            lv["mean_return"],
-            f"{name} {lv['mean_return']:.1f} ",
-            ha="right",
-            va="bottom",
-            fontsize=8,
-            transform=ax.get_yaxis_transform(),
-            color=colors.get(name, f"C{5 + j}"),
-        )
     n = data["seeds"]["count"]
-    ax.set(
-        xlabel="env steps [millions]",
-        ylabel=f"mean return, {n} validation seeds (deterministic)",
-        title=data["env_id"],
-    )
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="center right")
+    colors = {"lqr": "C7", "esc": "C3", "abs_only": "C8", "oracle": "k", "oracle_clairvoyant": "0.4"}
+    for p, (key, label_y) in enumerate(panels):
+        ax = fig.add_subplot(1, 1, 1) if len(panels) == 1 else fig.add_subplot(2, 2, p + 1)
+        for label, run in data["runs"].items():
+            xs = [c["steps"] / 1e6 for c in run["curve"]]
+            ax.plot(xs, [c[key] for c in run["curve"]], marker=".", lw=1.3, label=label)
+        for j, (name, lv) in enumerate(data["levels"].items()):
+            if key not in lv:
+                continue
+            ax.axhline(lv[key], ls="--", lw=1, color=colors.get(name, f"C{5 + j}"))
+            ax.text(0.995, lv[key], f"{name} {lv[key]:.3g} ", ha="right", va="bottom", fontsize=8,
+                    transform=ax.get_yaxis_transform(), color=colors.get(name, f"C{5 + j}"))  # fmt: skip
+        ax.set(xlabel="env steps [millions]", ylabel=f"{label_y}, {n} validation seeds")
+        ax.grid(True, alpha=0.3)
+        if p == 0:
+            ax.set_title(data["env_id"], fontsize=9)
+            ax.legend(fontsize=8, loc="lower right")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name("." + path.name + ".tmp.png")
     fig.savefig(tmp)

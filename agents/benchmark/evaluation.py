@@ -16,6 +16,7 @@ episodes.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
@@ -23,6 +24,7 @@ import numpy as np
 
 import trailer_env
 from agents.benchmark.metrics import episode_metrics
+from agents.benchmark.metrics_v2 import episode_metrics as episode_metrics_v2
 from agents.benchmark.scenarios import EVAL_SEED_BASE
 
 if TYPE_CHECKING:
@@ -83,12 +85,10 @@ def measure(env: gym.Env, record: dict[str, Any]) -> dict[str, Any]:
     """:func:`agents.benchmark.metrics.episode_metrics` of a recorded episode of ``env``."""
     u = unwrapped(env)
     if u.config.plant == "yawroll":  # v2: its own metrics (the driver, collisions, rollover)
-        from agents.benchmark.metrics_v2 import episode_metrics as v2_metrics
-
         ey = np.asarray(record["obs"])[:, u.obs_index["ey"]]
         psi = np.asarray(record["obs"])[:, u.obs_index["psi"]]
         return {
-            **v2_metrics(record),
+            **episode_metrics_v2(record),
             "rms_lateral_offset": float(np.sqrt(np.mean(ey**2))),
             "peak_lateral_offset": float(np.max(np.abs(ey))),
             "peak_articulation_deg": float(np.degrees(np.max(np.abs(psi)))),
@@ -121,12 +121,16 @@ def evaluate(
     """
     env = gym.make(env_id, **(env_kwargs or {}))
     returns, lengths, terms = [], [], []
+    v2_rows: list[dict[str, Any]] = []
+    v2 = trailer_env.task_version(env_id) == 2
     try:
         for s in seeds:
             rec = run_episode(env, controller, s, deterministic=deterministic)
             returns.append(sum(rec["rewards"].tolist()))  # sequential sum, as accumulated
             lengths.append(len(rec["rewards"]))
             terms.append(str(rec["infos"][-1].get("termination", "none")))
+            if v2:
+                v2_rows.append(episode_metrics_v2(rec))
     finally:
         env.close()
     k = max(len(seeds), 1)
@@ -147,4 +151,22 @@ def evaluate(
         "returns": [float(x) for x in returns],
         "lengths": [int(x) for x in lengths],
         "terminations": terms,
+        **(_v2_summary(v2_rows) if v2 else {}),
+    }
+
+
+def _v2_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The v2 benchmark's further figures (:mod:`agents.benchmark.bench_v2`) of ``rows``:
+    collision and rollover rates, mean ``decel_delivered`` (episodes in which the driver
+    braked), ``peak_ltr`` and episode ``cost``, and the per-episode values."""
+    k = max(len(rows), 1)
+    dd = np.array([r["decel_delivered"] for r in rows], dtype=np.float64)
+    return {
+        "collision_rate": sum(r["collision"] for r in rows) / k,
+        "rollover_rate": sum(r["rollover"] for r in rows) / k,
+        "decel_delivered": float(np.nanmean(dd)) if np.isfinite(dd).any() else math.nan,
+        "mean_peak_ltr": float(np.mean([r["peak_ltr"] for r in rows])) if rows else math.nan,
+        "mean_cost": float(np.mean([r["cost"] for r in rows])) if rows else math.nan,
+        "costs": [float(r["cost"]) for r in rows],
+        "scenarios": [str(r["scenario"]) for r in rows],
     }

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import gymnasium as gym
@@ -10,7 +9,7 @@ import numpy as np
 import pytest
 
 import trailer_env
-from agents.controllers.ppo import SHIPPED_MODEL_DIR
+from agents.controllers.ppo import SHIPPED_MODEL_DIR, SHIPPED_MODELS
 from agents.controllers.residual import ResidualPolicy
 from agents.loading import load_controller
 
@@ -67,10 +66,10 @@ def test_shipped_v1_files_complete(stem):
         assert (SHIPPED_MODEL_DIR / f"{stem}{suffix}").is_file()
     meta = json.loads((SHIPPED_MODEL_DIR / f"{stem}.json").read_text())
     assert meta["args"]["env_id"] == V1_STEMS[stem]
-    # the same configuration as python train.py's defaults, apart from the seed and the env id
-    from agents.training.args import Args
+    # the same configuration as python train.py's defaults on a v1 id, apart from the seed
+    from agents.training.args import defaults_for
 
-    defaults = dataclasses.asdict(Args())
+    defaults = defaults_for(V1_STEMS[stem])
     differ = {k for k, v in meta["args"].items() if k in defaults and defaults[k] != v}
     assert differ <= {"seed", "env_id", "out_dir", "exp_name"}, differ
     want_seed = {"ppo_v1_nonlinear_seed2": 2, "ppo_v1_nonlinear_seed3": 3}.get(stem, 1)
@@ -110,6 +109,41 @@ def test_shipped_v1_model_reproduces_its_eval_json():
     assert again["returns"] != pytest.approx([r + 1e-3 for r in ppo["returns"][:3]], rel=1e-6, abs=0.0)
 
 
+V2 = trailer_env.ids(2)
+#: the shipped v2 models and the id each was trained on
+V2_STEMS = {"ppo_v2_nonlinear": V2[1]}
+
+
+@pytest.mark.parametrize("stem", sorted(V2_STEMS))
+def test_shipped_v2_files_complete(stem):
+    for suffix in (".zip", ".vecnormalize.pkl", ".json", ".eval.json"):
+        assert (SHIPPED_MODEL_DIR / f"{stem}{suffix}").is_file()
+    meta = json.loads((SHIPPED_MODEL_DIR / f"{stem}.json").read_text())
+    assert meta["args"]["env_id"] == V2_STEMS[stem]
+    from agents.training.args import defaults_for
+
+    defaults = defaults_for(V2_STEMS[stem])
+    differ = {k for k, v in meta["args"].items() if k in defaults and defaults[k] != v}
+    # update_threads and checkpoint_freq change no weight (tests/agents/test_train.py)
+    assert differ <= {"seed", "env_id", "out_dir", "exp_name", "update_threads", "checkpoint_freq"}, differ
+    assert not any("/" in str(t) and not str(t).startswith("trailer_env/") for t in meta["command"])
+
+
+def test_shipped_v2_model_is_a_residual_on_esc_and_reproduces_its_eval_json():
+    """``ppo`` on a v2 id is PPO's correction to esc on every channel, and its deterministic
+    returns on three validation seeds are the stored ones (within 1e-6 relative: the platform
+    of training rounds the reset's solves as this one does, or nearly)."""
+    from agents.benchmark.evaluation import evaluate
+
+    pol = load_controller("ppo", V2[1])
+    assert isinstance(pol, ResidualPolicy) and type(pol.base).__name__ == "StabilityV2"
+    stored = json.loads((SHIPPED_MODEL_DIR / "ppo_v2_nonlinear.eval.json").read_text())
+    ppo = stored["controllers"]["ppo"]
+    seeds = ppo["seeds"][:3]
+    again = evaluate(pol, V2[1], seeds)
+    assert again["returns"] == pytest.approx(ppo["returns"][:3], rel=1e-6, abs=0.0)
+
+
 def _pickled_modules(raw: bytes) -> set[str]:
     """The modules a pickle's globals name (``GLOBAL`` and the strings before ``STACK_GLOBAL``)."""
     import pickletools
@@ -133,7 +167,8 @@ def test_shipped_models_pickle_no_module_of_this_package():
     import zipfile
 
     zips = sorted(SHIPPED_MODEL_DIR.glob("*.zip"))
-    assert len(zips) == 8
+    stems = {stem for version in SHIPPED_MODELS.values() for stem in version.values()}
+    assert {z.stem for z in zips} >= stems and len(zips) >= 9
     seen: set[str] = set()
     for zp in zips:
         data = json.loads(zipfile.ZipFile(zp).read("data"))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -18,7 +19,8 @@ from agents.controllers.zero import ZeroController
 
 ROOT = Path(__file__).resolve().parents[2]
 LINEAR, NONLINEAR = trailer_env.V0_IDS
-LINEAR_V1, NONLINEAR_V1 = trailer_env.V1_IDS  # train.py's default is the nonlinear v1 id
+LINEAR_V1, NONLINEAR_V1 = trailer_env.V1_IDS
+LINEAR_V2, NONLINEAR_V2 = trailer_env.ids(2)  # train.py's default is the nonlinear v2 id
 TINY = [
     "--total-timesteps",
     "256",
@@ -50,7 +52,7 @@ def run_dir(tmp_path_factory) -> Path:
 
 
 def test_run_directory_complete(run_dir):
-    assert run_dir.name.startswith("trailer_env_TractorTrailerNonlinear-v1__ppo__1__")
+    assert run_dir.name.startswith("trailer_env_TractorTrailerNonlinear-v2__ppo__1__")
     for name in ("model.zip", "vecnormalize.pkl", "args.json", "eval.json"):
         assert (run_dir / name).is_file(), name
     assert list((run_dir / "checkpoints").glob("rl_model_*_steps.zip"))
@@ -59,11 +61,16 @@ def test_run_directory_complete(run_dir):
     assert args["args"]["total_timesteps"] == 256 and args["train_seeds"] == [1000, 1001]
     ev = json.loads((run_dir / "eval.json").read_text())
     assert ev["seeds"] == [10_000_000, 10_000_001] and ev["num_timesteps"] == 256
-    assert list(ev["controllers"]) == ["ppo", "zero", "pd", "lqr", "esc"]  # esc: the v1 ids
+    # esc on the v1 and v2 ids, the probes on v2
+    assert list(ev["controllers"]) == ["ppo", "zero", "pd", "lqr", "esc", "abs_only", "nobrake", "fullbrake"]
+    assert args["args"]["residual"] == "esc"  # the v2 default: PPO's correction to esc
     for name in ("ppo", "zero", "pd"):
         r = ev["controllers"][name]
-        for key in ("mean_return", "success_rate", "jackknife_rate", "lane_departure_rate"):
+        keys = ("mean_return", "success_rate", "jackknife_rate", "lane_departure_rate", "collision_rate",
+                "rollover_rate", "mean_cost")  # fmt: skip
+        for key in keys:
             assert np.isfinite(r[key]), (name, key)
+        assert len(r["costs"]) == len(r["scenarios"]) == 2
         assert 0.0 <= r["success_rate"] <= 1.0 and r["episodes"] == 2
     assert not list(run_dir.rglob("*.tmp"))
 
@@ -76,7 +83,7 @@ def test_resume_continues_step_count(run_dir):
     assert json.loads((run_dir / "eval.json").read_text())["num_timesteps"] == 512
 
 
-@pytest.mark.parametrize("env_id", [LINEAR_V1, NONLINEAR_V1])
+@pytest.mark.parametrize("env_id", [LINEAR_V2, NONLINEAR_V2])
 def test_saved_model_predicts_valid_actions(run_dir, env_id):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -184,7 +191,7 @@ def test_env_kwargs_parsed_and_checked():
         (["--resume", "no/such/run"], r"--resume 'no/such/run' is not a run directory \(no args.json"),
         (["--hyperparams-yaml", "missing.yml"], r"--hyperparams-yaml 'missing.yml': No such file"),
         (["--hyperparams-yaml", "bad.yml"], r"'bad.yml' is not valid YAML"),
-        (["--hyperparams-yaml", "other.yml"], r"no section for 'trailer_env/TractorTrailerNonlinear-v1'"),
+        (["--hyperparams-yaml", "other.yml"], r"no section for 'trailer_env/TractorTrailerNonlinear-v2'"),
         (["--hyperparams-yaml", "badval.yml"], r"n_steps='many' is not a int"),
         (["--env-id", "CartPole-v1"], r"'CartPole-v1' is not a trailer-env id; choose one of trailer_env/Tr"),
         (["--total-timesteps", "-5"], r"--total-timesteps -5 is out of range: allowed \[1, "),
@@ -294,7 +301,7 @@ def test_env_kwargs_reach_the_training_envs(tmp_path, monkeypatch):
         )
     )
     ((kw, venv),) = made
-    assert kw == {"speed_range": (11, 12), "trailer_offset_weight": 0.0}
+    assert kw == {"speed_range": (11, 12), "trailer_offset_weight": 0.0, "info_keys": ()}
     assert venv.venv.unwrapped.config.speed_range == (11, 12)
     (run,) = list(tmp_path.iterdir())
     assert json.loads(json.loads((run / "args.json").read_text())["args"]["env_kwargs"]) == {
@@ -413,7 +420,54 @@ def test_rl_zoo_policy_kwargs_read_as_data(tmp_path, capsys):
             parse_policy_kwargs(bad)
     path = tmp_path / "zoo.yml"
     kwargs = "dict(net_arch=[32, 16], activation_fn=nn.Tanh)"
-    path.write_text(f'{NONLINEAR_V1}:\n  n_steps: 128\n  policy_kwargs: "{kwargs}"\n')
+    path.write_text(f'{NONLINEAR_V2}:\n  n_steps: 128\n  policy_kwargs: "{kwargs}"\n')
     args = parse_args(["--hyperparams-yaml", str(path)])
     assert (args.n_steps, args.net_arch) == (128, "32,16")
     assert "ignoring policy_kwargs keys ['activation_fn']" in capsys.readouterr().err
+
+
+def test_task_version_sets_the_defaults_below_the_flags():
+    from agents.training import args as train_args
+
+    a = train_args.parse_args([])
+    assert (a.env_id, a.residual, a.total_timesteps) == (
+        "trailer_env/TractorTrailerNonlinear-v2",
+        "esc",
+        3_000_000,
+    )
+    v1 = "trailer_env/TractorTrailerNonlinear-v1"
+    a = train_args.parse_args(["--env-id", v1])
+    assert (a.residual, a.total_timesteps) == ("none", 16_000_000)
+    a = train_args.parse_args(["--env-id", v1, "--residual", "lqr", "--total-timesteps", "5"])
+    assert (a.residual, a.total_timesteps) == ("lqr", 5)
+    assert train_args.defaults_for(v1)["residual"] == "none"
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [(["--cost-limit", "-0.5"], "cost limit is >= 0"),
+     (["--cost-limit", "3", "--env-id", "trailer_env/TractorTrailer-v0"], "no safety cost"),
+     (["--lagrange-lr", "0"], "lagrange-lr")],
+)  # fmt: skip
+def test_bad_cost_limit_exit_2(argv, match, capsys):
+    from agents.training import args as train_args
+
+    with pytest.raises(SystemExit) as exc:
+        train_args.parse_args(argv)
+    assert exc.value.code == 2
+    assert re.search(match, capsys.readouterr().err)
+
+
+def test_adapter_passes_the_cost_on_every_step():
+    from agents.training.sb3_vec import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("trailer_env/TractorTrailerNonlinear-v2", num_envs=3, info_keys=("cost",))
+    venv.seed(5)
+    venv.reset()
+    native = make_sb3_vec_env("trailer_env/TractorTrailerNonlinear-v2", num_envs=3).venv
+    native.reset(seed=[5, 6, 7])
+    for _ in range(5):
+        a = np.zeros((3, 7), np.float32)
+        _, _, _, infos = venv.step(a)
+        _, _, _, _, info = native.step(a)
+        assert [d["cost"] for d in infos] == list(np.asarray(info["cost"], float))
