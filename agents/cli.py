@@ -189,6 +189,9 @@ def run_bench(args: argparse.Namespace) -> int:
                 label = Path(name).resolve().parent.name
         if label.lower() in (c.lower() for c in controllers):
             raise ValueError(f"--controllers names {label!r} twice (labels are case-insensitive): {names}")
+        if task_version(args.env) == 2 and name.lower() == "oracle_clairvoyant":
+            controllers[label.lower()] = None  # its stored results (agents.benchmark.oracle_v2)
+            continue
         controllers[label] = load_controller(name, args.env)
     episodes = default_episodes(args.env) if args.episodes is None else args.episodes
     if task_version(args.env) == 2:
@@ -228,8 +231,22 @@ def _run_bench_v2(args: argparse.Namespace, controllers: dict[str, Any], episode
         raise ValueError(
             f"the v2 ids have no scripted scenarios (--scenarios {scen}); their draws are the suite"
         )
+    seeds = test_seeds(args.env, episodes, args.split)
+    stored = {}
+    if controllers.pop(bench_v2.ORACLE, "absent") is None:  # the rollout oracle's stored rows
+        from agents.benchmark import oracle_v2
+
+        path = oracle_v2.stored_path(args.env)
+        if args.split != "test":
+            path = path.with_name(f"{oracle_v2.MODE}_{args.split}.json")
+        rows, note = oracle_v2.load_rows(args.env, seeds, path=path)
+        if note and (not rows or args.no_oracle_run):
+            raise ValueError(note)
+        if note:
+            print(f"note: {note}", file=sys.stderr)
+        stored[bench_v2.ORACLE] = rows
     result, violations = bench_v2.run(
-        args.env, controllers, test_seeds(args.env, episodes, args.split), args.out, jobs=max(1, args.jobs)
+        args.env, controllers, seeds, args.out, jobs=max(1, args.jobs), stored=stored
     )
     if args.json:
         sys.stdout.write(json_text(result))

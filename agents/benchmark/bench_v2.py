@@ -55,6 +55,8 @@ __all__ = [
 PROBES = ("zero", "abs_only", "nobrake", "fullbrake")
 #: the classical stability system every row is compared with
 REFERENCE = "esc"
+#: the bounding oracle (:mod:`agents.benchmark.oracle_v2`: stored rows, on the seeds it covers)
+ORACLE = "oracle_clairvoyant"
 FAILURES = ("collision", "rollover", "jackknife", "spin_out", "lane_departure")
 CSV_KEYS = (
     "controller", "seed", "scenario", "return", "length", "termination", "success",
@@ -101,6 +103,43 @@ def aggregate(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
             }
         out["strata"] = strata
     return out
+
+
+def bound_violations(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> tuple[list[str], dict]:
+    """Where a controller beats the oracle: on the seeds the oracle's rows cover, overall and
+    in every scenario, the paired difference ``controller - oracle`` in return and in success
+    with its 95 % bootstrap CI; a CI above zero is a violation (said in words).  Also returns
+    the margins, ``{controller: {"all" | scenario: {"return": [mean, lo, hi], "success": ...}}}``."""
+    rows = per.get(oracle)
+    if not rows:
+        return [], {}
+    ref = {int(r["seed"]): r for r in rows}
+    out: list[str] = []
+    margins: dict[str, Any] = {}
+    for c, crow in per.items():
+        if c == oracle:
+            continue
+        common = [(r, ref[int(r["seed"])]) for r in crow if int(r["seed"]) in ref]
+        groups: dict[str, list[tuple[dict, dict]]] = {"all": common}
+        for a, b in common:
+            groups.setdefault(str(b["scenario"]), []).append((a, b))
+        margins[c] = {}
+        for g, pairs in sorted(groups.items()):
+            if not pairs:
+                continue
+            m = {}
+            for key in ("return", "success"):
+                d = np.array([float(a[key]) - float(b[key]) for a, b in pairs])
+                lo, hi = bootstrap_ci(d)
+                m[key] = [float(d.mean()), lo, hi]
+                if lo > 0.0:
+                    where = "overall" if g == "all" else f"on {g!r}"
+                    out.append(
+                        f"{c!r} beats the oracle in {key} {where}: {d.mean():+.4g} [{lo:+.4g}, {hi:+.4g}] "
+                        f"over {len(pairs)} episodes (the oracle does not bound it)"
+                    )
+            margins[c][g] = m
+    return out, margins
 
 
 def probe_violations(result: dict[str, Any], reference: str = REFERENCE) -> list[str]:
@@ -167,10 +206,12 @@ def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = ()
         "| decel delivered | peak LTR |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    n_all = next(iter(result.values()))["episodes"]
     for name, e in result.items():
         lo, hi = e["return_ci95"]
+        label = name if e["episodes"] == n_all else f"{name} ({e['episodes']} seeds)"
         lines.append(
-            f"| {name} | {_num(e['return_mean'], '.1f')} ({_num(lo, '.1f')}, {_num(hi, '.1f')}) | "
+            f"| {label} | {_num(e['return_mean'], '.1f')} ({_num(lo, '.1f')}, {_num(hi, '.1f')}) | "
             f"{_num(e['success_rate'], '.1%')} | {_num(e['collision_rate'], '.1%')} | "
             f"{_num(e['rollover_rate'], '.1%')} | {_num(e['jackknife_rate'], '.1%')} | "
             f"{_num(e['lane_departure_rate'], '.1%')} | {_num(e['decel_delivered'], '.3f')} | "
@@ -187,31 +228,61 @@ def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = ()
                 cells.append("-" if st is None else f"{st['success_rate']:.0%} ({st['episodes']})")
             lines.append(f"| {s} | " + " | ".join(cells) + " |")
     lines += ["", "### Probe check", ""]
-    lines += [f"- **ERROR** {v}" for v in violations] or ["- no probe beats `esc` in return or success"]
+    probes = [v for v in violations if v.startswith("probe ")]
+    lines += [f"- **ERROR** {v}" for v in probes] or ["- no probe beats `esc` in return or success"]
+    if ORACLE in result:
+        lines += ["", "### Bound check", ""]
+        bound = [v for v in violations if not v.startswith("probe ")]
+        n = result[ORACLE]["episodes"]
+        lines += [f"- **ERROR** {v}" for v in bound] or [
+            f"- no controller beats `{ORACLE}` in return or success, overall or in any scenario "
+            f"(paired 95 % CIs on the {n} seeds it covers)"
+        ]
     return "\n".join(lines) + "\n"
 
 
 def run(
-    env_id: str, controllers: dict[str, Any], seeds: list[int], out_dir: str | Path, jobs: int = 1
+    env_id: str,
+    controllers: dict[str, Any],
+    seeds: list[int],
+    out_dir: str | Path,
+    jobs: int = 1,
+    stored: dict[str, list[dict[str, Any]]] | None = None,
 ) -> tuple[dict[str, Any], list[str]]:
     """Every controller on every seed; writes ``aggregate.json`` (controller -> figures),
-    ``aggregate.md``, ``episodes.csv`` and ``checks.json`` (the probe check) to ``out_dir``
-    (atomically); returns the aggregate and :func:`probe_violations`."""
+    ``aggregate.md``, ``episodes.csv`` and ``checks.json`` (the probe check, and the bound
+    check when the oracle is in) to ``out_dir`` (atomically); returns the aggregate and the
+    violations (:func:`probe_violations`, :func:`bound_violations`).
+
+    :param stored: rows run elsewhere (the oracle's stored results), by controller name; they
+        may cover a subset of ``seeds``
+    """
     if not seeds:
         raise ValueError("the v2 benchmark needs test episodes (--episodes >= 1)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     per = _run_all(env_id, controllers, seeds, jobs)
+    for name, rows in (stored or {}).items():
+        per[name] = [{k: v for k, v in r.items() if k != "decisions"} | {"controller": name} for r in rows]
     result: dict[str, Any] = {c: {"env_id": env_id, **aggregate(rows)} for c, rows in per.items()}
-    if REFERENCE in per:
-        ref_ret = [r["return"] for r in per[REFERENCE]]
+    if REFERENCE in per:  # on the seeds both ran (all of them, but for the stored rows)
+        ref_ret = {int(r["seed"]): r["return"] for r in per[REFERENCE]}
         for c, rows in per.items():
             if c != REFERENCE:
-                result[c]["vs_" + REFERENCE] = paired_comparison([r["return"] for r in rows], ref_ret)
+                pairs = [(r["return"], ref_ret[int(r["seed"])]) for r in rows if int(r["seed"]) in ref_ret]
+                result[c]["vs_" + REFERENCE] = paired_comparison([a for a, _ in pairs], [b for _, b in pairs])
     violations = probe_violations(result)
+    bound, margins = bound_violations(per)
+    violations = violations + bound
     result = json_ready(result)
     atomic_write(out / "aggregate.json", json_text(result))
-    atomic_write(out / "checks.json", json_text({"probe_violations": violations, "reference": REFERENCE}))
+    checks: dict[str, Any] = {
+        "probe_violations": violations[: len(violations) - len(bound)],
+        "reference": REFERENCE,
+    }
+    if ORACLE in per:
+        checks |= {"bound_violations": bound, "oracle": ORACLE, "oracle_margins": margins}
+    atomic_write(out / "checks.json", json_text(json_ready(checks)))
     atomic_write(out / "aggregate.md", markdown(result, env_id, violations))
     lines = [",".join(CSV_KEYS)]
     for rows in per.values():

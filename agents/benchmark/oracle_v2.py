@@ -1,0 +1,197 @@
+"""The v2 oracle's stored results: :class:`~agents.controllers.rollout_oracle.RolloutOracle` on
+the test (or validation) seeds, run once, stored, reused by ``trailer-env bench``.
+
+    python -m agents.benchmark.oracle_v2 --episodes 200 --jobs 2       # resumable
+
+writes ``docs/benchmark/<env>/oracle_clairvoyant.json``: the behaviour key, the settings and
+one row per episode (the v2 episode metrics of :mod:`agents.benchmark.metrics_v2` and the
+planner's decisions).  The file is rewritten atomically after every episode, and a second run
+skips the seeds it already holds, so an interrupted run loses at most the episodes in flight.
+
+The key (:func:`behaviour_key`) hashes what the results depend on, not the source text: the
+actions of every policy of the portfolio and the env's observations and rewards on a fixed
+battery of short episodes, the portfolio's names and the decision interval.  Results whose
+key differs are stale; ``bench`` says so and names this command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import multiprocessing as mp
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from agents.benchmark.evaluation import run_episode
+from agents.benchmark.metrics_v2 import episode_metrics
+from agents.benchmark.scenarios import test_seeds
+from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, RolloutOracle
+from trailer_env._io import atomic_write, json_ready, json_text
+
+__all__ = ["MODE", "behaviour_key", "stored_path", "load_rows", "run", "main"]
+
+MODE = "oracle_clairvoyant"
+#: the battery of the key: (seed, steps) of short episodes driven by each policy
+BATTERY = ((1_000_000, 60), (1_000_001, 60), (1_000_002, 60))
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "benchmark"
+
+
+def build(env_id: str, every: int = 20) -> RolloutOracle:
+    """The v2 oracle with its default portfolio on ``env_id``."""
+    from agents.loading import load_controller
+
+    return RolloutOracle({n: load_controller(n, env_id) for n in DEFAULT_PORTFOLIO}, every=every)
+
+
+def behaviour_key(oracle: RolloutOracle, env_id: str) -> str:
+    """16 hex digits of the SHA-256 of what the stored results depend on (module docstring)."""
+    h = hashlib.sha256(json.dumps({"portfolio": oracle.names, "every": oracle.every}).encode())
+    env = gym.make(env_id)
+    try:
+        for name, policy in oracle.policies.items():
+            for seed, steps in BATTERY:
+                obs, _ = env.reset(seed=seed)
+                for _ in range(steps):
+                    a, _ = policy.predict(obs, deterministic=True)
+                    a = np.clip(np.asarray(a, np.float32).reshape(env.action_space.shape), -1, 1)
+                    h.update(name.encode() + a.tobytes() + np.asarray(obs, np.float32).tobytes())
+                    obs, r, term, trunc, _ = env.step(a)
+                    h.update(np.float64(r).tobytes())
+                    if term or trunc:
+                        break
+    finally:
+        env.close()
+    return h.hexdigest()[:16]
+
+
+def stored_path(env_id: str, directory: str | Path | None = None) -> Path:
+    """``docs/benchmark/<env name>/oracle_clairvoyant.json`` (or under ``directory``)."""
+    return Path(directory or DOCS) / env_id.split("/")[-1] / f"{MODE}.json"
+
+
+def regenerate_command(env_id: str, episodes: int, split: str = "test") -> str:
+    """The command that writes (or extends) the stored results."""
+    extra = "" if split == "test" else f" --split {split}"
+    return f"python -m agents.benchmark.oracle_v2 --env {env_id} --episodes {episodes}{extra} --jobs 2"
+
+
+def _read(path: Path) -> dict[str, Any] | None:
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not an oracle results file ({exc}); delete it and re-run") from None
+    if not isinstance(data, dict) or "key" not in data or not isinstance(data.get("episodes"), list):
+        raise ValueError(f"{path}: not an oracle results file (no key or episodes); delete it and re-run")
+    return data
+
+
+def load_rows(
+    env_id: str, seeds: list[int], oracle: RolloutOracle | None = None, path: Path | None = None
+) -> tuple[list[dict[str, Any]], str]:
+    """The stored rows of ``seeds`` that are current (the ones the file holds, in seed order)
+    and a note: ``""`` when every seed is there, else what is missing or stale and the command."""
+    path = path or stored_path(env_id)
+    data = _read(path)
+    cmd = regenerate_command(env_id, len(seeds))
+    if data is None:
+        return [], f"no stored oracle results ({path}); run: {cmd}"
+    key = behaviour_key(oracle or build(env_id, int(data.get("every", 20))), env_id)
+    if data["key"] != key:
+        return [], f"the stored oracle results {path} are stale (key {data['key']}, now {key}); run: {cmd}"
+    by_seed = {int(r["seed"]): r for r in data["episodes"]}
+    rows = [by_seed[s] for s in seeds if s in by_seed]
+    missing = len(seeds) - len(rows)
+    note = (
+        ""
+        if not missing
+        else f"the stored oracle results cover {len(rows)} of {len(seeds)} seeds; run: {cmd}"
+    )
+    return rows, note
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _episode(env_id: str, seed: int) -> dict[str, Any]:
+    oracle = _WORKER["oracle"]
+    env = _WORKER.setdefault("env", gym.make(env_id))
+    rec = run_episode(env, oracle, seed)
+    row = {"controller": MODE, "seed": int(seed), **episode_metrics(rec)}
+    row["decisions"] = [[int(t), n] for t, n, _, _ in oracle.decisions]
+    return row
+
+
+def _init(env_id: str, every: int) -> None:
+    _WORKER["oracle"] = build(env_id, every)
+
+
+def run(env_id: str, seeds: list[int], path: Path, every: int = 20, jobs: int = 1) -> dict[str, Any]:
+    """Run the oracle on the ``seeds`` the file at ``path`` does not hold yet; rewrite the file
+    after every episode.  A file of another key is an error (delete it to start over)."""
+    oracle = build(env_id, every)
+    key = behaviour_key(oracle, env_id)
+    data = _read(path) or {"key": key, "env_id": env_id, "mode": MODE, "every": every,
+                           "portfolio": list(oracle.names), "episodes": []}  # fmt: skip
+    if data["key"] != key:
+        raise ValueError(
+            f"{path} holds results of another oracle (key {data['key']}, now {key}); delete it to start over"
+        )
+    done = {int(r["seed"]) for r in data["episodes"]}
+    todo = [s for s in seeds if s not in done]
+    print(f"[oracle_v2] {len(done)} stored, {len(todo)} to run -> {path}", file=sys.stderr)
+
+    def store(row: dict[str, Any]) -> None:
+        data["episodes"].append(row)
+        data["episodes"].sort(key=lambda r: int(r["seed"]))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, json_text(json_ready(data)))
+        n = len(data["episodes"])
+        print(f"[oracle_v2] {n}: seed {row['seed']} {row['scenario']} {row['termination']} "
+              f"{row['return']:.1f}", file=sys.stderr, flush=True)  # fmt: skip
+
+    if jobs <= 1:
+        _WORKER["oracle"] = oracle
+        for s in todo:
+            store(_episode(env_id, s))
+    else:
+        ctx = mp.get_context("fork")
+        with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init, initargs=(env_id, every)) as pool:
+            for fut in as_completed([pool.submit(_episode, env_id, s) for s in todo]):
+                store(fut.result())
+    return data
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m agents.benchmark.oracle_v2", description=__doc__.splitlines()[0]
+    )
+    ap.add_argument("--env", default="trailer_env/TractorTrailerNonlinear-v2")
+    ap.add_argument("--episodes", type=int, default=1000, help="the first N seeds of the split")
+    ap.add_argument("--split", choices=("test", "validation"), default="test")
+    ap.add_argument("--every", type=int, default=20, help="steps between decisions")
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=None, help="results file (default: the stored one)")
+    args = ap.parse_args(argv)
+    if args.episodes < 1 or args.every < 1 or args.jobs < 1:
+        ap.error("--episodes, --every and --jobs must be >= 1")
+    import trailer_env
+
+    if trailer_env.task_version(args.env) != 2:
+        ap.error(f"--env {args.env}: the rollout oracle's stored results are for the v2 ids")
+    path = args.out or stored_path(args.env)
+    if args.split != "test" and args.out is None:
+        path = path.with_name(f"{MODE}_{args.split}.json")
+    run(args.env, test_seeds(args.env, args.episodes, args.split), path, args.every, args.jobs)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""The v2 oracle (agents/controllers/rollout_oracle.py), its stored results
+(agents/benchmark/oracle_v2.py) and the bench's bound check (agents/benchmark/bench_v2.py)."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import pytest
+
+import trailer_env
+from agents.benchmark import bench_v2, oracle_v2
+from agents.benchmark.evaluation import run_episode
+from agents.benchmark.metrics_v2 import episode_metrics
+from agents.controllers.registry import make_controller
+from agents.controllers.rollout_oracle import RolloutOracle
+
+V2 = trailer_env.ids(2)[1]
+#: a short episode limit keeps the rollouts cheap; the copies carry the same TimeLimit
+STEPS = 100
+
+
+@pytest.fixture(scope="module")
+def portfolio():
+    cfg = gym.make(V2).unwrapped.config
+    return {n: make_controller(n, cfg, V2) for n in ("zero", "abs_only", "fullbrake")}
+
+
+@pytest.mark.parametrize("seed", [1_000_004, 1_000_011])
+def test_rollout_oracle_is_at_least_every_policy_of_its_portfolio(portfolio, seed):
+    """Lexicographic (success, return): at least every policy driven alone, episode by episode."""
+    env = gym.make(V2, max_episode_steps=STEPS)
+    alone = {n: episode_metrics(run_episode(env, p, seed)) for n, p in portfolio.items()}
+    oracle = RolloutOracle(portfolio, every=25)
+    got = episode_metrics(run_episode(env, oracle, seed))
+    for n, m in alone.items():
+        assert (got["success"], got["return"]) >= (m["success"], m["return"] - 1e-9), (n, got, m)
+    # one decision per 25 steps; the outcome expected at the first is a floor of what came
+    assert [t for t, *_ in oracle.decisions] == list(range(0, got["length"], 25))
+    _, _, success, to_go = oracle.decisions[0]
+    assert (got["success"], got["return"] + 1e-9) >= (success, to_go)
+
+
+def test_rollout_oracle_settings_and_bind():
+    with pytest.raises(ValueError, match="every=0"):
+        RolloutOracle({"zero": object()}, every=0)
+    with pytest.raises(ValueError, match="at least one policy"):
+        RolloutOracle({})
+    oracle = RolloutOracle({"zero": make_controller("zero")}, every=5)
+    with pytest.raises(RuntimeError, match="bind"):
+        oracle.predict(gym.make(V2).reset(seed=0)[0])
+
+
+def _row(seed, scenario, ret, success):
+    return {"seed": seed, "scenario": scenario, "return": ret, "success": success}
+
+
+def test_bound_check_names_a_controller_that_beats_the_oracle():
+    oracle = [_row(s, "a" if s < 20 else "b", 10.0, True) for s in range(40)]
+    fine = [_row(s, r["scenario"], 9.0, True) for s, r in enumerate(oracle)]
+    better_on_b = [_row(s, r["scenario"], 9.0 if s < 20 else 12.0, True) for s, r in enumerate(oracle)]
+    out, margins = bench_v2.bound_violations({bench_v2.ORACLE: oracle, "fine": fine, "hack": better_on_b})
+    assert len(out) == 2 and "'hack' beats the oracle in return overall" in out[0]
+    assert "'hack' beats the oracle in return on 'b'" in out[1]
+    assert margins["fine"]["all"]["return"][0] == pytest.approx(-1.0)
+    assert margins["hack"]["b"]["return"][0] == pytest.approx(2.0)
+    # only the seeds the oracle covers count
+    out, _ = bench_v2.bound_violations({bench_v2.ORACLE: oracle[:20], "hack": better_on_b})
+    assert out == []
+
+
+def test_stored_results_are_keyed_by_behaviour_and_resumable(tmp_path, portfolio):
+    path = tmp_path / "oracle.json"
+    oracle = RolloutOracle(portfolio, every=50)
+    key = oracle_v2.behaviour_key(oracle, V2)
+    assert key == oracle_v2.behaviour_key(RolloutOracle(portfolio, every=50), V2)
+    assert key != oracle_v2.behaviour_key(RolloutOracle(portfolio, every=25), V2)
+    assert key != oracle_v2.behaviour_key(RolloutOracle(dict(reversed(portfolio.items())), every=50), V2)
+    rows = [{"seed": 20_000_000, "scenario": "cruise", "return": 1.0, "success": True}]
+    path.write_text(json.dumps({"key": key, "every": 50, "episodes": rows}))
+    got, note = oracle_v2.load_rows(V2, [20_000_000, 20_000_001], oracle, path)
+    assert got == rows and "cover 1 of 2 seeds" in note and "oracle_v2 --env" in note
+    path.write_text(json.dumps({"key": "0" * 16, "every": 50, "episodes": rows}))
+    got, note = oracle_v2.load_rows(V2, [20_000_000], oracle, path)
+    assert got == [] and "stale" in note
+    path.write_text("[1, 2")
+    with pytest.raises(ValueError, match="not an oracle results file"):
+        oracle_v2.load_rows(V2, [20_000_000], oracle, path)
