@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 #: Names of the randomised episode quantities that ``reset(options=...)`` can fix.
 OPTION_KEYS = (
     "speed",  # [m/s] forward speed
@@ -32,6 +34,16 @@ BRAKE_MODELS = ("instant", "pneumatic")
 LANE_REWARDS = ("tractor", "worse")
 ARTICULATION_REFERENCES = ("kinematic", "steady")
 PLANTS = ("planar", "yawroll")
+
+
+class InputTypeError(TypeError, ValueError):
+    """A setting, option or action of the wrong type: a ``TypeError`` (Python's convention),
+    and a ``ValueError`` too, for callers written when these were refused as one."""
+
+
+def is_real(x: Any) -> bool:
+    """A real number (Python or numpy), not a bool."""
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
 
 
 def _f(default: Any, unit: str, lo: float, hi: float, doc: str) -> Any:
@@ -254,12 +266,25 @@ class TrailerEnvConfig:
         if self.draws == "stratified" and self.brake_model != "pneumatic":
             raise ValueError("draws='stratified' brakes with pressures: set brake_model='pneumatic'")
         for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.metadata.get("range_text") == "bool" and not isinstance(value, (bool, np.bool_)):
+                raise InputTypeError(f"TrailerEnvConfig.{f.name}={value!r} must be a bool (True or False)")
             if "range" not in f.metadata:
                 continue
             lo, hi = f.metadata["range"]
-            value = getattr(self, f.name)
             vals = value if isinstance(value, tuple) else (value,)
-            ok = all(isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi for v in vals)
+            integer = type(f.default) is int
+            if not all(is_real(v) and (not integer or isinstance(v, (int, np.integer))) for v in vals):
+                kind = (
+                    "an integer"
+                    if integer
+                    else ("a pair of numbers" if isinstance(f.default, tuple) else "a number")
+                )
+                raise InputTypeError(
+                    f"TrailerEnvConfig.{f.name}={value!r} [{f.metadata['unit']}] ({f.metadata['doc']}) "
+                    f"must be {kind} within [{lo:g}, {hi:g}]"
+                )
+            ok = all(math.isfinite(v) and lo <= v <= hi for v in vals)
             if isinstance(value, tuple):
                 ok = ok and len(value) == 2 and value[0] <= value[1]
             if not ok:
@@ -268,8 +293,27 @@ class TrailerEnvConfig:
                     f"({f.metadata['doc']}) must be within [{lo:g}, {hi:g}]"
                     + (" as an ordered pair (lo, hi)" if isinstance(value, tuple) else "")
                 )
-        if not self.preview_times or any(t < 0 or t > 10 for t in self.preview_times):
-            raise ValueError(f"preview_times={self.preview_times!r} must be non-empty, each in [0, 10] s")
+        (u_lo, u_hi), f_lo = self.speed_range, self.sway_speed_factor_range[0]
+        if self.draws == "stratified" and u_hi / f_lo < u_lo:
+            raise ValueError(
+                f"sway_speed_factor_range={self.sway_speed_factor_range!r}: a rear load runs at that "
+                f"multiple of its sway critical speed only when the speed is found below speed_range[1] / "
+                f"{f_lo:g} = {u_hi / f_lo:.3g} m/s, under the slowest speed {u_lo:g} m/s of speed_range; the "
+                f"others would run at a random speed with their critical speed unrecorded. The factor's "
+                f"lower end must be within [1, {u_hi / u_lo:.3g}] (speed_range[1] / speed_range[0])"
+            )
+        pt = self.preview_times
+        if not isinstance(pt, tuple) or not all(is_real(t) for t in pt):
+            raise InputTypeError(f"preview_times={pt!r} must be a tuple of numbers, each in [0, 10] s")
+        if not pt or not all(math.isfinite(t) and 0 <= t <= 10 for t in pt):
+            raise ValueError(f"preview_times={pt!r} must be non-empty, each in [0, 10] s")
+        reach = max(abs(self.ey0_range[0]), abs(self.ey0_range[1]))
+        if reach >= self.lane_limit:
+            raise ValueError(
+                f"lane_limit={self.lane_limit!r} m: the initial offsets of ey0_range={self.ey0_range!r} m "
+                f"start at or beyond the lane's edge; every start must lie inside (-lane_limit, lane_limit), "
+                f"so lane_limit must exceed {reach:g} m (or narrow ey0_range)"
+            )
         if self.lane_limit - self.steady_margin <= 0.0:
             raise ValueError(
                 f"steady_margin={self.steady_margin!r} m must be below lane_limit={self.lane_limit!r} m: "

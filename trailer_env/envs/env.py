@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from trailer_env.envs.config import TrailerEnvConfig
+from trailer_env.envs.config import InputTypeError, TrailerEnvConfig
 from trailer_env.envs.contracts import (
     action_index,
     make_core,
@@ -50,10 +50,17 @@ def _single_action(action: Any, n_act: int = 1) -> float | list[float] | np.ndar
 
 
 def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    raw = np.asarray(action) if not isinstance(action, np.ndarray) else action
+    if raw.dtype.kind not in "fiu":  # complex, bool, strings, objects (None): not an action
+        what = "complex numbers" if raw.dtype.kind == "c" else f"dtype {raw.dtype}"
+        raise InputTypeError(
+            f"action {action!r} is not an array of numbers ({what}); expected real numbers of shape "
+            f"{shape} in [-1, 1]"
+        )
     try:
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(
+        raise InputTypeError(
             f"action {action!r} is not an array of numbers of shape {shape} in [-1, 1]"
         ) from None
     if a.shape != shape:
@@ -153,7 +160,8 @@ class TractorTrailerEnv(gym.Env):
         self._trail: list[tuple[float, float]] = []
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        _check_seed(seed)
+        super().reset(seed=None if seed is None else int(seed))
         self.core.rngs = (self.np_random,)
         self.core.reset_one(0, options)
         self._ready = True
@@ -234,6 +242,14 @@ class TractorTrailerVectorEnv(VectorEnv):
     ):
         kwargs.pop("render_mode", None)
         self.config = _make_config(config, kwargs)
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, (bool, np.bool_)):
+            raise InputTypeError(f"num_envs={num_envs!r} must be an integer >= 1")
+        if max_episode_steps is not None and (
+            not isinstance(max_episode_steps, (int, np.integer)) or isinstance(max_episode_steps, bool)
+        ):
+            raise InputTypeError(f"max_episode_steps={max_episode_steps!r} must be None or an integer >= 1")
+        if max_episode_steps is not None and max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps={max_episode_steps!r} must be None or an integer >= 1")
         if int(num_envs) < 1:
             raise ValueError(f"num_envs={num_envs!r} must be >= 1")
         modes = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
@@ -271,9 +287,19 @@ class TractorTrailerVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+                _check_seed(seed)
+                seeds = [int(seed) + i for i in range(self.num_envs)]
+            elif isinstance(seed, (list, tuple, np.ndarray)):
+                seeds = list(seed)
+                for s in seeds:
+                    _check_seed(s)
+            else:
+                raise InputTypeError(
+                    f"seed={seed!r} must be None, an integer >= 0 or a list of {self.num_envs} of them"
+                )
             if len(seeds) != self.num_envs:
-                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
+                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs: seed={seed!r}")
             self.core.rngs = [np.random.default_rng(s) for s in seeds]
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seeds[0])
         if options:
@@ -478,6 +504,16 @@ class TractorTrailerVectorEnv(VectorEnv):
     def termination_name(code: int) -> str:
         """Name of a termination code (:class:`~trailer_env.envs.layout.Termination`)."""
         return V2_TERMINATION_NAMES[int(code)]
+
+
+def _check_seed(seed: Any) -> None:
+    """A reset seed: ``None`` or an integer >= 0 (Gymnasium's own check raises its ``Error``)."""
+    if seed is None:
+        return
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, (bool, np.bool_)):
+        raise InputTypeError(f"seed={seed!r} must be None or an integer >= 0")
+    if seed < 0:
+        raise ValueError(f"seed={seed!r} must be None or an integer >= 0")
 
 
 def _masked(infos: dict[str, Any], mask: np.ndarray, copy: bool = True) -> dict[str, Any]:

@@ -9,10 +9,12 @@ the interface of the v0/v1 :class:`~trailer_env.envs.core.BatchCore` that the en
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from trailer_env.envs.config import InputTypeError
 from trailer_env.envs.v2 import draw as v2draw
 from trailer_env.envs.v2 import kernel
 from trailer_env.envs.v2.layout import (
@@ -379,11 +381,11 @@ def _check_options(options: dict[str, Any] | None) -> dict[str, Any]:
     """The reset options as a dict, unknown names refused with the valid ones."""
     if options is None:
         return {}
-    if not isinstance(options, dict):
+    if not isinstance(options, Mapping):
         raise TypeError(f"reset options must be a dict, not {type(options).__name__}: {options!r}")
-    unknown = sorted(set(options) - set(OPTION_KEYS))
+    unknown = sorted(set(options) - set(OPTION_KEYS), key=str)
     if unknown:
-        raise ValueError(
+        raise InputTypeError(
             f"unknown reset option(s) {unknown}; valid options of the v2 ids: {list(OPTION_KEYS)}"
         )
     return dict(options)

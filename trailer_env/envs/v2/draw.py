@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.envs.config import InputTypeError, is_real
 from trailer_env.physics.airbrakes import ABS_STATES
 from trailer_env.physics.built import (
     FRICTION_CLASSES,
@@ -387,7 +388,9 @@ def _opt_float(fx: dict[str, Any], key: str, default: float, lo: float, hi: floa
         return float(default)
     v = fx[key]
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ValueError(f"option {key}={v!r} must be a number in [{lo:g}, {hi:g}] {unit}".rstrip())
+        raise InputTypeError(
+            f"option {key}={v!r} ({type(v).__name__}) must be a number in [{lo:g}, {hi:g}] {unit}".rstrip()
+        )
     x = float(v)
     if not (math.isfinite(x) and lo <= x <= hi):
         raise ValueError(f"option {key}={v!r} must be a finite number in [{lo:g}, {hi:g}] {unit}".rstrip())
@@ -408,12 +411,16 @@ def _event_option(v: Any, name: str, force_max: float) -> tuple[float, float, fl
     """``gust``/``retarder`` option: ``None`` or ``(start [s], duration [s], force [N])``."""
     if v is None:
         return (0.0, 0.0, 0.0)
-    if not isinstance(v, (tuple, list)) or len(v) != 3:
+    if not isinstance(v, (tuple, list)):
+        raise InputTypeError(f"option {name}={v!r} must be None or (start [s], duration [s], force [N])")
+    if len(v) != 3:
         raise ValueError(f"option {name}={v!r} must be None or (start [s], duration [s], force [N])")
-    try:
-        start, dur, force = (float(x) for x in v)
-    except (TypeError, ValueError):
-        raise ValueError(f"option {name}={v!r}: start, duration and force must be numbers") from None
+    bad = [x for x in v if not is_real(x)]
+    if bad:
+        raise InputTypeError(
+            f"option {name}={v!r}: {bad[0]!r} is not a number; start, duration and force must be numbers"
+        )
+    start, dur, force = (float(x) for x in v)
     if not (math.isfinite(start) and 0.0 <= start <= 600.0 and math.isfinite(dur) and 0.0 < dur <= 600.0):
         raise ValueError(f"option {name}={v!r}: start in [0, 600] s, duration in (0, 600] s")
     if not (math.isfinite(force) and abs(force) <= force_max):
@@ -428,12 +435,18 @@ def _hazard_option(v: Any, speed: float, a_cap: float) -> tuple[float, float, fl
     if v is None:
         return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if not isinstance(v, (tuple, list)) or not 3 <= len(v) <= 6:
-        raise ValueError(
+        raise (ValueError if isinstance(v, (tuple, list)) else InputTypeError)(
             f"option hazard={v!r} must be None or (kind, start, gap[, speed[, reaction[, margin]]])"
         )
     kind = {"stopped": 1.0, "slower": 2.0}.get(v[0])
     if kind is None:
         raise ValueError(f"option hazard kind {v[0]!r}; choose 'stopped' or 'slower'")
+    bad = [x for x in v[1:] if not is_real(x)]
+    if bad:
+        raise InputTypeError(
+            f"option hazard={v!r}: {bad[0]!r} is not a number; start, gap, speed, reaction and margin "
+            "must be numbers"
+        )
     rest = [float(x) for x in v[1:]] + [0.0, 1.25, 5.0][len(v) - 3 :]
     start, gap, lead, react, margin = rest
     if not (0.0 <= start <= 600.0 and 0.0 < gap <= 5000.0 and 0.0 <= lead < 40.0 and 0.0 <= react <= 5.0):
