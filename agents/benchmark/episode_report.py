@@ -80,7 +80,8 @@ def trajectory(env: Any, infos: list[dict[str, Any]]) -> dict[str, np.ndarray]:
 def episode_events(draw: dict[str, Any]) -> list[tuple[str, float, float]]:
     """``(label, start, end)`` [s] of the gust and the braking of an episode (``info["episode_draw"]``)."""
     events = []
-    if draw.get("gust") is not None:
+    gust = draw.get("gust")
+    if gust is not None and gust[0] == gust[0]:  # None or NaNs: no gust
         start, duration, force = draw["gust"][:3]
         events.append((f"gust {force / 1000:+.1f} kN", float(start), float(start + duration)))
     from trailer_env.envs.episode import brake_event
@@ -90,7 +91,7 @@ def episode_events(draw: dict[str, Any]) -> list[tuple[str, float, float]]:
         groups = [g for g, x in zip(("front", "drive", "trailer"), b["pressure"], strict=True) if x > 0]
         label = f"braking {'+'.join(groups) or 'none'} {max(b['pressure']):.2f}"
         events.append((label, float(b["start"]), float(b["start"] + b["duration"])))
-    elif b is not None:
+    elif b is not None and b[0] == b[0]:  # v0: None or NaNs, no braking
         start, duration, axle, demand = b[:4]
         events.append((f"braking {axle} {demand:.2f}", float(start), float(start + duration)))
     return events

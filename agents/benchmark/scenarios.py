@@ -78,7 +78,12 @@ class Scenario:
     nonlinear_only: bool = False
 
     def options(self, config: TrailerEnvConfig) -> dict[str, Any]:
-        return self.build(config)
+        """The reset options on ``config``'s model (the linear model has no friction: no ``mu``,
+        which its env refuses; the episode is the same without it)."""
+        opts = self.build(config)
+        if config.model == "linear":
+            opts.pop("mu", None)
+        return opts
 
 
 QUIET = {"gust": None, "brake": None, "ey0": 0.0, "epsi0": 0.0, "psi0": 0.0, "mu": 0.9}

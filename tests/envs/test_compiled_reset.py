@@ -10,6 +10,7 @@ env, with the rear loads' sway-speed rule, the bend flattening, and noise-free s
 from __future__ import annotations
 
 import json
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -89,14 +90,14 @@ def test_records_cover_every_branch():
         for i in range(core.n):
             for key in ("load_class", "mu_class", "critical_mode", "lock_axle", "brake_in_bend"):
                 seen.setdefault(key, set()).add(core.episode[i][key])
-            seen.setdefault("gust", set()).add(core.episode[i]["gust"] is None)
+            seen.setdefault("gust", set()).add(core.episode[i]["gust"][0] == math.inf)
             seen.setdefault("flattened", set()).add(core.episode[i]["bends_flattened"] > 0)
     env.close()
     assert seen["load_class"] == {"empty", "light", "normal", "rear"}
     assert seen["mu_class"] == {"dry", "wet", "snow", "ice"}
-    assert {"oscillatory", None} <= seen["critical_mode"]
-    assert seen["lock_axle"] == {None, "drive", "trailer"}
-    assert seen["brake_in_bend"] == {None, True, False}
+    assert {"oscillatory", "none"} <= seen["critical_mode"]
+    assert seen["lock_axle"] == {"none", "drive", "trailer"}
+    assert seen["brake_in_bend"] == {True, False}
     assert seen["gust"] == seen["flattened"] == {True, False}
 
 

@@ -495,7 +495,11 @@ def test_bad_reset_options_raise(env_id):
         env.reset(seed=0, options={"speed": 100.0})
     with pytest.raises(ValueError, match="road"):
         env.reset(seed=0, options={"road": [np.nan, 0.0, 0.0]})
-    env.reset(seed=0, options={k: v for k, v in {"speed": 12.0, "mu": 0.5}.items()})
+    linear = trailer_env.task(env_id).model == "linear"
+    env.reset(seed=0, options={"speed": 12.0} if linear else {"speed": 12.0, "mu": 0.5})
+    if linear:  # the linear model has no friction: the option cannot apply
+        with pytest.raises(ValueError, match="mu=0.5"):
+            env.reset(seed=0, options={"mu": 0.5})
 
 
 def test_config_fields_documented():
@@ -569,7 +573,7 @@ def test_info_contents(env_id):
     assert te and info["termination"] != "none" and info["reward_terminal"] < 0
     if info["termination"] != "jackknife":
         assert info["jackknife_class"] in ("none", "spin_out")
-    assert (MODEL[env_id] == "linear") == (info["episode_draw"]["mu"] is None)
+    assert (MODEL[env_id] == "linear") == (info["episode_draw"]["mu"] == math.inf)
 
 
 # ------------------------------------------------------------------------------ health
@@ -592,7 +596,7 @@ def _random_episodes(env_id, n_episodes, num_envs, seed=0):
             v = np.asarray(v)
             if v.dtype.kind == "f":
                 if k == "mu" and MODEL[env_id] == "linear":
-                    assert np.all(np.isnan(v)), k
+                    assert np.all(np.isinf(v)), k  # linear tyres: no friction limit
                 else:
                     assert np.all(np.isfinite(v)), k
 

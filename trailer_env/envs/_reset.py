@@ -38,6 +38,7 @@ against the Python reset.
 
 from __future__ import annotations
 
+import math
 import warnings
 from enum import IntEnum
 from typing import Any
@@ -191,6 +192,9 @@ class Rec(IntEnum):
 N_REC = int(Rec.W) + v1draw._N_AFTER_ROAD
 MODES = (None, "oscillatory", "divergent")  #: codes of ``Rec.MODE``
 _LOCKS = (None, "drive", "trailer")
+#: the names of ``MODES`` and ``_LOCKS`` in the episode record ("none" for ``None``)
+_MODE_NAMES = tuple(v1draw.NONE if m is None else m for m in MODES)
+_LOCK_NAMES = tuple(v1draw.NONE if m is None else m for m in _LOCKS)
 REAR = v1draw.LOAD_CLASSES.index("rear")
 #: the vector env's per-episode arrays (``BatchCore.episode_arrays``) and their record columns
 EPISODE_ARRAYS = {
@@ -578,14 +582,15 @@ def record(core: Any, i: int) -> dict[str, Any]:
     :meth:`~trailer_env.envs.episode.EpisodeDraw.info` with the reset's ``speed``, ``mu`` and
     ``gust``, the same keys in the same order, Python numbers."""
     r = core._rec[i].tolist()
-    gust = (r[Rec.GUST_START], r[Rec.GUST_DUR], r[Rec.GUST_FORCE]) if r[Rec.GUST_ON] else None
-    crit = None if r[Rec.CRIT] != r[Rec.CRIT] else r[Rec.CRIT]
+    gust_on = bool(r[Rec.GUST_ON])
+    gust = (r[Rec.GUST_START], r[Rec.GUST_DUR], r[Rec.GUST_FORCE]) if gust_on else v1draw.NO_EVENT
+    crit = math.inf if r[Rec.CRIT] != r[Rec.CRIT] else r[Rec.CRIT]  # inf: none
     if r[Rec.BRAKE_ON]:
         brake = {
             "brake_start": r[Rec.BRAKE_START],
             "brake_duration": r[Rec.BRAKE_DUR],
             "brake_pressure": (r[Rec.P_FRONT], r[Rec.P_DRIVE], r[Rec.P_TRAILER]),
-            "lock_axle": _LOCKS[int(r[Rec.LOCK])],
+            "lock_axle": _LOCK_NAMES[int(r[Rec.LOCK])],
             "brake_in_bend": bool(r[Rec.IN_BEND]),
         }
     else:
@@ -604,12 +609,12 @@ def record(core: Any, i: int) -> dict[str, Any]:
         "mu": r[Rec.MU],
         "speed": speed,
         "gust": gust,
-        "gust_per_trailer_mass": None if gust is None else gust[2] / m2,
+        "gust_per_trailer_mass": gust[2] / m2 if gust_on else 0.0,
         **brake,
         "articulation_bias": r[Rec.BIAS],
         "critical_speed": crit,
-        "critical_mode": MODES[int(r[Rec.MODE])],
-        "above_critical_speed": crit is not None and speed > crit,
+        "critical_mode": _MODE_NAMES[int(r[Rec.MODE])],
+        "above_critical_speed": speed > crit,  # False without one (inf)
         "sharpest_bend": r[Rec.SHARPEST],
         "steady_offtracking": r[Rec.OFFTRACK],
         "bends_flattened": int(r[Rec.FLATTENED]),
@@ -618,7 +623,7 @@ def record(core: Any, i: int) -> dict[str, Any]:
 
 def columns(core: Any, idx: np.ndarray) -> dict[str, Any]:
     """The records of sub-envs ``idx`` key by key (the values :func:`record` gives): an array
-    (NaN where the record has ``None``) for number keys, a list for the others."""
+    for number keys, a list for the others."""
     r = core._rec[idx]
 
     def col(c: int) -> list[Any]:
@@ -644,16 +649,16 @@ def columns(core: Any, idx: np.ndarray) -> dict[str, Any]:
         "mu_class": [mu_classes[int(x)] for x in col(Rec.MU_K)],
         "mu": r[:, Rec.MU],
         "speed": speed,
-        "gust": [(s, d, f) if on else None for on, s, d, f in gusts],
-        "gust_per_trailer_mass": np.where(gust_on, r[:, Rec.GUST_FORCE] / r[:, Rec.M2], np.nan),
-        "brake_start": np.where(brake_on, r[:, Rec.BRAKE_START], np.nan),
-        "brake_duration": np.where(brake_on, r[:, Rec.BRAKE_DUR], np.nan),
-        "brake_pressure": [(f, d, t) if on else None for on, f, d, t, _, _ in brakes],
-        "lock_axle": [_LOCKS[int(k)] if on else None for on, _, _, _, k, _ in brakes],
-        "brake_in_bend": [bool(b) if on else None for on, _, _, _, _, b in brakes],
+        "gust": [(s, d, f) if on else v1draw.NO_EVENT for on, s, d, f in gusts],
+        "gust_per_trailer_mass": np.where(gust_on, r[:, Rec.GUST_FORCE] / r[:, Rec.M2], 0.0),
+        "brake_start": np.where(brake_on, r[:, Rec.BRAKE_START], np.inf),
+        "brake_duration": np.where(brake_on, r[:, Rec.BRAKE_DUR], 0.0),
+        "brake_pressure": [(f, d, t) if on else (0.0, 0.0, 0.0) for on, f, d, t, _, _ in brakes],
+        "lock_axle": [_LOCK_NAMES[int(k)] if on else v1draw.NONE for on, _, _, _, k, _ in brakes],
+        "brake_in_bend": [bool(b) and on for on, _, _, _, _, b in brakes],
         "articulation_bias": r[:, Rec.BIAS],
-        "critical_speed": crit,
-        "critical_mode": [MODES[int(x)] for x in col(Rec.MODE)],
+        "critical_speed": np.where(np.isnan(crit), np.inf, crit),
+        "critical_mode": [_MODE_NAMES[int(x)] for x in col(Rec.MODE)],
         "above_critical_speed": (speed > crit).tolist(),  # False where there is none (NaN)
         "sharpest_bend": r[:, Rec.SHARPEST],
         "steady_offtracking": r[:, Rec.OFFTRACK],

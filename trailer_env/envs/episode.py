@@ -32,6 +32,7 @@ channel can undo, sway loads that braking can slow below their critical speed).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,6 +53,18 @@ MU_CLASS_NAMES = ("dry", "wet", "snow", "ice")
 AXLE_GROUPS = ("front", "drive", "trailer")
 MIN_PAYLOAD_LENGTH = 0.5  #: [m] shortest payload slab (a concentrated load)
 BRAKE_KEYS = ("brake_start", "brake_duration", "brake_pressure", "lock_axle", "brake_in_bend")
+NONE = "none"  #: the value of a name key (``lock_axle``, ``critical_mode``) where there is none
+#: ``gust`` without one: it never starts, lasts 0 s, pushes 0 N.  "None" is a value that
+#: compares equal to itself (never NaN: Gymnasium's checker compares infos with ``==``)
+NO_EVENT = (math.inf, 0.0, 0.0)
+#: the braking keys of an episode without braking (every episode's keys have one type)
+NO_BRAKE: dict[str, Any] = {
+    "brake_start": math.inf,
+    "brake_duration": 0.0,
+    "brake_pressure": (0.0, 0.0, 0.0),
+    "lock_axle": NONE,
+    "brake_in_bend": False,
+}
 BEND_FLATTEN = 0.8  #: bends that fail the offtracking check are scaled by this until they pass
 #: at most this many flattenings (0.8**200 = 4e-20: the road is straight to every bit that matters);
 #: then the road is made straight.  A valid configuration needs a few (tests/envs/test_env.py)
@@ -102,8 +115,10 @@ class EpisodeDraw:
     reference_articulation: float | None = None
 
     def info(self) -> dict[str, Any]:
-        """The draw as plain numbers (``info["episode_draw"]``)."""
+        """The draw as plain numbers (``info["episode_draw"]``): every key with one type in
+        every episode (inf, 0, ``"none"`` or ``False`` where there is no such quantity)."""
         b = self.brake
+        crit = math.inf if self.critical_speed is None else self.critical_speed
         return {
             "load_class": self.load_class,
             "payload_mass": self.payload.mass,
@@ -116,13 +131,13 @@ class EpisodeDraw:
             "mu_class": self.mu_class,
             "mu": self.mu,
             "speed": self.speed,
-            "gust": self.gust,
-            "gust_per_trailer_mass": None if self.gust is None else self.gust[2] / self.vehicle.m2,
+            "gust": NO_EVENT if self.gust is None else self.gust,
+            "gust_per_trailer_mass": 0.0 if self.gust is None else self.gust[2] / self.vehicle.m2,
             **brake_info(b),
             "articulation_bias": self.articulation_bias,
-            "critical_speed": self.critical_speed,
-            "critical_mode": self.critical_mode,
-            "above_critical_speed": self.critical_speed is not None and self.speed > self.critical_speed,
+            "critical_speed": crit,
+            "critical_mode": NONE if self.critical_mode is None else self.critical_mode,
+            "above_critical_speed": self.speed > crit,  # False without one (inf)
             "sharpest_bend": self.sharpest_bend,
             "steady_offtracking": self.steady_offtracking,
             "bends_flattened": self.bends_flattened,
@@ -130,28 +145,33 @@ class EpisodeDraw:
 
 
 def brake_info(b: BrakeEvent | None) -> dict[str, Any]:
-    """The driver's braking as flat info keys (``None`` values when there is none), so that
-    every episode's draw has the same keys and types (Gymnasium's vector infos need that)."""
+    """The driver's braking as flat info keys (:data:`NO_BRAKE` when there is none), so that
+    every episode's draw has the same keys and types (batching clients and Gymnasium's vector
+    infos need that)."""
     if b is None:
-        return {k: None for k in BRAKE_KEYS}
+        return dict(NO_BRAKE)
     return {
         "brake_start": b.start,
         "brake_duration": b.duration,
         "brake_pressure": b.pressure,
-        "lock_axle": b.lock_axle,
+        "lock_axle": NONE if b.lock_axle is None else b.lock_axle,
         "brake_in_bend": b.in_bend,
     }
 
 
 def brake_event(draw: dict[str, Any]) -> dict[str, Any] | None:
-    """The braking of a draw record (``info["episode_draw"]``) as one dict, or ``None``."""
-    if draw.get("brake_start") is None:
+    """The braking of a draw record (``info["episode_draw"]``) as one dict, or ``None``
+    (``lock_axle`` ``None`` without a lock; records of either convention: ``None``, or inf and
+    ``"none"``, for what there is not)."""
+    start = draw.get("brake_start")
+    if start is None or start != start or start == math.inf:
         return None
+    lock = draw.get("lock_axle")
     return {
-        "start": draw["brake_start"],
+        "start": start,
         "duration": draw["brake_duration"],
         "pressure": draw["brake_pressure"],
-        "lock_axle": draw.get("lock_axle"),
+        "lock_axle": None if lock == NONE else lock,
         "in_bend": draw.get("brake_in_bend"),
     }
 

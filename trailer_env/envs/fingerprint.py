@@ -23,6 +23,7 @@ import dataclasses
 import functools
 import hashlib
 import json
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +38,34 @@ SEED = 31_415_926  #: row ``i`` is seeded with ``SEED + i``, the actions with ``
 _DRAW_ARRAYS = ("K", "P", "Ad", "Bd", "Arow", "Brow", "gust", "brake", "drv", "bias", "psi_q", "speed0")
 #: per-env arrays the step writes, hashed after every step
 _STEP_ARRAYS = ("lin", "nl", "obs", "res", "prev_a", "prev_art", "t", "ay", "ax", "brk", "hist", "hist_len")
+
+
+def _as_hashed(record: dict[str, Any]) -> dict[str, Any]:
+    """An episode record with its values for what there is not as ``None``, the form the digest
+    has always hashed: the record's convention for them (inf, 0, ``"none"``) is not behaviour,
+    so the stored results keyed on the digest stay current through it."""
+    out = dict(record)
+    inf = float("inf")
+    gust = out.get("gust")
+    if isinstance(gust, tuple) and gust[0] == inf:
+        out["gust"] = None
+        if "gust_per_trailer_mass" in out:
+            out["gust_per_trailer_mass"] = None
+    if out.get("brake_start") == inf:
+        out.update(
+            dict.fromkeys(("brake_start", "brake_duration", "brake_pressure", "lock_axle", "brake_in_bend"))
+        )
+    brake = out.get("brake")
+    if isinstance(brake, tuple) and brake[0] == inf:
+        out["brake"] = None
+    for key in ("lock_axle", "critical_mode"):
+        if out.get(key) == "none":
+            out[key] = None
+    if out.get("critical_speed") == inf:
+        out["critical_speed"] = None
+    if out.get("mu") == inf:
+        out["mu"] = None
+    return out
 
 
 def dynamics_digest(cfg: TrailerEnvConfig, max_steps: int = 300) -> str:
@@ -56,7 +85,7 @@ def battery_digest(cfg: TrailerEnvConfig, max_steps: int = 300, rows: int = ROWS
 
     def reset(i: int) -> None:
         core.reset_one(i)
-        h.update(json.dumps(core.episode[i], sort_keys=True, default=repr).encode())
+        h.update(json.dumps(_as_hashed(core.episode[i]), sort_keys=True, default=repr).encode())
         for name in _DRAW_ARRAYS:
             h.update(np.ascontiguousarray(getattr(arrays, name)[i]).tobytes())
         h.update(core.last_obs[i].tobytes())
