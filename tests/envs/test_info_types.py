@@ -1,5 +1,5 @@
 """Every info key has one type and shape per id, in every episode (Tianshou and other batching
-clients stack the infos of many episodes): NaN, ``"none"`` or ``False`` where a quantity does
+clients stack the infos of many episodes): inf, 0, ``"none"`` or ``False`` where a quantity does
 not apply, never ``None`` in one episode and a number or a tuple in another."""
 
 from __future__ import annotations

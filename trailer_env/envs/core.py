@@ -505,10 +505,9 @@ class BatchCore:
         return opts
 
     def _horizon(self) -> float:
-        """[s] the episode's length (its time limit): events must start before it."""
-        from trailer_env.tasks import MAX_EPISODE_STEPS
-
-        return (self.max_steps or MAX_EPISODE_STEPS) * self.cfg.dt
+        """[s] the episode's length (its time limit, the registered 300 steps by default):
+        events must start before it."""
+        return (self.max_steps or 300) * self.cfg.dt
 
     def _override(self, d: EpisodeDraw, opts: dict[str, Any]) -> EpisodeDraw:
         """``d`` with the scripted reset options applied (and checked as the v1 ones are)."""
