@@ -103,6 +103,7 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="comma-separated scenario names, 'all' (default: all that apply) or 'none'",
     )
     p.add_argument("--out", required=True, type=Path, help="output directory")
+    _add_vecnormalize(p)
     p.add_argument(
         "--split",
         choices=("test", "validation"),
@@ -143,6 +144,38 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def _vecnormalize(text: str) -> str:
+    """``--vecnormalize``: ``none`` or an existing statistics file."""
+    if text.strip().lower() == "none":
+        return "none"
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(
+            f"{text!r} does not exist (give the model's VecNormalize statistics file, or none)"
+        )
+    return text
+
+
+def _add_vecnormalize(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--vecnormalize",
+        type=_vecnormalize,
+        default=None,
+        metavar="PATH|none",
+        help="VecNormalize statistics of the model path(s), or none for a model trained on raw "
+        "observations (default: found beside the model: <stem>.vecnormalize.pkl, vecnormalize.pkl, "
+        "vec_normalize.pkl, the RL Zoo's <stem>/vecnormalize.pkl; a model without them is refused)",
+    )
+
+
+def _gif_path(text: str) -> Path:
+    """``--gif``: a path ending in .gif (the file is written as a GIF whatever its name)."""
+    if Path(text).suffix.lower() != ".gif":
+        raise argparse.ArgumentTypeError(
+            f"--gif {text!r} must end in .gif (it is written as an animated GIF)"
+        )
+    return Path(text)
+
+
 def default_episodes(env_id: str) -> int:
     """Random test episodes of ``bench`` without ``--episodes``: its task version's
     (:data:`agents.benchmark.suites.SUITES`: 100 on the v0 ids, 1000 on the v1 ids)."""
@@ -169,12 +202,26 @@ def run_bench(args: argparse.Namespace) -> int:
     from agents.loading import load_controller
 
     scen = args.scenarios
+    if task_version(args.env) == 2 and scen not in (None, ["none"]):
+        raise ValueError(
+            f"the v2 ids have no scripted scenarios (--scenarios {','.join(scen)}); their draws are the suite"
+        )
     if scen is not None and scen == ["all"]:
         scen = scenario_names(args.env)
     elif scen is not None and scen == ["none"]:
         scen = []
     names = list(dict.fromkeys(args.controllers))
     controllers: dict[str, Any] = {}
+    paths = [n for n in names if "=" in n or n.lower() not in CONTROLLERS]
+    if args.vecnormalize is not None and not paths:
+        raise ValueError(
+            f"--vecnormalize {args.vecnormalize!r} applies to model paths; --controllers has none"
+        )
+    if args.vecnormalize not in (None, "none") and len(paths) > 1:
+        raise ValueError(
+            f"--vecnormalize {args.vecnormalize!r} is one model's statistics; --controllers has "
+            f"{len(paths)} model paths (put each model's statistics beside it)"
+        )
     for name in names:
         label, _, path = name.partition("=")  # LABEL=PATH names a run directory or model
         if "=" in name and not (label and path):
@@ -189,7 +236,8 @@ def run_bench(args: argparse.Namespace) -> int:
                 label = Path(name).resolve().parent.name
         if label.lower() in (c.lower() for c in controllers):
             raise ValueError(f"--controllers names {label!r} twice (labels are case-insensitive): {names}")
-        controllers[label] = load_controller(name, args.env)
+        vn = args.vecnormalize if name in paths or path else None
+        controllers[label] = load_controller(name, args.env, vecnormalize=vn)
     episodes = default_episodes(args.env) if args.episodes is None else args.episodes
     if task_version(args.env) == 2:
         return _run_bench_v2(args, controllers, episodes, scen)
@@ -211,11 +259,19 @@ def run_bench(args: argparse.Namespace) -> int:
         sys.stdout.write(json_text(result))
     else:
         print((args.out / "aggregate.md").read_text(encoding="utf-8"))
-        print(
-            f"wrote {args.out / 'aggregate.json'}, aggregate.md, episodes.csv, suite.json"
-            + ("" if args.no_plots else ", bars.png, returns_box.png")
-        )
+        print(_wrote(args.out, ["aggregate.json", "aggregate.md", "episodes.csv", "suite.json"]))
     return 0
+
+
+def _wrote(out: Path, first: list[str]) -> str:
+    """``wrote DIR/FIRST, ...``: the files of ``first``, then every other file the run left in
+    ``out`` (the runner removes what it did not write this time: the jackknife suite, plots)."""
+    from agents.benchmark import bench_v1
+    from agents.benchmark.report import PLOT_FILES
+
+    others = ["jackknife_suite.json", "jackknife_suite.md", *PLOT_FILES, *bench_v1.V1_PLOT_FILES]
+    names = [*first, *(n for n in dict.fromkeys(others) if n not in first and (out / n).is_file())]
+    return f"wrote {out / names[0]}, " + ", ".join(names[1:])
 
 
 def _run_bench_v2(args: argparse.Namespace, controllers: dict[str, Any], episodes: int, scen: Any) -> int:
@@ -260,8 +316,9 @@ def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--seed",
         type=_seed,
-        default=TEST_SEED_BASE,
-        help=f"reset seed (default {TEST_SEED_BASE}, the first test seed)",
+        default=None,
+        help=f"reset seed (default: the scenario's seed with --scenario, as bench runs it; else "
+        f"{TEST_SEED_BASE}, the first test seed)",
     )
     p.add_argument("--scenario", default=None, help="a benchmark scenario name (uses its options)")
     p.add_argument("--out", required=True, type=Path)
@@ -272,8 +329,11 @@ def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
         help='reset options as a JSON object, e.g. \'{"speed": 22, "brake": [5, 4, "drive", 1.0]}\' '
         "(over a scenario's options)",
     )
-    p.add_argument("--gif", type=Path, default=None, help="also write an animated GIF of the episode")
-    p.add_argument("--gif-every", type=int, default=2, help="a GIF frame every K steps (default 2)")
+    _add_vecnormalize(p)
+    p.add_argument("--gif", type=_gif_path, default=None, help="also write an animated GIF (PATH.gif)")
+    p.add_argument(
+        "--gif-every", type=int, default=None, help="a GIF frame every K steps (default 2; with --gif)"
+    )
     p.set_defaults(handler=run_evaluate)
     return p
 
@@ -290,14 +350,18 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     sc = None if args.scenario is None else check_scenario(args.scenario, args.env)
     user_options = None if args.options is None else parse_options(args.options)
-    if args.gif is not None and args.gif_every < 1:
-        raise ValueError(f"--gif-every {args.gif_every} must be a positive integer")
-    ctrl = load_controller(args.controller, args.env)
+    if args.gif_every is not None and args.gif is None:
+        raise ValueError(f"--gif-every {args.gif_every} needs --gif PATH.gif (no GIF is written without it)")
+    gif_every = 2 if args.gif_every is None else args.gif_every
+    if gif_every < 1:
+        raise ValueError(f"--gif-every {gif_every} must be a positive integer")
+    ctrl = load_controller(args.controller, args.env, vecnormalize=args.vecnormalize)
     env = gym.make(args.env, render_mode=None if args.gif is None else "rgb_array")
     if args.gif is not None:
-        env = FrameRecorder(env, args.gif_every)
+        env = FrameRecorder(env, gif_every)
     u = unwrapped(env)
-    options, seed = None, args.seed
+    options = None
+    seed = args.seed if args.seed is not None else sc.seed if sc is not None else TEST_SEED_BASE
     if sc is not None:
         options = sc.options(u.config)
     if user_options is not None:
@@ -324,7 +388,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         )
         print(f"wrote {out / 'episode.csv'}, metrics.json, timeseries.png, trajectory.png")
     if isinstance(env, FrameRecorder):
-        write_gif(args.gif, env.frames, args.gif_every * u.config.dt)
+        write_gif(args.gif, env.frames, gif_every * u.config.dt)
         if not args.json:
             print(f"wrote {args.gif} ({len(env.frames)} frames)")
     env.close()

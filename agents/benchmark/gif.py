@@ -126,9 +126,13 @@ def parse_options(text: str) -> dict[str, Any]:
     try:
         value = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ValueError(f"--options is not valid JSON: {exc.msg} (at character {exc.pos})") from None
+        raise ValueError(
+            f"--options {text!r} is not valid JSON: {exc.msg} (at character {exc.pos})"
+        ) from None
     if not isinstance(value, dict):
-        raise ValueError(f"--options must be a JSON object of reset options, got {type(value).__name__}")
+        raise ValueError(
+            f"--options {text!r} must be a JSON object of reset options, got {type(value).__name__}"
+        )
     unknown = sorted(set(value) - set(OPTION_KEYS))
     if unknown:
         raise ValueError(f"--options: unknown reset option(s) {unknown}; valid: {', '.join(OPTION_KEYS)}")

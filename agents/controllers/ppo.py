@@ -1,8 +1,10 @@
-"""Trained PPO policies as controllers: the shipped baselines and the models of ``train.py`` runs.
+"""Trained policies as controllers: the shipped PPO baselines, ``train.py`` runs, any SB3 model zip.
 
 :class:`NormalizedPolicy` is an SB3 model with its frozen ``VecNormalize`` statistics behind
-one ``predict``; :func:`load_ppo` loads a model ``.zip`` (with its statistics and, from the
-run's training arguments, the residual composition of :mod:`agents.controllers.residual`);
+one ``predict``; :func:`load_sb3` loads a model zip by the class of the algorithm that saved it
+(PPO, SAC, TD3, ...: :func:`sb3_algorithm` reads it from the zip); :func:`load_ppo` loads a
+model ``.zip`` (with its statistics and, from the run's training arguments, the residual
+composition of :mod:`agents.controllers.residual`);
 :func:`load_shipped` loads a baseline of :data:`SHIPPED_MODEL_DIR` (``agents/models/``) by
 name for an id's task version (:data:`SHIPPED_MODELS`).  The shipped zips pickle no module of
 this package (only SB3's, gymnasium's, numpy's and torch's), so they load whatever the
@@ -31,6 +33,9 @@ __all__ = [
     "SHIPPED_MODEL_DIR",
     "SHIPPED_MODELS",
     "shipped_model_stem",
+    "SB3_POLICY_MODULES",
+    "sb3_algorithm",
+    "load_sb3",
     "load_ppo",
     "load_shipped",
     "shipped",
@@ -65,40 +70,132 @@ class NormalizedPolicy:
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
-def _env_config(env_id: str) -> TrailerEnvConfig:
-    env = gym.make(env_id)
+def _env_config(env_id: str, env_kwargs: dict[str, Any] | None = None) -> TrailerEnvConfig:
+    env = gym.make(env_id, **(env_kwargs or {}))
     try:
         return cast("TractorTrailerEnv", env.unwrapped).config
     finally:
         env.close()
 
 
-def load_ppo(
-    model_path: Path, vecnorm_path: Path | None, env_id: str, args_path: Path | None = None
-) -> NormalizedPolicy | ResidualPolicy:
-    """The policy of a PPO model ``.zip`` for ``env_id``: with the ``VecNormalize`` statistics
-    at ``vecnorm_path`` (if it exists), and composed with its base controller
-    (:func:`agents.controllers.registry.make_base`) when the run's training arguments
-    (:func:`residual_meta`) name one.  Unusable files raise
-    ``ValueError`` naming the file."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+#: the algorithms :func:`load_sb3` loads, by the module of the policy class a zip names
+#: (``data["policy_class"]["__module__"]``); PPO, A2C and TRPO share SB3's ActorCriticPolicy,
+#: TD3 and DDPG the TD3 policy (TD3's class loads both)
+SB3_POLICY_MODULES: dict[str, tuple[str, str]] = {
+    "stable_baselines3.common.policies": ("stable_baselines3", "PPO"),  # or A2C, TRPO: see load_sb3
+    "stable_baselines3.sac.policies": ("stable_baselines3", "SAC"),
+    "stable_baselines3.td3.policies": ("stable_baselines3", "TD3"),
+    "sb3_contrib.tqc.policies": ("sb3_contrib", "TQC"),
+    "sb3_contrib.crossq.policies": ("sb3_contrib", "CrossQ"),
+    "sb3_contrib.common.recurrent.policies": ("sb3_contrib", "RecurrentPPO"),
+    "sb3_contrib.ars.policies": ("sb3_contrib", "ARS"),
+}
+#: what the messages call supported
+SUPPORTED_ALGORITHMS = (
+    "PPO, A2C, SAC, TD3, DDPG (stable-baselines3), TRPO, TQC, CrossQ, RecurrentPPO, ARS (sb3-contrib)"
+)
+
+
+def sb3_algorithm(model_path: Path) -> tuple[str, str]:
+    """``(package, class name)`` of the algorithm that saved the SB3 model zip ``model_path``,
+    read from the zip's ``data`` (the policy class's module; for SB3's shared actor-critic
+    policy, the algorithm's own hyperparameters).  ``ValueError`` naming the file for a file
+    that is not an SB3 model zip or one of an algorithm :data:`SB3_POLICY_MODULES` lacks."""
+    import zipfile
 
     try:
-        model = PPO.load(str(model_path), device="cpu")
+        size = model_path.stat().st_size
+        if size == 0:
+            raise ValueError(f"model {model_path} is empty (0 bytes), not a model zip")
+        with zipfile.ZipFile(model_path) as z:
+            names = z.namelist()
+            if "data" not in names:
+                raise ValueError(
+                    f"model {model_path} is not a stable-baselines3 model, or a truncated one: the zip has "
+                    "no 'data' entry "
+                    f"(it holds {', '.join(names[:5]) or 'nothing'}); save one with model.save(path)"
+                )
+            data = json.loads(z.read("data"))
+    except zipfile.BadZipFile as exc:
+        raise ValueError(
+            f"model {model_path} is not a zip file, or a truncated or corrupt one ({exc}); "
+            "a stable-baselines3 model is the .zip of model.save(path)"
+        ) from None
+    except (OSError, EOFError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(
+            f"model {model_path} is unreadable or corrupt: {type(exc).__name__}: {exc}"
+        ) from None
+    policy = data.get("policy_class") if isinstance(data, dict) else None
+    module = policy.get("__module__") if isinstance(policy, dict) else None
+    if not isinstance(module, str):
+        raise ValueError(
+            f"model {model_path} is not a stable-baselines3 model: its data names no policy class"
+        )
+    if module.startswith(("stable_baselines3.dqn", "sb3_contrib.qrdqn", "sb3_contrib.common.maskable")):
+        raise ValueError(
+            f"model {model_path} is of a discrete-action algorithm ({module}); the trailer-env ids "
+            f"have continuous actions. Supported: {SUPPORTED_ALGORITHMS}"
+        )
+    if module not in SB3_POLICY_MODULES:
+        raise ValueError(
+            f"model {model_path} has a policy of {module}, of no algorithm this loader knows; "
+            f"supported: {SUPPORTED_ALGORITHMS}"
+        )
+    package, name = SB3_POLICY_MODULES[module]
+    if name == "PPO":  # PPO, A2C and TRPO save the same policy: their own settings tell them apart
+        name = "TRPO" if "cg_max_steps" in data else "PPO" if "clip_range" in data else "A2C"
+        package = "sb3_contrib" if name == "TRPO" else package
+    return package, name
+
+
+def load_sb3(model_path: Path) -> Any:
+    """The SB3 model of a zip, loaded (on the CPU) by the class of the algorithm that saved it
+    (:func:`sb3_algorithm`); ``ValueError`` naming the file when it cannot be."""
+    import importlib
+
+    package, name = sb3_algorithm(model_path)
+    try:
+        cls = getattr(importlib.import_module(package), name)
+    except ImportError:
+        raise ValueError(
+            f"model {model_path} is a {name} model of {package}, which is not installed: "
+            f"pip install {package.replace('_', '-')}"
+        ) from None
+    try:
+        return cls.load(str(model_path), device="cpu")
     except Exception as exc:  # zipfile, pickle, torch errors: all mean "not a usable model"
-        raise ValueError(f"cannot load PPO model {model_path}: {type(exc).__name__}: {exc}") from None
-    env = gym.make(env_id)
+        raise ValueError(f"cannot load {name} model {model_path}: {type(exc).__name__}: {exc}") from None
+
+
+def load_ppo(
+    model_path: Path,
+    vecnorm_path: Path | None,
+    env_id: str,
+    args_path: Path | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+) -> NormalizedPolicy | ResidualPolicy:
+    """The policy of an SB3 model ``.zip`` (PPO or any algorithm of :func:`load_sb3`) for
+    ``env_id``: with the ``VecNormalize`` statistics at ``vecnorm_path`` (``None``: the model
+    takes raw observations), and composed with its base controller
+    (:func:`agents.controllers.registry.make_base`) when the run's training arguments
+    (:func:`residual_meta`) name one.  ``env_kwargs``: the settings of the env it will drive.
+    Unusable files raise ``ValueError`` naming the file."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    model = load_sb3(Path(model_path))
+    if vecnorm_path is not None and not Path(vecnorm_path).is_file():
+        raise ValueError(f"VecNormalize statistics {vecnorm_path} of model {model_path} do not exist")
+    env = gym.make(env_id, **(env_kwargs or {}))
     shape = env.observation_space.shape
     if model.observation_space.shape != shape or model.action_space.shape != env.action_space.shape:
         env.close()
         raise ValueError(
-            f"PPO model {model_path} is incompatible with {env_id}: observation "
+            f"model {model_path} is incompatible with {env_id}: observation "
             f"{model.observation_space.shape} / action {model.action_space.shape}, "
             f"env has {shape} / {env.action_space.shape}"
         )
     vn = None
-    if vecnorm_path is not None and vecnorm_path.exists():
+    if vecnorm_path is not None:
         try:
             vn = VecNormalize.load(str(vecnorm_path), DummyVecEnv([lambda: env]))
         except Exception as exc:
@@ -113,7 +210,9 @@ def load_ppo(
     if meta is not None:
         base_name, scale, brake_scale = meta
         if base_name != "none":
-            policy = ResidualPolicy(policy, make_base(base_name, _env_config(env_id)), scale, brake_scale)
+            policy = ResidualPolicy(
+                policy, make_base(base_name, _env_config(env_id, env_kwargs)), scale, brake_scale
+            )
     return policy
 
 
