@@ -27,6 +27,7 @@ __all__ = [
     "ControllerSpec",
     "CONTROLLERS",
     "controller_spec",
+    "not_applicable",
     "make_controller",
     "make_base",
     "residual_bases",
@@ -59,6 +60,8 @@ class ControllerSpec:
     #: the task versions whose training evaluation (``eval.json``) runs it beside PPO
     #: (``None``: every version)
     evaluated_on: tuple[int, ...] | None = ()
+    #: it needs the brake channels (without them it would be another controller, e.g. the LQR)
+    needs_brakes: bool = False
 
     def factory(self) -> Factory:
         """The factory, imported from :attr:`entry_point`."""
@@ -82,7 +85,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
                           "gain-scheduled LQR", residual_base=True, evaluated_on=None),
     "esc": ControllerSpec("agents.controllers.esc_v2:stability_system",
                           "LQR + stability braking (v2: yaw, roll, sway control on the ABS)",
-                          residual_base=True, evaluated_on=(1, 2)),
+                          residual_base=True, evaluated_on=(1, 2), needs_brakes=True),
     "abs_only": ControllerSpec("agents.controllers.probes:ABSOnly.for_env",
                                "probe: the LQR's steering, the truck's own ABS, no other channel",
                                plants=YAWROLL, evaluated_on=(2,)),
@@ -112,25 +115,53 @@ def controller_spec(name: str) -> ControllerSpec:
         raise KeyError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}") from None
 
 
-def make_controller(
-    name: str, env_config: TrailerEnvConfig | None = None, env_id: str | None = None
-) -> Policy:
-    """The controller called ``name`` for an env configuration (default: the defaults'), at its
-    default settings; ``env_id`` is needed by the shipped models only.  ``ValueError`` where
-    it does not apply (the oracles on a linear model)."""
+def _where(cfg: TrailerEnvConfig, env_id: str | None) -> str:
+    """The env in a message: its id (and its actuation when not the id's), or its settings."""
+    if env_id is None:
+        return f"an env with actuation={cfg.actuation!r}"
+    registered = task(env_id).kwargs.get("actuation", TrailerEnvConfig().actuation)
+    return env_id if cfg.actuation == registered else f"{env_id} with actuation={cfg.actuation!r}"
+
+
+def not_applicable(name: str, env_config: TrailerEnvConfig, env_id: str | None = None) -> str | None:
+    """Why the controller ``name`` does not apply to the env (``None``: it does)."""
     spec = controller_spec(name)
-    cfg = env_config if env_config is not None else TrailerEnvConfig()
+    cfg = env_config
     if cfg.model not in spec.models:
         allowed = [i for i in ids() if task(i).model in spec.models]
         where = env_id if env_id is not None else f"a {cfg.model} model"
-        raise ValueError(
+        return (
             f"controller {name.lower()!r} is for the {' and '.join(spec.models)} ids "
             f"({', '.join(allowed)}), not {where}"
         )
     if cfg.plant not in spec.plants:
         allowed = [i for i in ids() if task(i).settings.get("plant", "planar") in spec.plants]
         where = env_id if env_id is not None else f"the {cfg.plant} plant"
-        raise ValueError(f"controller {name.lower()!r} is for the ids {', '.join(allowed)}, not {where}")
+        return f"controller {name.lower()!r} is for the ids {', '.join(allowed)}, not {where}"
+    if spec.needs_brakes:
+        from trailer_env.envs.contracts import action_index
+
+        if set(action_index(cfg)) == {"steer"}:
+            return (
+                f"controller {name.lower()!r} needs brake channels (it is the LQR plus stability "
+                f"braking); {_where(cfg, env_id)} has steering only (the v0 ids, or "
+                "actuation='steer'), where it would be the LQR under another name: use 'lqr'"
+            )
+    return None
+
+
+def make_controller(
+    name: str, env_config: TrailerEnvConfig | None = None, env_id: str | None = None
+) -> Policy:
+    """The controller called ``name`` for an env configuration (default: the defaults'), at its
+    default settings; ``env_id`` is needed by the shipped models only.  ``ValueError`` where
+    it does not apply (:func:`not_applicable`: the oracles on a linear model, ``esc`` without
+    brake channels)."""
+    spec = controller_spec(name)
+    cfg = env_config if env_config is not None else TrailerEnvConfig()
+    reason = not_applicable(name, cfg, env_id)
+    if reason is not None:
+        raise ValueError(reason)
     return spec(cfg, env_id)
 
 
@@ -139,17 +170,26 @@ def residual_bases() -> tuple[str, ...]:
     return ("none", *(n for n, s in CONTROLLERS.items() if s.residual_base))
 
 
-def make_base(name: str, env_config: TrailerEnvConfig) -> Policy | None:
-    """The base controller of a residual policy called ``name`` (``none`` gives ``None``)."""
+def make_base(name: str, env_config: TrailerEnvConfig, env_id: str | None = None) -> Policy | None:
+    """The base controller of a residual policy called ``name`` (``none`` gives ``None``);
+    ``ValueError`` where it does not apply (:func:`not_applicable`)."""
     if name == "none":
         return None
     spec = CONTROLLERS.get(name)
     if spec is None or not spec.residual_base:
         raise ValueError(f"residual base {name!r}; choose one of {residual_bases()}")
+    reason = not_applicable(name, env_config, env_id)
+    if reason is not None:
+        raise ValueError(f"residual base {reason}")
     return spec(env_config)
 
 
-def evaluated_in_training(env_id: str) -> list[str]:
-    """The controllers a training run evaluates beside its policy on ``env_id`` (``eval.json``)."""
+def evaluated_in_training(env_id: str, env_config: TrailerEnvConfig | None = None) -> list[str]:
+    """The controllers a training run evaluates beside its policy on ``env_id`` (``eval.json``),
+    of those that apply to ``env_config`` (the evaluation env's; default: every one of the
+    version's)."""
     version = task_version(env_id)
-    return [n for n, s in CONTROLLERS.items() if s.evaluated_on is None or version in s.evaluated_on]
+    names = [n for n, s in CONTROLLERS.items() if s.evaluated_on is None or version in s.evaluated_on]
+    if env_config is None:
+        return names
+    return [n for n in names if not_applicable(n, env_config, env_id) is None]

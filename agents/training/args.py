@@ -37,7 +37,8 @@ class Args:
     one; the v0 ids are the thesis vehicle with steering only)."""
     env_kwargs: str = ""
     """JSON object of env settings (fields of trailer_env.envs.config.TrailerEnvConfig) for the
-    training envs only, e.g. '{"speed_range": [16, 30]}'; eval.json always uses the env's defaults."""
+    training envs only, e.g. '{"speed_range": [16, 30]}'; eval.json uses the env's defaults, but
+    for the settings that change the observation or action (e.g. '{"actuation": "steer"}')."""
     total_timesteps: int = 16_000_000
     """Total env steps (over all sub-envs) to train for; with ``--resume`` the total including the
     steps already done."""
@@ -134,6 +135,9 @@ class Args:
         parse_net_arch(self.net_arch)
         if self.residual not in residual_bases():
             raise ValueError(f"--residual {self.residual!r}; choose one of {', '.join(residual_bases())}")
+        from agents.training.eval_env import check_training_setup
+
+        check_training_setup(self, training_env_kwargs(self.env_kwargs))  # before any training
         if not self.exp_name or "/" in self.exp_name or "\\" in self.exp_name:
             raise ValueError(f"--exp-name {self.exp_name!r} must be a non-empty name without path separators")
         if not self.out_dir:

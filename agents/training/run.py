@@ -44,6 +44,7 @@ from agents.training.callbacks import (
     save_checkpoint,
     save_model_atomic,
 )
+from agents.training.eval_env import evaluation_env_kwargs
 from trailer_env._io import atomic_write
 
 if TYPE_CHECKING:
@@ -128,10 +129,11 @@ def train(args: Args) -> dict[str, Any]:
     tb_dir = run_dir / "tb"
 
     env_kwargs = training_env_kwargs(args.env_kwargs)
+    eval_kwargs = evaluation_env_kwargs(args.env_id, env_kwargs)  # actuation etc.: the policy's interface
     adapter = sb3_vec.make_sb3_vec_env(  # looked up at the call: tests replace it
         args.env_id, num_envs=args.num_envs, trailer_offset_weight=args.trailer_offset_weight, **env_kwargs
     )
-    cfg = unwrapped(gym.make(args.env_id)).config  # the env's defaults: evaluation
+    cfg = unwrapped(gym.make(args.env_id, **eval_kwargs)).config  # evaluation: the env's defaults
     train_cfg = cast("TractorTrailerVectorEnv", adapter.venv.unwrapped).config  # the training envs'
     base = make_base(args.residual, train_cfg)
     venv: VecEnv = adapter
@@ -204,7 +206,7 @@ def train(args: Args) -> dict[str, Any]:
         policy = ResidualPolicy(policy, base, args.residual_scale, args.residual_brake_scale)
     controllers: dict[str, Policy] = {"ppo": policy}  # then the registry's ones of this task version
     controllers |= {
-        name: make_controller(name, cfg, args.env_id) for name in evaluated_in_training(args.env_id)
+        name: make_controller(name, cfg, args.env_id) for name in evaluated_in_training(args.env_id, cfg)
     }
     evals = {
         "env_id": args.env_id,
@@ -212,7 +214,10 @@ def train(args: Args) -> dict[str, Any]:
         "seeds": seeds,
         "num_timesteps": int(model.num_timesteps),
         "train_fps": fps,
-        "controllers": {k: evaluate(c, args.env_id, seeds) for k, c in controllers.items()},
+        "env_kwargs": eval_kwargs,
+        "controllers": {
+            k: evaluate(c, args.env_id, seeds, env_kwargs=eval_kwargs) for k, c in controllers.items()
+        },
     }
     atomic_write(run_dir / "eval.json", json.dumps(evals, indent=2))
     env.close()

@@ -48,6 +48,9 @@ def test_every_classical_entry_builds_where_it_applies(env_id):
         elif cfg.plant not in spec.plants:
             with pytest.raises(ValueError, match=f"controller '{name}' is for the ids .*, not {env_id}"):
                 make_controller(name, cfg, env_id)
+        elif spec.needs_brakes and trailer_env.task_version(env_id) == 0:  # it would be the LQR
+            with pytest.raises(ValueError, match=f"controller '{name}' needs brake channels.*{env_id}"):
+                make_controller(name, cfg, env_id)
         else:
             assert isinstance(make_controller(name, cfg, env_id), Policy), name
 
