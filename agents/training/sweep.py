@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
+import socket
 import sys
 from pathlib import Path
 from typing import Any
@@ -42,7 +44,7 @@ from agents.training.sweep_trials import (
     run_with_tune,
 )
 
-__all__ = ["run_sweep", "add_sweep_parser", "run_sweep_command"]
+__all__ = ["run_sweep", "add_sweep_parser", "run_sweep_command", "check_address"]
 
 
 def run_sweep(
@@ -121,8 +123,12 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--address", default=None, help="Ray cluster: auto, HOST:6379 or ray://HOST:10001 (default: local)"
     )
-    p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray (default: all cores)")
-    p.add_argument("--cpus-per-trial", type=float, default=1.0, help="CPUs reserved per trial (default 1)")
+    p.add_argument(
+        "--num-cpus", type=_num_cpus, default=None, help="CPUs of the local Ray (default: all cores)"
+    )
+    p.add_argument(
+        "--cpus-per-trial", type=_cpus_per_trial, default=1.0, help="CPUs reserved per trial (default 1)"
+    )
     p.add_argument("--rerun", action="store_true", help="train finished trials again")
     p.add_argument("--quiet", action="store_true", help="no Tune progress table, no trial logs")
     train_flags = p.add_argument_group("base Args (train.py flags)")
@@ -142,6 +148,58 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         )
     p.set_defaults(handler=run_sweep_command)
     return p
+
+
+def _num_cpus(text: str) -> int:
+    """``--num-cpus``: a whole number >= 1."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--num-cpus {text!r} is not a whole number") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--num-cpus {n} must be >= 1")
+    return n
+
+
+def _cpus_per_trial(text: str) -> float:
+    """``--cpus-per-trial``: a finite number > 0 (Ray Tune would run every trial at once on 0)."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--cpus-per-trial {text!r} is not a number") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"--cpus-per-trial {text} must be a number > 0, e.g. 1 or 0.5")
+    return x
+
+
+#: seconds :func:`check_address` waits for the cluster's port
+PROBE_TIMEOUT = 3.0
+
+
+def check_address(address: str | None, timeout: float = PROBE_TIMEOUT) -> None:
+    """``ValueError`` unless something listens at the Ray cluster ``address`` (``HOST:PORT``,
+    ``ray://HOST:PORT``; ``auto`` and ``None``, a local Ray, are not probed): ``ray.init`` on an
+    address where nothing answers retries for minutes without a word."""
+    if address is None or address.strip().lower() in ("auto", "local"):
+        return
+    text = address.strip()
+    hostport = text[len("ray://") :] if text.startswith("ray://") else text
+    host, sep, port_text = hostport.rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise ValueError(
+            f"--address {address!r}: expected auto, HOST:PORT (a GCS address, e.g. 10.0.0.5:6379) "
+            "or ray://HOST:PORT (Ray Client, e.g. ray://10.0.0.5:10001)"
+        )
+    try:
+        with socket.create_connection((host, int(port_text)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise ValueError(
+            f"--address {address!r}: nothing listens at {host}:{port_text} ({exc.strerror or exc}; "
+            f"probed for {timeout:g} s): start the cluster there (ray start --head) or leave out "
+            "--address for a local Ray"
+        ) from None
 
 
 def _train_argv(ns: argparse.Namespace) -> list[str]:
@@ -164,12 +222,11 @@ def run_sweep_command(ns: argparse.Namespace) -> int:
     """Handler of ``sweep``: exit 0, 1 if a trial failed, 2 for bad input or without Ray."""
     grid = parse_grid(ns.grid)
     base = parse_args(_train_argv(ns))
+    check_address(ns.address)
     try:
         ray_or_exit()
     except SystemExit as exc:
         return int(exc.code or 0)
-    if ns.num_cpus is not None and ns.num_cpus < 1:
-        raise ValueError("--num-cpus must be >= 1")
     sweep_dir = ns.storage / ns.name
     rows = run_sweep(
         base,
@@ -194,5 +251,8 @@ def _print_table(rows: list[dict[str, Any]], keys: list[str]) -> None:
         cells = []
         for c in cols:
             v = r.get(c)
-            cells.append("-" if v is None else f"{v:.3f}" if isinstance(v, float) else str(v))
+            if isinstance(v, float):  # a grid value in 4 significant digits (1e-4: 0.0001, not 0.000)
+                cells.append(f"{v:.4g}" if c in keys else f"{v:.3f}")
+            else:
+                cells.append("-" if v is None else str(v))
         print("  ".join(cells))
