@@ -4,7 +4,8 @@ Stable-baselines3 (PPO and SAC straight on ``gym.make(id)``, SB3's ``Monitor`` a
 ``make_vec_env``), Gymnasium's standard wrapper chain (``RecordEpisodeStatistics``,
 ``NormalizeObservation``, ``ClipAction``, ``NormalizeReward``, and the vector
 ``RecordEpisodeStatistics`` over the native vector env and over ``SyncVectorEnv``) and the RL
-Zoo's ``rl_zoo3.train`` command (skipped when rl_zoo3 is not installed).  All of them
+Zoo's ``rl_zoo3.train`` command (skipped when rl_zoo3 is not installed), skrl's PPO with its
+default configuration and Tianshou's high-level PPO (both in the ``dev`` extra: never skipped).  All of them
 reserve ``info["episode"]`` for their episode statistics ``{"r", "l", "t"}``; the env's own
 per-episode draw is ``info["episode_draw"]``.
 
@@ -337,3 +338,99 @@ def test_spawned_workers_build_the_env_from_the_prefixed_id():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "(2, 31)"
+
+
+# ------------------------------------------------------------------------------ skrl
+V1 = trailer_env.ids(1, "nonlinear")[0]
+
+
+def test_skrl_ppo_default_config():
+    """skrl's PPO (``PPO_CFG`` defaults but a short rollout) with a Gaussian policy, as its docs
+    write one: unclipped Gaussian samples leave [-1, 1]; the env clips them and says so."""
+    import torch
+    from skrl.agents.torch.ppo import PPO, PPO_CFG
+    from skrl.envs.wrappers.torch import wrap_env
+    from skrl.memories.torch import RandomMemory
+    from skrl.models.torch import DeterministicMixin, GaussianMixin, Model
+    from skrl.trainers.torch import SequentialTrainer
+
+    class Policy(GaussianMixin, Model):
+        def __init__(self, observation_space, action_space, device):
+            Model.__init__(
+                self, observation_space=observation_space, action_space=action_space, device=device
+            )
+            GaussianMixin.__init__(self)
+            self.net = torch.nn.Sequential(torch.nn.Linear(self.num_observations, 32), torch.nn.Tanh(),
+                                           torch.nn.Linear(32, self.num_actions))  # fmt: skip
+            self.log_std = torch.nn.Parameter(torch.zeros(self.num_actions))
+
+        def compute(self, inputs, role=""):
+            return self.net(inputs["observations"]), {"log_std": self.log_std}
+
+    class Value(DeterministicMixin, Model):
+        def __init__(self, observation_space, action_space, device):
+            Model.__init__(
+                self, observation_space=observation_space, action_space=action_space, device=device
+            )
+            DeterministicMixin.__init__(self)
+            self.net = torch.nn.Sequential(torch.nn.Linear(self.num_observations, 32), torch.nn.Tanh(),
+                                           torch.nn.Linear(32, 1))  # fmt: skip
+
+        def compute(self, inputs, role=""):
+            return self.net(inputs["observations"]), {}
+
+    torch.manual_seed(0)
+    env = wrap_env(gym.make(V1))
+    memory = RandomMemory(memory_size=64, num_envs=env.num_envs, device=env.device)
+    models = {
+        "policy": Policy(env.observation_space, env.action_space, env.device),
+        "value": Value(env.observation_space, env.action_space, env.device),
+    }
+    agent = PPO(models=models, memory=memory, observation_space=env.observation_space,
+                action_space=env.action_space, device=env.device, cfg=PPO_CFG(rollouts=64))  # fmt: skip
+    trainer = SequentialTrainer(env=env, agents=agent, cfg={"timesteps": 300, "headless": True,
+                                                            "disable_progressbar": True})  # fmt: skip
+    with pytest.warns(RuntimeWarning, match="clip"):  # Gaussian samples outside [-1, 1]
+        trainer.train()
+    obs, _ = env.reset()
+    with torch.no_grad():
+        actions, _ = agent.policy.act({"observations": obs}, role="policy")
+    assert actions.shape == (1, 4) and torch.isfinite(actions).all()
+    env.close()
+
+
+# ------------------------------------------------------------------------------ Tianshou
+@pytest.mark.xfail(
+    strict=True,
+    raises=ValueError,
+    reason="info['episode_draw'] holds gust and brake_pressure as None in some episodes and 3-tuples "
+    "in others; Tianshou's Batch buffer fixes each info key's shape at the first step and fails "
+    "(shape mismatch (2,) vs (2, 3)) when another episode's draw differs",
+)
+def test_tianshou_high_level_ppo_one_epoch(tmp_path):
+    """Tianshou's high-level API (``PPOExperimentBuilder`` on ``EnvFactoryRegistered``), one short epoch."""
+    from tianshou.highlevel.config import OnPolicyTrainingConfig
+    from tianshou.highlevel.env import EnvFactoryRegistered, VectorEnvType
+    from tianshou.highlevel.experiment import ExperimentConfig, PPOExperimentBuilder
+
+    experiment = PPOExperimentBuilder(
+        EnvFactoryRegistered(task=V1, venv_type=VectorEnvType.DUMMY),
+        ExperimentConfig(
+            seed=0, device="cpu", watch=False, persistence_enabled=False, persistence_base_dir=str(tmp_path)
+        ),  # fmt: skip
+        OnPolicyTrainingConfig(
+            max_epochs=1,
+            epoch_num_steps=256,
+            num_training_envs=2,
+            num_test_envs=1,
+            test_step_num_episodes=1,
+            buffer_size=256,
+            collection_step_num_env_steps=128,
+            batch_size=64,
+            update_step_num_repetitions=1,
+        ),  # fmt: skip
+    ).build()
+    result = experiment.run()
+    stats = result.trainer_result
+    assert stats is not None and stats.gradient_step > 0
+    assert stats.best_reward is not None and np.isfinite(stats.best_reward)
