@@ -17,24 +17,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from trailer_env.envs._batch import BatchKernels, stage
 from trailer_env.envs.layout import HISTORY, N_C, N_LANE, N_NL, N_R, C, Lin, Nl, ObsEntry, R, Termination
-from trailer_env.physics._jitable import HAVE_NUMBA, jitable
+from trailer_env.physics._jitable import jitable
 from trailer_env.physics.brakes import actuation, lag
 from trailer_env.physics.jackknife import articulation_limit_exceeded, slip_limit_exceeded
 from trailer_env.physics.nonlinear import N_INPUT, NLInput, PIdx
 from trailer_env.physics.sim import curvature_row, rk4_row
-
-
-def stage(fn):
-    """A stage of the step: :func:`jitable`, compiled without reference counting (passing the
-    Arrays structure would otherwise count references to each of its arrays at every stage).
-    A stage allocates nothing: its scratch is the caller's ``work`` (:func:`work_buffer`)."""
-    if not HAVE_NUMBA:  # pragma: no cover
-        return fn
-    from numba.extending import register_jitable
-
-    return register_jitable(_nrt=False)(fn)
-
 
 __all__ = ["Arrays", "C", "R", "N_C", "N_R", "HISTORY", "step_row", "batch_kernel", "observe"]
 
@@ -384,7 +373,6 @@ def step_row(k, r, work):
 
 
 # ------------------------------------------------------------------------------ kernels
-_KERNELS: dict = {}
 PARALLEL_MIN_BATCH = 512  #: batches at least this large use the multi-threaded kernel
 
 
@@ -395,54 +383,17 @@ def work_buffer(n_obs):
     return np.empty((7, max(N_NL, n_obs)))
 
 
-def _build():  # pragma: no cover - compiled code is exercised through batch_kernel()
-    import numba
-
-    def make(parallel):
-        rng = numba.prange if parallel else range
-
-        # The parameters are the fields of Arrays, in order (positional arguments are the
-        # dispatcher's fast path; the structure is rebuilt inside, for free).
-        @numba.njit(cache=True, parallel=parallel)
-        def kernel(
-            lin, nl, act, prev_a, prev_art, t, ay, ax, gust, brake, drv, brk, bias, psi_q, P, K, Ad,
-            Bd, Arow, Brow, speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
-        ):  # fmt: skip
-            k = Arrays(
-                lin, nl, act, prev_a, prev_art, t, ay, ax, gust, brake, drv, brk, bias, psi_q, P, K, Ad,
-                Bd, Arow, Brow, speed0, hist, hist_len, noise, c, prev_t, at, lo, hi, obs, res,
-            )  # fmt: skip
-            for r in rng(act.shape[0]):
-                work = work_buffer(obs.shape[1])
-                step_row(k, r, work)
-
-        return kernel
-
-    _KERNELS["serial"] = make(False)
-    _KERNELS["parallel"] = make(True)
-
-    @numba.njit(cache=True)
-    def observe_kernel(r, *arrays):  # star arguments: cheaper to dispatch than the NamedTuple
-        k = Arrays(*arrays)
-        return observe_row(k, r, work_buffer(k.obs.shape[1]))
-
-    _KERNELS["observe"] = observe_kernel
+_KERNELS = BatchKernels(Arrays, step_row, observe_row, work_buffer)  # the compiled ones on first use
 
 
 def _compiled() -> dict:
     """The compiled kernels (built, or loaded from numba's cache, on first use)."""
-    if not HAVE_NUMBA:
-        raise ImportError("backend='numba' needs numba: pip install 'trailer-env[fast]'")
-    if not _KERNELS:
-        _build()
-    return _KERNELS
+    return _KERNELS.compiled()
 
 
 def observe(k: Arrays, r: int, use_numba: bool) -> float:
     """:func:`observe_row` for env ``r`` (compiled with numba, else in Python; identical results)."""
-    if use_numba:
-        return _compiled()["observe"](r, *k)
-    return observe_row(k, r, work_buffer(k.obs.shape[1]))
+    return _KERNELS.observe(k, r, use_numba)
 
 
 def batch_kernel(n: int, use_numba: bool, threaded: bool | None = None):
@@ -453,15 +404,4 @@ def batch_kernel(n: int, use_numba: bool, threaded: bool | None = None):
         threaded from :data:`PARALLEL_MIN_BATCH` rows.  Rows are independent: the same bits
         either way.  A threaded kernel brings GNU OpenMP's rules to the process (docs/env.md).
     """
-    if use_numba:
-        if threaded is None:
-            threaded = n >= PARALLEL_MIN_BATCH
-        return _compiled()["parallel" if threaded else "serial"]
-    return _python_batch
-
-
-def _python_batch(*arrays: np.ndarray) -> None:
-    k = Arrays(*arrays)
-    work = work_buffer(k.obs.shape[1])
-    for r in range(k.act.shape[0]):
-        step_row(k, r, work)
+    return _KERNELS.batch_kernel(n, use_numba, threaded, PARALLEL_MIN_BATCH)

@@ -15,8 +15,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from trailer_env.envs._batch import BatchKernels, stage
 from trailer_env.envs.v2.layout import BRK, DRV, EV, HISTORY, LINE_LEN, C, ObsEntry, R, Termination
-from trailer_env.physics._jitable import HAVE_NUMBA, jitable
+from trailer_env.physics._jitable import jitable
 from trailer_env.physics.airbrakes import abs_pressure, brake_force
 from trailer_env.physics.brakes import lag
 from trailer_env.physics.jackknife import articulation_limit_exceeded, slip_limit_exceeded
@@ -28,15 +29,6 @@ from trailer_env.physics.yawroll_params import N_YI, N_YS, YD, YI, YP, YS
 
 INF_GAP = 1e9  #: [m] the gap when there is no hazard
 WORK_ROWS = 20  #: rows 0-12 the plant's work, 13-17 RK4 stages, 18 plant input, 19 observation
-
-
-def stage(fn):
-    """A stage of the step: :func:`jitable`, compiled without reference counting (as v1's)."""
-    if not HAVE_NUMBA:  # pragma: no cover
-        return fn
-    from numba.extending import register_jitable
-
-    return register_jitable(_nrt=False)(fn)
 
 
 class Arrays(NamedTuple):
@@ -430,68 +422,19 @@ def observe_only(k, r, work):
 
 
 # ------------------------------------------------------------------------------ kernels
-_KERNELS: dict = {}
 PARALLEL_MIN_BATCH = 512  #: batches at least this large use the multi-threaded kernel
-
-
-def _build():  # pragma: no cover - compiled code is exercised through batch_kernel()
-    import numba
-
-    def make(parallel):
-        rng = numba.prange if parallel else range
-
-        @numba.njit(cache=True, parallel=parallel)
-        def kernel(
-            z, P, K, act, prev_a, t, ev, drv, brk, diag, prev_art, noise, hist, hist_len, c, prev_t,
-            at, lo, hi, obs, res,
-        ):  # fmt: skip
-            k = Arrays(
-                z, P, K, act, prev_a, t, ev, drv, brk, diag, prev_art, noise, hist, hist_len, c, prev_t,
-                at, lo, hi, obs, res,
-            )  # fmt: skip
-            for r in rng(act.shape[0]):
-                step_row(k, r, work_buffer(obs.shape[1]))
-
-        return kernel
-
-    _KERNELS["serial"] = make(False)
-    _KERNELS["parallel"] = make(True)
-
-    @numba.njit(cache=True)
-    def observe_kernel(r, *arrays):
-        k = Arrays(*arrays)
-        observe_only(k, r, work_buffer(k.obs.shape[1]))
-
-    _KERNELS["observe"] = observe_kernel
+_KERNELS = BatchKernels(Arrays, step_row, observe_only, work_buffer)  # the compiled ones on first use
 
 
 def _compiled() -> dict:
-    if not HAVE_NUMBA:
-        raise ImportError("backend='numba' needs numba: pip install numba")
-    if not _KERNELS:
-        _build()
-    return _KERNELS
+    return _KERNELS.compiled()
 
 
 def observe(k: Arrays, r: int, use_numba: bool) -> None:
     """Write env ``r``'s observation of its current state."""
-    if use_numba:
-        _compiled()["observe"](r, *k)
-    else:
-        observe_only(k, r, work_buffer(k.obs.shape[1]))
+    _KERNELS.observe(k, r, use_numba)
 
 
 def batch_kernel(n: int, use_numba: bool, threaded: bool | None = None):
     """The function that runs :func:`step_row` for every env of a batch of ``n``, ``fn(*arrays)``."""
-    if use_numba:
-        if threaded is None:
-            threaded = n >= PARALLEL_MIN_BATCH
-        return _compiled()["parallel" if threaded else "serial"]
-    return _python_batch
-
-
-def _python_batch(*arrays: np.ndarray) -> None:
-    k = Arrays(*arrays)
-    work = work_buffer(k.obs.shape[1])
-    for r in range(k.act.shape[0]):
-        step_row(k, r, work)
+    return _KERNELS.batch_kernel(n, use_numba, threaded, PARALLEL_MIN_BATCH)
