@@ -5,16 +5,22 @@ writes the step of one env as ``step_row(k, r, work)`` on a :class:`~typing.Name
 batch's arrays ``k``; :class:`BatchKernels` turns it into the functions the cores call: the
 serial and the multi-threaded compiled loops over the batch, the compiled observation of one
 env, and the same loop in plain Python (bit-identical results), called as ``fn(*arrays)``.
+:func:`pack_constants` packs the task constants every step reads (its ``c`` vector).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from enum import IntEnum
 from typing import Any
 
+import numpy as np
+
+from trailer_env.physics import jackknife as jk
 from trailer_env.physics._jitable import HAVE_NUMBA
 
-__all__ = ["BatchKernels", "stage"]
+__all__ = ["BatchKernels", "pack_constants", "stage"]
 
 
 def stage(fn):
@@ -129,3 +135,39 @@ class BatchKernels:
         work = self.work_buffer(k.obs.shape[1])
         for r in range(k.act.shape[0]):
             self.step_row(k, r, work)
+
+
+def pack_constants(index: type[IntEnum], cfg: Any, own: dict[Any, float]) -> np.ndarray:
+    """The packed task constants of a step (the vector ``c``, indexed by the members of
+    ``index``): the entries every task version has, from its config ``cfg`` and the default
+    jackknife criteria, and the version's ``own`` entries (keyed by member).  Every member gets
+    exactly one value."""
+    crit = jk.JackknifeCriteria()
+    common = {
+        "DT": cfg.dt,
+        "NSUB": cfg.n_substeps,
+        "STEER_CMD_MAX": cfg.steer_cmd_max,
+        "LANE_LIMIT": cfg.lane_limit,
+        "W_LANE": cfg.w_lane,
+        "W_ART": cfg.w_articulation,
+        "W_STEER": cfg.w_steer,
+        "W_RATE": cfg.w_steer_rate,
+        "W_BRAKE": cfg.w_brake,
+        "JK_PEN": cfg.jackknife_penalty,
+        "DEP_PEN": cfg.departure_penalty,
+        "STOP_SPEED": cfg.stop_speed,
+        "ERR_LIMIT": crit.error_limit,
+        "ABS_LIMIT": crit.absolute_limit,
+        "SPIN_TAN": math.tan(crit.spin_slip_limit),
+        "DS": cfg.road_ds,
+        "COST_ART": cfg.cost_articulation,
+        "COST_LANE": cfg.cost_lane_fraction,
+    }
+    values = {index[name]: v for name, v in common.items()}
+    assert not set(values) & set(own), "an own constant repeats a common one"
+    values.update(own)
+    assert set(values) == set(index)
+    c = np.zeros(len(index))
+    for key, v in values.items():
+        c[key] = v
+    return c

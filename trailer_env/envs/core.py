@@ -16,11 +16,11 @@ import numpy as np
 
 from trailer_env.envs import _noise, _reset, kernels
 from trailer_env.envs import episode as v1draw
+from trailer_env.envs._batch import pack_constants
 from trailer_env.envs.config import OPTION_KEYS, TrailerEnvConfig
 from trailer_env.envs.layout import (
     HISTORY,
     LIN_STATE,
-    N_C,
     N_LIN,
     N_NL,
     N_R,
@@ -247,29 +247,14 @@ class BatchCore:
 
     def _constants(self) -> np.ndarray:
         """The packed task constants (:class:`~trailer_env.envs.layout.C`)."""
-        cfg, full, crit = self.cfg, self.full, jk.JackknifeCriteria()
-        values = {
-            C.DT: cfg.dt,
-            C.NSUB: cfg.n_substeps,
-            C.STEER_CMD_MAX: cfg.steer_cmd_max,
+        cfg, full = self.cfg, self.full
+        own = {
             C.STEER_MAX: self.plant_cfg.steer_max,
-            C.LANE_LIMIT: cfg.lane_limit,
-            C.W_LANE: cfg.w_lane,
-            C.W_ART: cfg.w_articulation,
-            C.W_STEER: cfg.w_steer,
-            C.W_RATE: cfg.w_steer_rate,
-            C.JK_PEN: cfg.jackknife_penalty,
-            C.DEP_PEN: cfg.departure_penalty,
-            C.STOP_SPEED: cfg.stop_speed,
-            C.ERR_LIMIT: crit.error_limit,
-            C.ABS_LIMIT: crit.absolute_limit,
-            C.SPIN_TAN: math.tan(crit.spin_slip_limit),
             C.L_EFF: self.l_eff,
             C.D: full.d,
             C.L_T: full.e + full.h,
             C.L_REAR: self.l_rear,
             C.BIAS: cfg.articulation_bias,
-            C.DS: cfg.road_ds,
             C.LINEAR: 1.0 if self.linear else 0.0,
             C.TYRE: self.tyre,
             C.ACTUATION: 1.0 if cfg.actuation == "brakes" else 0.0,
@@ -278,17 +263,10 @@ class BatchCore:
             C.LANE_WORSE: 1.0 if cfg.lane_reward == "worse" else 0.0,
             C.ART_STEADY: 1.0 if cfg.articulation_reference == "steady" else 0.0,
             C.W_PROGRESS: cfg.w_progress,
-            C.W_BRAKE: cfg.w_brake,
-            C.COST_ART: cfg.cost_articulation,
-            C.COST_LANE: cfg.cost_lane_fraction,
             C.BRAKE_ALPHA: lag_factor(cfg.dt, cfg.brake_tau),
             C.TRACK: full.track_width,
         }
-        assert set(values) == set(C)
-        c = np.zeros(N_C)
-        for key, v in values.items():
-            c[key] = v
-        return c
+        return pack_constants(C, cfg, own)
 
     # ------------------------------------------------------------------------------ reset
     def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:

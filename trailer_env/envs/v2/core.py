@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.envs._batch import pack_constants
 from trailer_env.envs.v2 import draw as v2draw
 from trailer_env.envs.v2 import kernel
 from trailer_env.envs.v2.layout import (
@@ -22,7 +23,6 @@ from trailer_env.envs.v2.layout import (
     HISTORY,
     N_ACT,
     N_BRK,
-    N_C,
     N_DRV,
     N_EV,
     N_R,
@@ -124,34 +124,15 @@ class V2Core:
 
     # ------------------------------------------------------------------------------ constants
     def _constants(self) -> np.ndarray:
-        cfg, b, crit = self.cfg, self.built, jk.JackknifeCriteria()
-        br = b.brakes
-        values = {
-            C.DT: cfg.dt,
-            C.NSUB: cfg.n_substeps,
-            C.STEER_CMD_MAX: cfg.steer_cmd_max,
-            C.LANE_LIMIT: cfg.lane_limit,
-            C.W_LANE: cfg.w_lane,
-            C.W_ART: cfg.w_articulation,
+        cfg, br = self.cfg, self.built.brakes
+        own = {
             C.W_SPEED: cfg.w_speed,
             C.W_DECEL: cfg.w_decel,
             C.W_ROLL: cfg.w_roll,
-            C.W_STEER: cfg.w_steer,
-            C.W_RATE: cfg.w_steer_rate,
-            C.W_BRAKE: cfg.w_brake,
-            C.JK_PEN: cfg.jackknife_penalty,
-            C.DEP_PEN: cfg.departure_penalty,
             C.ROLL_PEN: cfg.rollover_penalty,
             C.COLL_PEN: cfg.collision_penalty,
-            C.STOP_SPEED: cfg.stop_speed,
-            C.ERR_LIMIT: crit.error_limit,
-            C.ABS_LIMIT: crit.absolute_limit,
-            C.SPIN_TAN: math.tan(crit.spin_slip_limit),
-            C.DS: cfg.road_ds,
             C.YAW_DEADBAND: cfg.yaw_deadband,
             C.AUTO_DECEL_MAX: cfg.auto_decel_max,
-            C.COST_ART: cfg.cost_articulation,
-            C.COST_LANE: cfg.cost_lane_fraction,
             C.COST_LTR: cfg.cost_ltr,
             C.COST_DECEL: cfg.cost_decel,
             C.LTR_FREE: cfg.ltr_free,
@@ -165,11 +146,7 @@ class V2Core:
             C.DELAY_TRACTOR: float(round(br.tractor_delay / cfg.dt)),
             C.DELAY_TRAILER: float(round(br.trailer_delay / cfg.dt)),
         }
-        assert set(values) == set(C)
-        c = np.zeros(N_C)
-        for key, v in values.items():
-            c[key] = v
-        return c
+        return pack_constants(C, cfg, own)
 
     # ------------------------------------------------------------------------------ reset
     def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:
