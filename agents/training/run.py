@@ -44,8 +44,8 @@ from agents.training.callbacks import (
     save_checkpoint,
     save_model_atomic,
 )
-from agents.training.lagrangian import HISTORY_FILE, LagrangeUpdate, LagrangianVecEnv
 from agents.training.eval_env import evaluation_env_kwargs
+from agents.training.lagrangian import HISTORY_FILE, LagrangeUpdate, LagrangianVecEnv
 from trailer_env._io import atomic_write
 
 if TYPE_CHECKING:

@@ -2,7 +2,8 @@
 
 A golden file ``golden/<name>.<cpu level>.json`` holds ``{"platform": key, "values": ...}``
 with ``key`` from :func:`trailer_env._platform.numerics_platform`.  On the platform of a record
-the values are compared bit for bit (digests of every observation, reward and info).  On a
+the values are compared bit for bit (digests of every observation, reward and info; a digest
+a platform's record leaves out, with a ``note`` saying why, is not compared there).  On a
 platform without a record the bits cannot agree (OpenBLAS rounds a reset's small solves,
 eigenvalues and matrix exponentials by CPU), so the run is held to the reference record
 (:data:`REFERENCE`) within a tolerance: every episode's length and end exactly, its return to
@@ -54,6 +55,19 @@ def write(name: str, values: dict[str, Any]) -> Path:
     return path
 
 
+#: what every exact record holds; other digests (``infos``) may be left out of a platform's
+#: record when they could not be re-recorded there (the file's ``note`` says why)
+REQUIRED = ("obs", "return")
+
+
+def _recorded(got: dict[str, Any], want: dict[str, Any]) -> dict[str, Any]:
+    """``got`` restricted to the keys of the record ``want`` (which holds at least
+    :data:`REQUIRED`)."""
+    missing = [k for k in REQUIRED if k not in want]
+    assert not missing, f"golden record without {missing}"
+    return {k: got[k] for k in want}
+
+
 def close(got: str | float, want: str | float) -> bool:
     """Returns (floats or their repr strings) equal within :data:`RTOL`."""
     g, w = float(got), float(want)
@@ -63,7 +77,7 @@ def close(got: str | float, want: str | float) -> bool:
 def check_episode(got: dict[str, Any], want: dict[str, Any], exact: bool, what: str) -> None:
     """An episode record (``length``, ``end``, ``return``, digests) against its golden one."""
     if exact:
-        assert got == want, what
+        assert _recorded(got, want) == want, what
         return
     assert (got["length"], got.get("end")) == (want["length"], want.get("end")), what
     assert close(got["return"], want["return"]), f"{what}: return {got['return']} vs {want['return']}"
@@ -72,6 +86,6 @@ def check_episode(got: dict[str, Any], want: dict[str, Any], exact: bool, what: 
 def check_run(got: dict[str, Any], want: dict[str, Any], exact: bool) -> None:
     """A vector-env run record (``return``, digests) against its golden one."""
     if exact:
-        assert got == want
+        assert _recorded(got, want) == want
     else:
         assert close(got["return"], want["return"]), (got["return"], want["return"])

@@ -238,3 +238,15 @@ if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         raise SystemExit("usage: python tests/envs/test_golden.py --write")
     print(f"wrote {write('v0', compute())}")
+
+
+def test_exact_check_compares_the_recorded_digests():
+    """A platform's record may leave a digest out (its note says why): the others are still
+    compared bit for bit, and a record without the observations is refused."""
+    got = {"obs": "a", "return": "1.0", "infos": "x", "length": 3}
+    check_episode(got, {"obs": "a", "return": "1.0", "length": 3}, True, "without infos")
+    with pytest.raises(AssertionError):
+        check_episode(got, {"obs": "b", "return": "1.0", "length": 3}, True, "other obs")
+    with pytest.raises(AssertionError, match="without"):
+        check_episode(got, {"return": "1.0"}, True, "no obs")
+    check_run(got, {"obs": "a", "return": "1.0"}, True)
