@@ -81,6 +81,11 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Run controllers on the documented test seeds (20_000_000 + k) and the named "
         "scenarios; write episodes.csv, aggregate.json, aggregate.md, suite.json and "
         "plots to DIR.",
+        epilog="A model zip and a vecnormalize.pkl are pickles: loading one runs whatever code its "
+        "author put in it. bench loads the shipped models by name and other files only at the "
+        "paths you give; load only models you trust. On the v2 ids, oracle_clairvoyant is read "
+        "from its stored results (python -m agents.benchmark.oracle_v2). Submitting a result: "
+        "docs/leaderboard.md.",
     )
     p.add_argument("--env", required=True, type=_env_id, help=f"env id: {', '.join(trailer_env.ENV_IDS)}")
     p.add_argument(
@@ -94,7 +99,7 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--episodes",
         type=_episodes,
         default=None,
-        help="random test episodes (default 100 on the v0 ids, 1000 on the v1 ids)",
+        help="random test episodes (default 100 on the v0 ids, 1000 on the v1 and v2 ids)",
     )
     p.add_argument(
         "--scenarios",

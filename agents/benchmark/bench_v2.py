@@ -13,7 +13,8 @@ Metrics of one episode (:func:`episode_metrics`):
   request (``info["decel_request"]`` is the driver's demand capped at the friction's; NaN when
   the driver never brakes): a controller that cancels the driver's braking scores low;
 - ``peak_ltr``: the largest axle-group load-transfer ratio (1: wheels lift off);
-- ``cost``: the episode's summed constraint cost (``info["cost"]``, docs/env_v2.md).
+- ``cost``: the episode's summed constraint cost (``info["cost"]``, docs/env_v2.md);
+- ``rms_lane_offset``: the RMS of the tractor's true offset to the lane centre over the episode [m].
 
 The scenario of each episode (``episode_draw["scenario"]``) is its stratum.
 
@@ -60,7 +61,7 @@ ORACLE = "oracle_clairvoyant"
 FAILURES = ("collision", "rollover", "jackknife", "spin_out", "lane_departure")
 CSV_KEYS = (
     "controller", "seed", "scenario", "return", "length", "termination", "success",
-    "decel_delivered", "peak_ltr", "cost",
+    "decel_delivered", "peak_ltr", "cost", "rms_lane_offset",
 )  # fmt: skip
 
 
@@ -81,8 +82,8 @@ def aggregate(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
     for key in ("success", "collision", "rollover", "jackknife", "lane_departure"):
         out[f"{key}_rate"], out[f"{key}_rate_ci95"] = _rate(rows, key)
-    for key in ("decel_delivered", "peak_ltr", "cost"):
-        x = np.array([r[key] for r in rows], dtype=np.float64)
+    for key in ("decel_delivered", "peak_ltr", "cost", "rms_lane_offset"):
+        x = np.array([r.get(key, math.nan) for r in rows], dtype=np.float64)  # stored rows may lack one
         finite = x[np.isfinite(x)]
         out[key] = float(finite.mean()) if finite.size else math.nan
         out[key + "_ci95"] = bootstrap_ci(x)
@@ -203,8 +204,8 @@ def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = ()
         f"## {env_id}: {next(iter(result.values()))['episodes']} test seeds",
         "",
         "| controller | return (95% CI) | success | collision | rollover | jackknife | lane departure "
-        "| decel delivered | peak LTR |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| decel delivered | peak LTR | RMS offset [m] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     n_all = next(iter(result.values()))["episodes"]
     for name, e in result.items():
@@ -215,7 +216,7 @@ def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = ()
             f"{_num(e['success_rate'], '.1%')} | {_num(e['collision_rate'], '.1%')} | "
             f"{_num(e['rollover_rate'], '.1%')} | {_num(e['jackknife_rate'], '.1%')} | "
             f"{_num(e['lane_departure_rate'], '.1%')} | {_num(e['decel_delivered'], '.3f')} | "
-            f"{_num(e['peak_ltr'], '.2f')} |"
+            f"{_num(e['peak_ltr'], '.2f')} | {_num(e.get('rms_lane_offset'), '.3f')} |"
         )
     scen = sorted({s for e in result.values() for s in e.get("strata", {})})
     if scen:
@@ -287,6 +288,6 @@ def run(
     lines = [",".join(CSV_KEYS)]
     for rows in per.values():
         for r in rows:
-            lines.append(",".join(str(r[k]) for k in CSV_KEYS))
+            lines.append(",".join(str(r.get(k, "")) for k in CSV_KEYS))
     atomic_write(out / "episodes.csv", "\n".join(lines) + "\n")
     return result, violations

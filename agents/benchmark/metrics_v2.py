@@ -35,4 +35,7 @@ def episode_metrics(record: dict[str, Any]) -> dict[str, Any]:
         "decel_delivered": delivered,
         "peak_ltr": float(max((abs(float(f["ltr"])) for f in steps), default=0.0)),
         "cost": float(sum(float(f["cost"]) for f in steps)),
+        "rms_lane_offset": float(np.sqrt(np.mean([float(f["state"]["ey"]) ** 2 for f in steps])))
+        if steps
+        else 0.0,
     }

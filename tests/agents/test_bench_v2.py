@@ -105,7 +105,7 @@ def test_markdown_says_n_a_where_a_figure_is_undefined():
         "decel_delivered": None, "peak_ltr": 0.1,
     }  # fmt: skip
     md = bench_v2.markdown({"x": row, "y": {**row, "decel_delivered": float("nan")}}, NL)
-    assert md.count("| n/a |") == 2 and "| 1.0 (0.5, 1.5) | 100.0% |" in md
+    assert md.count("| n/a |") == 4 and "| 1.0 (0.5, 1.5) | 100.0% |" in md
 
 
 @pytest.mark.parametrize("env_id", [NL, trailer_env.ids(1, "nonlinear")[0]])
