@@ -90,7 +90,8 @@ def render(aggregate: dict[str, Any], checks: dict[str, Any]) -> str:
         paired = "" if not vs else f"{vs['mean_diff']:+.1f} {_ci(*vs['mean_diff_ci95'])}"
         kind = KIND.get(name, "learned" if name.startswith("ppo") else "submitted")
         dd = e["decel_delivered"]
-        success = f"{_pct(e['success_rate'])} {_ci(*e['success_rate_ci95'], pct=True)}"
+        s_lo, s_hi = e["success_rate_ci95"]
+        success = f"{_pct(e['success_rate'])} {_ci(s_lo, s_hi, pct=True)}"
         lines.append(
             f"| {i} | `{name}` | {kind} | {success} | "
             f"{e['return_mean']:.1f} {_ci(*e['return_ci95'])} | {paired} | {_pct(e['collision_rate'])} | "
