@@ -153,7 +153,7 @@ def test_keeps_straight_lane_at_low_speed(env_id, name):
             "speed": 10.0,
             "curvature": 0.0,
             "gust": None,
-            "mu": 0.9,
+            **({"mu": 0.9} if "Nonlinear" in env_id else {}),  # linear tyres: no friction option
             "ey0": 0.2,
             "epsi0": 0.0,
             "psi0": 0.01,

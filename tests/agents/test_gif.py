@@ -53,7 +53,7 @@ def test_evaluate_gif_has_one_frame_per_k_steps(tmp_path, capsys):
         ('{"speed": 22, "sped": 3}', "unknown reset option(s) ['sped']"),
         ('{"road": ["a", "b"]}', "road must be a list"),
         ('{"speed": 500}', "option speed=500"),  # checked by the env's reset
-        ('{"brake": [5, 4, "rear", 1.0]}', "brake axle 'rear'"),
+        ('{"brake": [5, 4, "rear", 1.0]}', "axle 'rear'; choose one of"),
     ],
 )
 def test_bad_options_exit_2_with_one_line(tmp_path, capsys, text, message):

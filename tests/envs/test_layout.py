@@ -94,7 +94,7 @@ def test_termination_names_come_from_the_enum():
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_single_and_vector_env_report_the_same_termination(env_id):
-    opts = {"ey0": 1.7, "epsi0": 0.2, "gust": None, "brake": None}
+    opts = {"ey0": 1.0, "epsi0": 0.2, "gust": None, "brake": None}  # a start inside the lane, leaving it
     env = gym.make(env_id)
     venv = TractorTrailerVectorEnv(1, config=env.unwrapped.config)
     env.reset(seed=1, options=opts)
