@@ -47,7 +47,7 @@ SHIPPED_MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 SHIPPED_MODELS: dict[int, dict[str, str]] = {
     0: {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo_linear": "ppo_linear"},
     1: {"ppo": "ppo_v1_nonlinear", "ppo_nonlinear": "ppo_v1_nonlinear", "ppo_linear": "ppo_v1_linear"},
-    2: {"ppo": "ppo_v2_nonlinear", "ppo_nonlinear": "ppo_v2_nonlinear"},
+    2: {"ppo": "ppo_v2_nonlinear", "ppo_nonlinear": "ppo_v2_nonlinear", "ppo_linear": "ppo_v2_linear"},
 }
 
 

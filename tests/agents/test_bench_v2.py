@@ -89,11 +89,24 @@ def test_published_v2_run_is_current_and_passes_the_probe_check():
     agg = json.loads((d / "aggregate.json").read_text())
     checks = json.loads((d / "checks.json").read_text())
     assert checks["probe_violations"] == [] and bench_v2.probe_violations(agg) == []
-    assert (d / "aggregate.md").read_text() == bench_v2.markdown(agg, NL, checks["probe_violations"])
+    # the oracle bounds every policy of its portfolio; rows outside it are checked, and may escape
+    from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO
+
+    assert checks["oracle"] == bench_v2.ORACLE
+    escaped = {v.split("'")[1] for v in checks["bound_violations"]}
+    assert escaped.isdisjoint(DEFAULT_PORTFOLIO), escaped
+    violations = checks["probe_violations"] + checks["bound_violations"]
+    assert (d / "aggregate.md").read_text() == bench_v2.markdown(agg, NL, violations)
     assert set(bench_v2.PROBES) <= set(agg) and agg["esc"]["episodes"] == 1000
+    # the oracle's rows are the stored ones, current (same behaviour key), on a prefix of the seeds
+    from agents.benchmark import oracle_v2
+
+    rows, _ = oracle_v2.load_rows(NL, list(range(20_000_000, 20_001_000)))
+    assert len(rows) == agg[bench_v2.ORACLE]["episodes"] >= 500
     doc = (d.parents[1] / "benchmark.md").read_text()
     for name, e in agg.items():
-        assert f"| {name} | {e['return_mean']:.1f} " in doc and f"{e['success_rate']:.1%}" in doc
+        label = name if e["episodes"] == 1000 else f"{name} ({e['episodes']} seeds)"
+        assert f"| {label} | {e['return_mean']:.1f} " in doc and f"{e['success_rate']:.1%}" in doc
 
 
 def test_markdown_says_n_a_where_a_figure_is_undefined():

@@ -111,7 +111,12 @@ def test_shipped_v1_model_reproduces_its_eval_json():
 
 V2 = trailer_env.ids(2)
 #: the shipped v2 models and the id each was trained on
-V2_STEMS = {"ppo_v2_nonlinear": V2[1]}
+V2_STEMS = {
+    "ppo_v2_nonlinear": V2[1],
+    "ppo_v2_nonlinear_seed2": V2[1],
+    "ppo_v2_nonlinear_seed3": V2[1],
+    "ppo_v2_linear": V2[0],
+}
 
 
 @pytest.mark.parametrize("stem", sorted(V2_STEMS))
@@ -125,7 +130,8 @@ def test_shipped_v2_files_complete(stem):
     defaults = defaults_for(V2_STEMS[stem])
     differ = {k for k, v in meta["args"].items() if k in defaults and defaults[k] != v}
     # update_threads and checkpoint_freq change no weight (tests/agents/test_train.py)
-    assert differ <= {"seed", "env_id", "out_dir", "exp_name", "update_threads", "checkpoint_freq"}, differ
+    allowed = {"seed", "env_id", "out_dir", "exp_name", "update_threads", "checkpoint_freq"}
+    assert differ <= allowed | ({"cost_limit"} if stem == "ppo_v2_lagrangian" else set()), differ
     assert not any("/" in str(t) and not str(t).startswith("trailer_env/") for t in meta["command"])
 
 
