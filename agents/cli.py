@@ -307,7 +307,7 @@ def _run_bench_v2(args: argparse.Namespace, controllers: dict[str, Any], episode
             print(f"note: {note}", file=sys.stderr)
         stored[bench_v2.ORACLE] = rows
     result, violations = bench_v2.run(
-        args.env, controllers, seeds, args.out, jobs=max(1, args.jobs), stored=stored
+        args.env, controllers, seeds, args.out, jobs=max(1, args.jobs), stored=stored, split=args.split
     )
     if args.json:
         sys.stdout.write(json_text(result))

@@ -198,10 +198,10 @@ def _num(x: Any, fmt: str) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
 
 
-def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = ()) -> str:
+def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = (), split: str = "test") -> str:
     """``aggregate.md``: the headline table, the strata (success per scenario), the check."""
     lines = [
-        f"## {env_id}: {next(iter(result.values()))['episodes']} test seeds",
+        f"## {env_id}: {max(e['episodes'] for e in result.values())} {split} seeds",
         "",
         "| controller | return (95% CI) | success | collision | rollover | jackknife | lane departure "
         "| decel delivered | peak LTR | RMS offset [m] |",
@@ -249,6 +249,7 @@ def run(
     out_dir: str | Path,
     jobs: int = 1,
     stored: dict[str, list[dict[str, Any]]] | None = None,
+    split: str = "test",
 ) -> tuple[dict[str, Any], list[str]]:
     """Every controller on every seed; writes ``aggregate.json`` (controller -> figures),
     ``aggregate.md``, ``episodes.csv`` and ``checks.json`` (the probe check, and the bound
@@ -257,6 +258,7 @@ def run(
 
     :param stored: rows run elsewhere (the oracle's stored results), by controller name; they
         may cover a subset of ``seeds``
+    :param split: the seeds' split, as ``aggregate.md`` names it
     """
     if not seeds:
         raise ValueError("the v2 benchmark needs test episodes (--episodes >= 1)")
@@ -284,7 +286,7 @@ def run(
     if ORACLE in per:
         checks |= {"bound_violations": bound, "oracle": ORACLE, "oracle_margins": margins}
     atomic_write(out / "checks.json", json_text(json_ready(checks)))
-    atomic_write(out / "aggregate.md", markdown(result, env_id, violations))
+    atomic_write(out / "aggregate.md", markdown(result, env_id, violations, split))
     lines = [",".join(CSV_KEYS)]
     for rows in per.values():
         for r in rows:
