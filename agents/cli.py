@@ -242,7 +242,9 @@ def run_bench(args: argparse.Namespace) -> int:
         if label.lower() in (c.lower() for c in controllers):
             raise ValueError(f"--controllers names {label!r} twice (labels are case-insensitive): {names}")
         if task_version(args.env) == 2 and name.lower() == "oracle_clairvoyant":
-            controllers[label.lower()] = None  # its stored results (agents.benchmark.oracle_v2)
+            controllers["oracle_clairvoyant"] = (
+                None  # its stored rows (agents.benchmark.oracle_v2), by that name
+            )
             continue
         vn = args.vecnormalize if name in paths or path else None
         controllers[label] = load_controller(name, args.env, vecnormalize=vn)

@@ -122,7 +122,9 @@ _WORKER: dict[str, Any] = {}
 
 def _episode(env_id: str, seed: int) -> dict[str, Any]:
     oracle = _WORKER["oracle"]
-    env = _WORKER.setdefault("env", gym.make(env_id))
+    if "env" not in _WORKER:  # one env per process, made at its first episode
+        _WORKER["env"] = gym.make(env_id)
+    env = _WORKER["env"]
     rec = run_episode(env, oracle, seed)
     row = {"controller": MODE, "seed": int(seed), **episode_metrics(rec)}
     row["decisions"] = [[int(t), n] for t, n, _, _ in oracle.decisions]

@@ -27,7 +27,6 @@ policy's continuation is reused, not re-run), single-env steps with each policy'
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -64,14 +63,6 @@ class RolloutOracle:
         #: the chosen continuation: its success and its rewards from the decision on
         self._kept: tuple[bool, np.ndarray] | None = None
         self._since = 0
-
-    @classmethod
-    def for_env(cls, env_config: Any, env_id: str | None = None, **kwargs: Any) -> RolloutOracle:
-        """The registry's factory: the :data:`DEFAULT_PORTFOLIO` built for ``env_id``."""
-        from agents.controllers.registry import make_controller
-
-        names: Sequence[str] = kwargs.pop("portfolio", DEFAULT_PORTFOLIO)
-        return cls({n: make_controller(n, env_config, env_id) for n in names}, **kwargs)
 
     def bind(self, env: Any) -> None:
         """Plan on ``env`` (just reset) for its episode."""

@@ -60,20 +60,27 @@ V1_STEMS = {
 }
 
 
-@pytest.mark.parametrize("stem", sorted(V1_STEMS))
-def test_shipped_v1_files_complete(stem):
+def check_shipped_files(stem: str, env_id: str, allowed: set[str]) -> None:
+    """The stem's four files exist, it was trained on ``env_id`` with the seed its name says,
+    with ``python train.py``'s defaults for that id but for the fields in ``allowed``, and its
+    recorded command names no path of the machine it was trained on."""
     for suffix in (".zip", ".vecnormalize.pkl", ".json", ".eval.json"):
         assert (SHIPPED_MODEL_DIR / f"{stem}{suffix}").is_file()
     meta = json.loads((SHIPPED_MODEL_DIR / f"{stem}.json").read_text())
-    assert meta["args"]["env_id"] == V1_STEMS[stem]
-    # the same configuration as python train.py's defaults on a v1 id, apart from the seed
+    assert meta["args"]["env_id"] == env_id
     from agents.training.args import defaults_for
 
-    defaults = defaults_for(V1_STEMS[stem])
+    defaults = defaults_for(env_id)
     differ = {k for k, v in meta["args"].items() if k in defaults and defaults[k] != v}
-    assert differ <= {"seed", "env_id", "out_dir", "exp_name"}, differ
-    want_seed = {"ppo_v1_nonlinear_seed2": 2, "ppo_v1_nonlinear_seed3": 3}.get(stem, 1)
+    assert differ <= {"seed", "env_id", "out_dir", "exp_name"} | allowed, differ
+    want_seed = 2 if stem.endswith("_seed2") else 3 if stem.endswith("_seed3") else 1
     assert meta["args"]["seed"] == want_seed
+    assert not any("/" in str(t) and not str(t).startswith("trailer_env/") for t in meta["command"])
+
+
+@pytest.mark.parametrize("stem", sorted(V1_STEMS))
+def test_shipped_v1_files_complete(stem):
+    check_shipped_files(stem, V1_STEMS[stem], set())
 
 
 @pytest.mark.parametrize("name", ["ppo", "ppo_linear"])
@@ -116,23 +123,17 @@ V2_STEMS = {
     "ppo_v2_nonlinear_seed2": V2[1],
     "ppo_v2_nonlinear_seed3": V2[1],
     "ppo_v2_linear": V2[0],
+    "ppo_v2_lagrangian": V2[1],
 }
 
 
 @pytest.mark.parametrize("stem", sorted(V2_STEMS))
 def test_shipped_v2_files_complete(stem):
-    for suffix in (".zip", ".vecnormalize.pkl", ".json", ".eval.json"):
-        assert (SHIPPED_MODEL_DIR / f"{stem}{suffix}").is_file()
-    meta = json.loads((SHIPPED_MODEL_DIR / f"{stem}.json").read_text())
-    assert meta["args"]["env_id"] == V2_STEMS[stem]
-    from agents.training.args import defaults_for
-
-    defaults = defaults_for(V2_STEMS[stem])
-    differ = {k for k, v in meta["args"].items() if k in defaults and defaults[k] != v}
     # update_threads and checkpoint_freq change no weight (tests/agents/test_train.py)
-    allowed = {"seed", "env_id", "out_dir", "exp_name", "update_threads", "checkpoint_freq"}
-    assert differ <= allowed | ({"cost_limit"} if stem == "ppo_v2_lagrangian" else set()), differ
-    assert not any("/" in str(t) and not str(t).startswith("trailer_env/") for t in meta["command"])
+    allowed = {"update_threads", "checkpoint_freq"} | (
+        {"cost_limit"} if stem == "ppo_v2_lagrangian" else set()
+    )
+    check_shipped_files(stem, V2_STEMS[stem], allowed)
 
 
 def test_shipped_v2_model_is_a_residual_on_esc_and_reproduces_its_eval_json():
