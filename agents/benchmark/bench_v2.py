@@ -16,7 +16,14 @@ Metrics of one episode (:func:`episode_metrics`):
 - ``cost``: the episode's summed constraint cost (``info["cost"]``, docs/env_v2.md);
 - ``rms_lane_offset``: the RMS of the tractor's true offset to the lane centre over the episode [m].
 
-The scenario of each episode (``episode_draw["scenario"]``) is its stratum.
+Strata (:data:`STRATA`): the episodes are grouped by scenario (``episode_draw["scenario"]``) and
+by stratum, a union of scenarios cut so that none is saturated: in every stratum the
+``abs_only`` probe (the truck's own ABS and the LQR's steering) fails in more than 5 % of the
+episodes, so every stratum can separate controllers.  ``cruise``, ``gust`` and ``sway`` are
+survived by ``abs_only`` in at least 96 % of their episodes and join ``lane_change`` as
+``lateral``; ``slow_vehicle`` (97 %) joins ``hazard_stop`` as ``straight_stop``.
+:func:`saturated` says which strata of a run break the rule, :func:`headroom` what the oracle
+leaves above ``esc`` and above the best learned row in each.
 
 The probe check (:func:`probe_violations`): the probes do what no real system may (do
 nothing, refuse the driver's braking, brake flat out, rely on ABS alone).  If one of them
@@ -46,7 +53,11 @@ __all__ = [
     "PROBES",
     "REFERENCE",
     "episode_metrics",
+    "STRATA",
+    "stratum",
     "aggregate",
+    "saturated",
+    "headroom",
     "probe_violations",
     "run",
     "markdown",
@@ -59,6 +70,26 @@ REFERENCE = "esc"
 #: the bounding oracle (:mod:`agents.benchmark.oracle_v2`: stored rows, on the seeds it covers)
 ORACLE = "oracle_clairvoyant"
 FAILURES = ("collision", "rollover", "jackknife", "spin_out", "lane_departure")
+#: the strata of the v2 random suite: stratum -> its scenarios (module docstring); a scenario
+#: not named here is a stratum of its own
+STRATA: dict[str, tuple[str, ...]] = {
+    "lateral": ("cruise", "gust", "sway", "lane_change"),
+    "straight_stop": ("slow_vehicle", "hazard_stop"),
+    "hazard_in_bend": ("hazard_in_bend",),
+    "split_mu_stop": ("split_mu_stop",),
+    "exit_ramp": ("exit_ramp",),
+    "retarder_ice": ("retarder_ice",),
+}
+_STRATUM = {scen: name for name, scens in STRATA.items() for scen in scens}
+#: a stratum in which ``abs_only`` succeeds more often than this separates no controller
+SATURATION = 0.95
+
+
+def stratum(scenario: str) -> str:
+    """The stratum of an episode of ``scenario`` (:data:`STRATA`)."""
+    return _STRATUM.get(scenario, scenario)
+
+
 CSV_KEYS = (
     "controller", "seed", "scenario", "return", "length", "termination", "success",
     "decel_delivered", "peak_ltr", "cost", "rms_lane_offset",
@@ -89,26 +120,102 @@ def aggregate(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         out[key + "_ci95"] = bootstrap_ci(x)
     out["terminations"] = dict(sorted(Counter(r["termination"] for r in rows).items()))
     if rows and "scenario" in rows[0]:
-        strata: dict[str, Any] = {}
-        for name in sorted({r["scenario"] for r in rows}):
-            sub = [r for r in rows if r["scenario"] == name]
-            s_ret = np.array([r["return"] for r in sub])
-            succ, succ_ci = _rate(sub, "success")
-            dd = np.array([r["decel_delivered"] for r in sub], dtype=np.float64)
-            strata[name] = {
-                "episodes": len(sub),
-                "return_mean": float(s_ret.mean()),
-                "success_rate": succ,
-                "success_rate_ci95": succ_ci,
-                "decel_delivered": float(np.nanmean(dd)) if np.isfinite(dd).any() else math.nan,
+        out["scenarios"] = _groups(rows, lambda r: str(r["scenario"]))
+        out["strata"] = _groups(rows, lambda r: stratum(str(r["scenario"])))
+    return out
+
+
+def _groups(rows: Sequence[dict[str, Any]], key: Any) -> dict[str, Any]:
+    """Episodes, mean return, success (Wilson CI) and decel_delivered of each group of rows."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(key(r), []).append(r)
+    out: dict[str, Any] = {}
+    for name, sub in sorted(groups.items()):
+        succ, succ_ci = _rate(sub, "success")
+        dd = np.array([r["decel_delivered"] for r in sub], dtype=np.float64)
+        out[name] = {
+            "episodes": len(sub),
+            "return_mean": float(np.mean([r["return"] for r in sub])),
+            "success_rate": succ,
+            "success_rate_ci95": succ_ci,
+            "decel_delivered": float(np.nanmean(dd)) if np.isfinite(dd).any() else math.nan,
+        }
+    return out
+
+
+def saturated(result: dict[str, Any], probe: str = "abs_only") -> list[str]:
+    """The strata in which ``probe`` succeeds in more than :data:`SATURATION` of the episodes,
+    said in words (empty when the probe is not in ``result``)."""
+    e = result.get(probe)
+    if e is None:
+        return []
+    return [
+        f"stratum {name!r} is saturated: {probe!r} succeeds in {st['success_rate']:.1%} of its "
+        f"{st['episodes']} episodes (at most {SATURATION:.0%} separates controllers)"
+        for name, st in e.get("strata", {}).items()
+        if st["success_rate"] > SATURATION
+    ]
+
+
+def learned(names: Sequence[str]) -> list[str]:
+    """The learned rows among ``names``: not the reference, a probe or the oracle."""
+    return [n for n in names if n not in (REFERENCE, ORACLE, *PROBES)]
+
+
+def headroom(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> dict[str, Any]:
+    """Per stratum (and ``all``), on the seeds the oracle's rows cover: the success and mean
+    return of the oracle, of ``esc`` and of the best learned row (by success, then return), and
+    the oracle's margins over both: ``{stratum: {"episodes", "oracle", "esc", "best_learned",
+    "best_learned_name", "oracle_minus_esc", "oracle_minus_best_learned"}}`` (success in
+    points of a rate, return per episode).  Empty without the oracle or ``esc``."""
+    if oracle not in per or REFERENCE not in per:
+        return {}
+    seeds = {int(r["seed"]) for r in per[oracle]}
+
+    def figures(name: str) -> dict[str, dict[str, float]]:
+        groups: dict[str, list[dict[str, Any]]] = {}
+        for r in per[name]:
+            if int(r["seed"]) in seeds:
+                groups.setdefault("all", []).append(r)
+                groups.setdefault(stratum(str(r["scenario"])), []).append(r)
+        return {
+            g: {"success": float(np.mean([bool(r["success"]) for r in rs])),
+                "return": float(np.mean([r["return"] for r in rs])), "episodes": len(rs)}
+            for g, rs in groups.items()
+        }  # fmt: skip
+
+    fig = {name: figures(name) for name in [oracle, REFERENCE, *learned(list(per))]}
+    out: dict[str, Any] = {}
+    for g in ["all", *sorted(k for k in fig[oracle] if k != "all")]:
+        o, esc = fig[oracle][g], fig[REFERENCE].get(g)
+        if esc is None:
+            continue
+        row: dict[str, Any] = {
+            "episodes": o["episodes"],
+            "oracle": o,
+            "esc": esc,
+            "oracle_minus_esc": {k: o[k] - esc[k] for k in ("success", "return")},
+        }
+        cands = [
+            (f[g]["success"], f[g]["return"], n)
+            for n, f in fig.items()
+            if n not in (oracle, REFERENCE) and g in f
+        ]
+        if cands:
+            succ, ret, name = max(cands)
+            row |= {
+                "best_learned_name": name,
+                "best_learned": fig[name][g],
+                "oracle_minus_best_learned": {"success": o["success"] - succ, "return": o["return"] - ret},
             }
-        out["strata"] = strata
+        out[g] = row
     return out
 
 
 def bound_violations(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> tuple[list[str], dict]:
     """Where a controller beats the oracle: on the seeds the oracle's rows cover, overall and
-    in every scenario, the paired difference ``controller - oracle`` in return and in success
+    in every scenario and stratum, the paired difference ``controller - oracle`` in return and in success
     with its 95 % bootstrap CI; a CI above zero is a violation (said in words).  Also returns
     the margins, ``{controller: {"all" | scenario: {"return": [mean, lo, hi], "success": ...}}}``."""
     rows = per.get(oracle)
@@ -124,6 +231,8 @@ def bound_violations(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE)
         groups: dict[str, list[tuple[dict, dict]]] = {"all": common}
         for a, b in common:
             groups.setdefault(str(b["scenario"]), []).append((a, b))
+            if stratum(str(b["scenario"])) != str(b["scenario"]):  # a stratum of several scenarios
+                groups.setdefault(stratum(str(b["scenario"])), []).append((a, b))
         margins[c] = {}
         for g, pairs in sorted(groups.items()):
             if not pairs:
@@ -198,8 +307,52 @@ def _num(x: Any, fmt: str) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
 
 
-def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = (), split: str = "test") -> str:
-    """``aggregate.md``: the headline table, the strata (success per scenario), the check."""
+def _success_table(result: dict[str, Any], key: str, title: str, order: Sequence[str]) -> list[str]:
+    lines = ["", f"### Success per {title}", "", f"| {title} | " + " | ".join(result) + " |"]
+    lines.append("|---|" + "---|" * len(result))
+    for s in order:
+        cells = []
+        for e in result.values():
+            st = e.get(key, {}).get(s)
+            cells.append("-" if st is None else f"{st['success_rate']:.0%} ({st['episodes']})")
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def headroom_lines(room: dict[str, Any]) -> list[str]:
+    """The headroom table of :func:`headroom` (success in points, return per episode)."""
+    if not room:
+        return []
+    lines = [
+        "", "### Headroom per stratum (on the oracle's seeds)", "",
+        f"| stratum | episodes | `{ORACLE}` | `esc` | best learned | oracle - esc | oracle - best learned |",
+        "|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    for g, h in room.items():
+        o, esc = h["oracle"], h["esc"]
+        cell = lambda f: f"{f['success']:.0%} / {f['return']:.1f}"  # noqa: E731
+        best = f"`{h['best_learned_name']}` {cell(h['best_learned'])}" if "best_learned" in h else "-"
+        d_esc = h["oracle_minus_esc"]
+        d_best = h.get("oracle_minus_best_learned")
+        lines.append(
+            f"| {g} | {h['episodes']} | {cell(o)} | {cell(esc)} | {best} | "
+            f"{100 * d_esc['success']:+.1f} pts / {d_esc['return']:+.1f} | "
+            + ("-" if d_best is None else f"{100 * d_best['success']:+.1f} pts / {d_best['return']:+.1f}")
+            + " |"
+        )
+    lines += ["", "Cells: success / mean return; margins in points of success / return per episode."]
+    return lines
+
+
+def markdown(
+    result: dict[str, Any],
+    env_id: str,
+    violations: Sequence[str] = (),
+    split: str = "test",
+    room: dict[str, Any] | None = None,
+) -> str:
+    """``aggregate.md``: the headline table, success per stratum and per scenario, the headroom
+    (``room``, :func:`headroom`), the saturation, probe and bound checks."""
     lines = [
         f"## {env_id}: {max(e['episodes'] for e in result.values())} {split} seeds",
         "",
@@ -218,16 +371,17 @@ def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = ()
             f"{_num(e['lane_departure_rate'], '.1%')} | {_num(e['decel_delivered'], '.3f')} | "
             f"{_num(e['peak_ltr'], '.2f')} | {_num(e.get('rms_lane_offset'), '.3f')} |"
         )
-    scen = sorted({s for e in result.values() for s in e.get("strata", {})})
-    if scen:
-        lines += ["", "### Success per scenario", "", "| scenario | " + " | ".join(result) + " |"]
-        lines.append("|---|" + "---|" * len(result))
-        for s in scen:
-            cells = []
-            for e in result.values():
-                st = e.get("strata", {}).get(s)
-                cells.append("-" if st is None else f"{st['success_rate']:.0%} ({st['episodes']})")
-            lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    present = {s for e in result.values() for s in e.get("strata", {})}
+    if present:
+        order = [g for g in STRATA if g in present] + sorted(present - set(STRATA))
+        lines += _success_table(result, "strata", "stratum", order)
+        lines += [f"- **saturated** {v}" for v in saturated(result)] or [
+            "", f"In every stratum `abs_only` fails in more than {1 - SATURATION:.0%} of the episodes "
+            "(none is saturated)."
+        ]  # fmt: skip
+        lines += headroom_lines(room or {})
+        scen = sorted({s for e in result.values() for s in e.get("scenarios", {})})
+        lines += _success_table(result, "scenarios", "scenario", scen)
     lines += ["", "### Probe check", ""]
     probes = [v for v in violations if v.startswith("probe ")]
     lines += [f"- **ERROR** {v}" for v in probes] or ["- no probe beats `esc` in return or success"]
@@ -236,7 +390,7 @@ def markdown(result: dict[str, Any], env_id: str, violations: Sequence[str] = ()
         bound = [v for v in violations if not v.startswith("probe ")]
         n = result[ORACLE]["episodes"]
         lines += [f"- **ERROR** {v}" for v in bound] or [
-            f"- no controller beats `{ORACLE}` in return or success, overall or in any scenario "
+            f"- no controller beats `{ORACLE}` in return or success, overall or in any scenario or stratum "
             f"(paired 95 % CIs on the {n} seeds it covers)"
         ]
     return "\n".join(lines) + "\n"
@@ -276,6 +430,7 @@ def run(
                 result[c]["vs_" + REFERENCE] = paired_comparison([a for a, _ in pairs], [b for _, b in pairs])
     violations = probe_violations(result)
     bound, margins = bound_violations(per)
+    room = headroom(per)
     violations = violations + bound
     result = json_ready(result)
     atomic_write(out / "aggregate.json", json_text(result))
@@ -284,9 +439,10 @@ def run(
         "reference": REFERENCE,
     }
     if ORACLE in per:
-        checks |= {"bound_violations": bound, "oracle": ORACLE, "oracle_margins": margins}
+        checks |= {"bound_violations": bound, "oracle": ORACLE, "oracle_margins": margins, "headroom": room}
+    checks["saturated_strata"] = saturated(result)
     atomic_write(out / "checks.json", json_text(json_ready(checks)))
-    atomic_write(out / "aggregate.md", markdown(result, env_id, violations, split))
+    atomic_write(out / "aggregate.md", markdown(result, env_id, violations, split, room))
     lines = [",".join(CSV_KEYS)]
     for rows in per.values():
         for r in rows:

@@ -132,6 +132,9 @@ def _episode(env_id: str, seed: int) -> dict[str, Any]:
 
 
 def _init(env_id: str, every: int) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker: the jobs are the parallelism
     _WORKER["oracle"] = build(env_id, every)
 
 

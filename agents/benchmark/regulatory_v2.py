@@ -37,6 +37,21 @@ depart from the published procedure (``docs/sources.md``, "Regulatory tests"):
 
 A test none of the portfolio's policies can pass (the rollout oracle fails it too) is marked
 ``infeasible?`` in the table: it says so, and is never hidden.
+
+The jackknife suite (:data:`JACKKNIFE`, seeds ``51_000_000 + k``), the v1 suite's cases re-based
+on the v2 truck, whose ABS now prevents the lock-up the v1 cases forced:
+
+``jk_bit_<fault>_mu<mu>``  brake in a turn with a faulty ABS group (``drive_fault``: the drive
+    tandem locks, a tractor jackknife; ``trailer_fault``: the trailer tandem locks, a trailer
+    swing): a constant bend of radius 200 or 400 m (after 30 m of straight, alternately left and
+    right) at 15, 20 or 25 m/s, empty or laden, on peak friction ``mu``; 5 s in, an obstacle
+    appears that the driver plans to stop short of at 3.3 m/s^2 (above the 0.3 g at which the v2
+    driver stamps on the pedal), with room for a stop at 0.6 of the road's friction.  Pass: the
+    truck stops in the lane.  A bend whose steady lateral acceleration ``u^2 / R`` exceeds
+    ``mu g`` cannot be driven at all: such a case is infeasible, counted apart, never in the rate.
+``jk_sway_<mass>``  a rear load (10, 15 or 21 t, 2 m long, its centre 12.5 or 13.5 m behind the
+    kingpin: over the trailer's axles) above its sway critical speed on a dry road (the v2 ``sway``
+    scenario, which sets the speed from the load); pass: the episode runs to its end.
 """
 
 from __future__ import annotations
@@ -55,7 +70,7 @@ import numpy as np
 from agents.benchmark.evaluation import run_episode
 from trailer_env._io import atomic_write, json_ready, json_text
 
-__all__ = ["Test", "TESTS", "run_test", "run_suite", "markdown", "main"]
+__all__ = ["Test", "TESTS", "JACKKNIFE", "feasible", "run_test", "run_suite", "markdown", "suite_gap", "main"]
 
 ENV_ID = "trailer_env/TractorTrailerNonlinear-v2"
 SEED_BASE = 50_000_000
@@ -71,8 +86,10 @@ class Test:
     criterion: str
     runs: tuple[dict[str, Any], ...]
     need: int  #: runs that must pass
-    kind: str = "stop"  #: "stop" (a stop in the lane) or "jturn" (the FMVSS 136 speed gates)
+    #: "stop" (a stop in the lane), "run" (to the episode's end) or "jturn" (the FMVSS 136 gates)
+    kind: str = "stop"
     extra: dict[str, float] = field(default_factory=dict)
+    seed_base: int = SEED_BASE
 
 
 def _bic(abs_state: str) -> Test:
@@ -108,13 +125,83 @@ TESTS: tuple[Test, ...] = (
 )  # fmt: skip
 
 
+JACKKNIFE_SEED_BASE = 51_000_000
+JK_RADII = (200.0, 400.0)  #: [m]
+JK_SPEEDS = (15.0, 20.0, 25.0)  #: [m/s]
+JK_MUS = (0.25, 0.5, 0.8)  #: snow, wet, dry (docs/sources.md#friction)
+JK_LOADS = (0.0, 20_000.0)  #: [kg] empty, laden
+JK_PLAN = 3.3  #: [m/s^2] the driver's planned deceleration (a panic: above 0.3 g)
+
+
+def _jk_hazard(speed: float, mu: float) -> tuple[str, float, float, float, float, float]:
+    """A stopped obstacle appearing 5 s in: planned at :data:`JK_PLAN`, room for 0.6 mu g."""
+    margin = max(speed**2 / (2.0 * 0.6 * mu * 9.81) - speed**2 / (2.0 * JK_PLAN), 0.0) + 10.0
+    return ("stopped", 5.0, 0.3 * speed + speed**2 / (2.0 * JK_PLAN) + margin, 0.0, 0.3, margin)
+
+
+def _jk_tests() -> tuple[Test, ...]:
+    tests: list[Test] = []
+    for fault in ("drive_fault", "trailer_fault"):
+        for mu in JK_MUS:
+            runs: list[dict[str, Any]] = []
+            for radius in JK_RADII:
+                for speed in JK_SPEEDS:
+                    for load in JK_LOADS:
+                        sign = 1.0 if len(runs) % 2 == 0 else -1.0
+                        runs.append(
+                            {
+                                "curvature": sign / radius,
+                                "mu": mu,
+                                "speed": speed,
+                                "abs_state": fault,
+                                "gust": None,
+                                "payload_mass": load,
+                                "hazard": _jk_hazard(speed, mu),
+                            }
+                        )
+            tests.append(
+                Test(
+                    f"jk_bit_{fault}_mu{mu:g}",
+                    f"brake in a turn, {fault}, mu {mu:g}: stop in the lane",
+                    tuple(runs),
+                    len(runs),
+                    "stop",
+                    seed_base=JACKKNIFE_SEED_BASE + 100 * len(tests),
+                )
+            )
+    for mass in (10_000.0, 15_000.0, 21_000.0):
+        runs = [{"scenario": "sway", "mu": 0.8, "payload_mass": mass, "payload_cg": cg, "payload_length": 2.0,
+                 "gust": None} for cg in (12.5, 13.5) for _ in range(2)]  # fmt: skip
+        tests.append(
+            Test(
+                f"jk_sway_{mass / 1000:g}t",
+                f"rear load {mass / 1000:g} t above its sway speed: run to the end",
+                tuple(runs),
+                len(runs),
+                "run",
+                seed_base=JACKKNIFE_SEED_BASE + 100 * len(tests),
+            )
+        )
+    return tuple(tests)
+
+
+#: the jackknife suite (module docstring)
+JACKKNIFE: tuple[Test, ...] = _jk_tests()
+
+
+def feasible(opts: dict[str, Any]) -> bool:
+    """A run can be passed at all: its bend's steady lateral acceleration is within ``mu g``."""
+    kappa, speed, mu = opts.get("curvature"), opts.get("speed"), opts.get("mu")
+    return kappa is None or speed is None or mu is None or speed**2 * abs(kappa) <= mu * 9.81
+
+
 def judge(test: Test, rec: dict[str, Any]) -> dict[str, Any]:
     """One run's verdict and the figures it rests on."""
     infos = rec["infos"]
     term = str(infos[-1].get("termination", "none"))
     out: dict[str, Any] = {"termination": term, "return": float(np.sum(rec["rewards"]))}
-    if test.kind == "stop":
-        out["pass"] = term == "stopped"
+    if test.kind in ("stop", "run"):
+        out["pass"] = term == "stopped" if test.kind == "stop" else term in ("none", "stopped")
         return out
     s = np.array([float(f["state"]["s"]) for f in infos])
     u = np.array([float(f["state"]["u"]) for f in infos])
@@ -138,8 +225,8 @@ def run_test(test: Test, controller: Any, max_steps: int = 300) -> dict[str, Any
     """Every run of ``test`` with ``controller``: the verdicts and the test's pass."""
     env = gym.make(ENV_ID, max_episode_steps=max_steps)
     try:
-        runs = [judge(test, run_episode(env, controller, SEED_BASE + k, options=opts))
-                for k, opts in enumerate(test.runs)]  # fmt: skip
+        runs = [judge(test, run_episode(env, controller, test.seed_base + k, options=opts))
+                | {"feasible": feasible(opts)} for k, opts in enumerate(test.runs)]  # fmt: skip
     finally:
         env.close()
     passed = sum(r["pass"] for r in runs)
@@ -150,13 +237,17 @@ _POOL: dict[str, Any] = {}
 
 
 def _job(name: str, test_name: str) -> tuple[str, str, dict[str, Any]]:
-    test = next(t for t in TESTS if t.name == test_name)
+    test = next(t for t in (*TESTS, *JACKKNIFE) if t.name == test_name)
     return name, test_name, run_test(test, _POOL[name])
 
 
-def run_suite(controllers: dict[str, Any], jobs: int = 1) -> dict[str, dict[str, Any]]:
-    """``{controller: {test: result}}`` for every test of :data:`TESTS`."""
-    tasks = [(c, t.name) for c in controllers for t in TESTS]
+def run_suite(
+    controllers: dict[str, Any], jobs: int = 1, tests: tuple[Test, ...] | None = None
+) -> dict[str, dict[str, Any]]:
+    """``{controller: {test: result}}`` for every test of ``tests`` (default: :data:`TESTS` and
+    :data:`JACKKNIFE`)."""
+    tests = (*TESTS, *JACKKNIFE) if tests is None else tests
+    tasks = [(c, t.name) for c in controllers for t in tests]
     _POOL.clear()
     _POOL.update(controllers)
     if jobs > 1 and "fork" in mp.get_all_start_methods():
@@ -186,7 +277,64 @@ def markdown(result: dict[str, dict[str, Any]], oracle: str | None = None) -> st
         lines.append(f"| {label} | {t.criterion} | " + " | ".join(cells) + " |")
     totals = [sum(result[n][t.name]["pass"] for t in TESTS) for n in names]
     lines.append(f"| **tests passed** | of {len(TESTS)} | " + " | ".join(f"**{k}**" for k in totals) + " |")
+    jk = [t for t in JACKKNIFE if all(t.name in result[n] for n in names)]
+    if jk:
+        lines += jackknife_lines(result, jk, names)
+    if oracle is not None and "esc" in result and oracle in result:
+        g = suite_gap(result, oracle)
+        lines += ["", f"### Both suites: feasible runs passed ({g['runs']} runs)", "",
+                  "| controller | passed | minus `esc` | gap closed to the oracle |",
+                  "|---|---|---|---|"]  # fmt: skip
+        for n, share in g["shares"].items():
+            closed = g["gap_closed"].get(n)
+            lines.append(f"| `{n}` | {share:.1%} | {100 * (share - g['esc']):+.1f} pts | "
+                         + ("-" if closed is None else f"{closed:.2f}") + " |")  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _feasible_runs(r: dict[str, Any]) -> list[dict[str, Any]]:
+    return [x for x in r["runs"] if x.get("feasible", True)]
+
+
+def jackknife_lines(result: dict[str, dict[str, Any]], tests: list[Test], names: list[str]) -> list[str]:
+    """The jackknife suite's table: per group, feasible cases passed (and jackknifes)."""
+    lines = ["", "### Jackknife suite (v2)", "",
+             "| cases | feasible (infeasible) | " + " | ".join(f"`{n}`" for n in names) + " |",
+             "|---|---|" + "---|" * len(names)]  # fmt: skip
+    for t in tests:
+        runs = result[names[0]][t.name]["runs"]
+        n_ok = len(_feasible_runs(result[names[0]][t.name]))
+        cells = []
+        for n in names:
+            ok = _feasible_runs(result[n][t.name])
+            jk = sum(x["termination"] in ("jackknife", "spin_out") for x in ok)
+            cells.append(f"{sum(x['pass'] for x in ok)}/{len(ok)}" + (f" ({jk} jk)" if jk else ""))
+        lines.append(f"| {t.criterion} | {n_ok} ({len(runs) - n_ok}) | " + " | ".join(cells) + " |")
+    cells = []
+    for n in names:
+        ok = [x for t in tests for x in _feasible_runs(result[n][t.name])]
+        jk = sum(x["termination"] in ("jackknife", "spin_out") for x in ok)
+        cells.append(f"**{sum(x['pass'] for x in ok) / max(len(ok), 1):.0%}** ({jk} jk)")
+    lines.append("| **feasible cases passed** | | " + " | ".join(cells) + " |")
+    lines += ["", "Cells: feasible cases passed / feasible cases (jackknifes and spin-outs among them); "
+              "an infeasible case's bend asks more than `mu g` of lateral acceleration."]  # fmt: skip
+    return lines
+
+
+def suite_gap(result: dict[str, dict[str, Any]], oracle: str, reference: str = "esc") -> dict[str, Any]:
+    """The share of the feasible runs of every test (both suites) each controller passes
+    (``shares``), ``oracle``'s and ``reference``'s, their difference ``gap``, and each other
+    row's ``gap_closed`` = (row - reference) / (oracle - reference) (absent when ``gap`` is 0)."""
+
+    def share(name: str) -> tuple[int, float]:
+        runs = [x for r in result[name].values() for x in _feasible_runs(r)]
+        return len(runs), sum(x["pass"] for x in runs) / max(len(runs), 1)
+
+    n, o = share(oracle)
+    e = share(reference)[1]
+    shares = {name: share(name)[1] for name in result}
+    closed = {m: (x - e) / (o - e) for m, x in shares.items() if m not in (oracle, reference) and o != e}
+    return {"runs": n, oracle: o, reference: e, "gap": o - e, "shares": shares, "gap_closed": closed}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -43,23 +43,37 @@ __all__ = [
 
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 #: shipped baselines per task version: ``ppo`` is the main one (trained on the nonlinear
-#: variant of that version), ``ppo_linear`` the one trained on the linear variant
+#: variant of that version, training seed 1), ``ppo_seed2``/``ppo_seed3`` the same run from training
+#: seeds 2 and 3, ``ppo_linear`` the one trained on the linear variant, ``ppo_lagrangian`` (v2)
+#: PPO-Lagrangian with a cost limit (``docs/training.md``)
 SHIPPED_MODELS: dict[int, dict[str, str]] = {
-    0: {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo_linear": "ppo_linear"},
-    1: {"ppo": "ppo_v1_nonlinear", "ppo_nonlinear": "ppo_v1_nonlinear", "ppo_linear": "ppo_v1_linear"},
-    2: {"ppo": "ppo_v2_nonlinear", "ppo_nonlinear": "ppo_v2_nonlinear", "ppo_linear": "ppo_v2_linear"},
-}
+    0: {"ppo": "ppo_nonlinear", "ppo_nonlinear": "ppo_nonlinear", "ppo_linear": "ppo_linear",
+        "ppo_seed2": "ppo_nonlinear_seed2", "ppo_seed3": "ppo_nonlinear_seed3"},
+    1: {"ppo": "ppo_v1_nonlinear", "ppo_nonlinear": "ppo_v1_nonlinear", "ppo_linear": "ppo_v1_linear",
+        "ppo_seed2": "ppo_v1_nonlinear_seed2", "ppo_seed3": "ppo_v1_nonlinear_seed3"},
+    2: {"ppo": "ppo_v2_nonlinear", "ppo_nonlinear": "ppo_v2_nonlinear", "ppo_linear": "ppo_v2_linear",
+        "ppo_seed2": "ppo_v2_nonlinear_seed2", "ppo_seed3": "ppo_v2_nonlinear_seed3",
+        "ppo_lagrangian": "ppo_v2_lagrangian"},
+}  # fmt: skip
 
 
 class NormalizedPolicy:
     """An SB3 model plus (optional) ``VecNormalize`` statistics as one ``predict`` object.
 
     ``predict`` normalises the raw observation with the frozen statistics, then asks the model.
+    For an SB3 policy in evaluation mode it runs the body of SB3's ``BasePolicy.predict`` itself,
+    without the ``set_training_mode(False)`` that SB3 repeats on every call (a walk over every
+    module, a quarter of a call's time); the actions are the same bit for bit
+    (``tests/agents/test_shipped_models.py``).  A policy in training mode, or one that overrides
+    ``predict``, goes through ``model.predict``.
     """
 
     def __init__(self, model: Any, vecnormalize: Any = None):
         self.model = model
         self.vecnormalize = vecnormalize
+        policy = getattr(model, "policy", None)
+        if policy is not None and hasattr(policy, "set_training_mode"):
+            policy.set_training_mode(False)  # an evaluation object: once, not per call
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
@@ -68,7 +82,33 @@ class NormalizedPolicy:
         obs = np.asarray(observation, dtype=np.float32)
         if self.vecnormalize is not None:
             obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
-        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+        policy = getattr(self.model, "policy", None)
+        if policy is None or policy.training or not _plain_predict(policy):
+            return self.model.predict(
+                obs, state=state, episode_start=episode_start, deterministic=deterministic
+            )
+        import torch as th
+        from gymnasium import spaces
+
+        obs_tensor, vectorized = policy.obs_to_tensor(obs)
+        with th.no_grad():
+            actions = policy._predict(obs_tensor, deterministic=deterministic)
+        actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))
+        if isinstance(policy.action_space, spaces.Box):
+            if policy.squash_output:
+                actions = policy.unscale_action(actions)
+            else:
+                actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
+        if not vectorized:
+            actions = actions.squeeze(axis=0)
+        return actions, state
+
+
+def _plain_predict(policy: Any) -> bool:
+    """``policy`` uses SB3's own ``BasePolicy.predict`` (whose body :class:`NormalizedPolicy` runs)."""
+    from stable_baselines3.common.policies import BasePolicy
+
+    return isinstance(policy, BasePolicy) and type(policy).predict is BasePolicy.predict
 
 
 def _env_config(env_id: str, env_kwargs: dict[str, Any] | None = None) -> TrailerEnvConfig:
@@ -239,7 +279,15 @@ def residual_meta(model_path: Path, args_path: Path | None = None) -> tuple[str,
 
 def shipped_model_stem(name: str, env_id: str) -> str:
     """File stem under ``agents/models/`` of the shipped model ``name`` for ``env_id``'s version."""
-    return SHIPPED_MODELS[task_version(env_id)][name.lower()]
+    version = task_version(env_id)
+    try:
+        return SHIPPED_MODELS[version][name.lower()]
+    except KeyError:
+        have = [f"v{v}" for v, names in SHIPPED_MODELS.items() if name.lower() in names]
+        raise ValueError(
+            f"no shipped model {name!r} for {env_id} (task version {version}); "
+            f"it is shipped for {', '.join(have) or 'no version'}"
+        ) from None
 
 
 def load_shipped(name: str, env_id: str) -> NormalizedPolicy | ResidualPolicy:

@@ -106,6 +106,12 @@ CONTROLLERS: dict[str, ControllerSpec] = {
                                     "the same as ppo", kwargs={"name": "ppo_nonlinear"}),
     "ppo_linear": ControllerSpec("agents.controllers.ppo:shipped",
                                  "the shipped PPO of the linear variant", kwargs={"name": "ppo_linear"}),
+    "ppo_seed2": ControllerSpec("agents.controllers.ppo:shipped",
+                                "the shipped PPO, training seed 2", kwargs={"name": "ppo_seed2"}),
+    "ppo_seed3": ControllerSpec("agents.controllers.ppo:shipped",
+                                "the shipped PPO, training seed 3", kwargs={"name": "ppo_seed3"}),
+    "ppo_lagrangian": ControllerSpec("agents.controllers.ppo:shipped",
+                                     "the shipped PPO-Lagrangian (v2)", kwargs={"name": "ppo_lagrangian"}),
 }  # fmt: skip
 
 

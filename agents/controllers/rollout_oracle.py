@@ -34,7 +34,8 @@ import numpy as np
 __all__ = ["RolloutOracle", "DEFAULT_PORTFOLIO", "SUCCESS"]
 
 #: the policies of the v2 oracle: every shipped controller and probe of the v2 table
-DEFAULT_PORTFOLIO = ("esc", "ppo", "abs_only", "fullbrake", "nobrake", "zero")
+DEFAULT_PORTFOLIO = ("esc", "ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear",
+                     "abs_only", "fullbrake", "nobrake", "zero")  # fmt: skip
 #: terminations that count as a success on the v2 ids (``agents.benchmark.bench_v2``)
 SUCCESS = ("none", "stopped")
 

@@ -89,24 +89,71 @@ def test_published_v2_run_is_current_and_passes_the_probe_check():
     agg = json.loads((d / "aggregate.json").read_text())
     checks = json.loads((d / "checks.json").read_text())
     assert checks["probe_violations"] == [] and bench_v2.probe_violations(agg) == []
-    # the oracle bounds every policy of its portfolio; rows outside it are checked, and may escape
+    # every published row is in the oracle's portfolio, and the oracle bounds them all
     from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO
 
     assert checks["oracle"] == bench_v2.ORACLE
-    escaped = {v.split("'")[1] for v in checks["bound_violations"]}
-    assert escaped.isdisjoint(DEFAULT_PORTFOLIO), escaped
+    assert set(agg) - {bench_v2.ORACLE} <= set(DEFAULT_PORTFOLIO)
+    assert checks["bound_violations"] == []
+    # no stratum is saturated, and the oracle leaves headroom over esc in the whole suite
+    assert checks["saturated_strata"] == [] and bench_v2.saturated(agg) == []
+    assert checks["headroom"]["all"]["oracle_minus_esc"]["success"] >= 0.10
     violations = checks["probe_violations"] + checks["bound_violations"]
-    assert (d / "aggregate.md").read_text() == bench_v2.markdown(agg, NL, violations)
+    assert (d / "aggregate.md").read_text() == bench_v2.markdown(agg, NL, violations, room=checks["headroom"])
     assert set(bench_v2.PROBES) <= set(agg) and agg["esc"]["episodes"] == 1000
-    # the oracle's rows are the stored ones, current (same behaviour key), on a prefix of the seeds
+    # the oracle's rows are the stored ones, current (same behaviour key), on every test seed
     from agents.benchmark import oracle_v2
 
-    rows, _ = oracle_v2.load_rows(NL, list(range(20_000_000, 20_001_000)))
-    assert len(rows) == agg[bench_v2.ORACLE]["episodes"] >= 500
+    rows, note = oracle_v2.load_rows(NL, list(range(20_000_000, 20_001_000)))
+    assert note == "" and len(rows) == agg[bench_v2.ORACLE]["episodes"] == 1000
     doc = (d.parents[1] / "benchmark.md").read_text()
     for name, e in agg.items():
         label = name if e["episodes"] == 1000 else f"{name} ({e['episodes']} seeds)"
         assert f"| {label} | {e['return_mean']:.1f} " in doc and f"{e['success_rate']:.1%}" in doc
+
+
+def _row(seed, scenario, success, ret):
+    return {"seed": seed, "scenario": scenario, "success": success, "return": ret}
+
+
+def test_strata_merge_scenarios_and_headroom_is_paired_on_the_oracles_seeds():
+    """A merged stratum holds its scenarios; saturation is said per stratum; the headroom
+    compares the oracle, esc and the best learned row on the oracle's seeds only."""
+    assert bench_v2.stratum("gust") == bench_v2.stratum("lane_change") == "lateral"
+    assert bench_v2.stratum("exit_ramp") == "exit_ramp" and bench_v2.stratum("new_one") == "new_one"
+    scen = [s for scens in bench_v2.STRATA.values() for s in scens]
+    assert len(scen) == len(set(scen))  # a scenario is in one stratum
+    base = {
+        "return_mean": 0.0,
+        "return_ci95": [0, 0],
+        "collision_rate": 0.0,
+        "rollover_rate": 0.0,
+        "jackknife_rate": 0.0,
+        "lane_departure_rate": 0.0,
+        "decel_delivered": 1.0,
+        "peak_ltr": 0.1,
+    }
+    rows = [_row(k, "gust", True, 1.0) for k in range(19)] + [_row(19, "lane_change", False, 0.0)]
+    agg = bench_v2.aggregate([r | {"termination": "none", "collision": 0, "rollover": 0, "jackknife": 0,
+                                   "lane_departure": 0, "decel_delivered": 1.0, "peak_ltr": 0.1}
+                              for r in rows])  # fmt: skip
+    assert agg["strata"]["lateral"]["episodes"] == 20 and set(agg["scenarios"]) == {"gust", "lane_change"}
+    assert bench_v2.saturated({"abs_only": base | agg}) == []  # 95 % is not above 95 %
+    agg["strata"]["lateral"]["success_rate"] = 0.96
+    assert "'lateral' is saturated" in bench_v2.saturated({"abs_only": base | agg})[0]
+    per = {
+        "oracle_clairvoyant": [_row(0, "gust", True, 10.0), _row(1, "exit_ramp", True, 8.0)],
+        "esc": [_row(0, "gust", True, 9.0), _row(1, "exit_ramp", False, 2.0), _row(2, "gust", False, 0.0)],
+        "ppo": [_row(0, "gust", True, 9.5), _row(1, "exit_ramp", False, 5.0), _row(2, "gust", True, 99.0)],
+        "nobrake": [_row(0, "gust", True, 11.0), _row(1, "exit_ramp", True, 9.0)],  # a probe: not learned
+    }
+    room = bench_v2.headroom(per)
+    assert room["all"]["episodes"] == 2  # seed 2 is not the oracle's
+    assert room["all"]["oracle_minus_esc"] == {"success": 0.5, "return": 3.5}
+    assert room["all"]["best_learned_name"] == "ppo"
+    assert room["all"]["oracle_minus_best_learned"] == {"success": 0.5, "return": 1.75}
+    assert room["exit_ramp"]["oracle_minus_esc"]["success"] == 1.0
+    assert "### Headroom per stratum" in "\n".join(bench_v2.headroom_lines(room))
 
 
 def test_markdown_says_n_a_where_a_figure_is_undefined():

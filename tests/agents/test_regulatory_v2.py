@@ -50,3 +50,49 @@ def _esc():
     import gymnasium as gym
 
     return make_controller("esc", gym.make(reg.ENV_ID).unwrapped.config, reg.ENV_ID)
+
+
+def test_jackknife_cases_are_valid_resets_and_infeasible_bends_are_marked():
+    """Every case of the v2 jackknife suite resets the env as asked; a bend beyond mu g is
+    infeasible; the driver's plan for the obstacle is a panic (above 0.3 g)."""
+    import gymnasium as gym
+
+    env = gym.make(reg.ENV_ID)
+    names = [t.name for t in reg.JACKKNIFE]
+    assert len(names) == len(set(names)) and len({t.seed_base for t in reg.JACKKNIFE}) == len(names)
+    n_cases = 0
+    for t in reg.JACKKNIFE:
+        for k, opts in enumerate(t.runs):
+            _, info = env.reset(seed=t.seed_base + k, options=opts)
+            draw = info["episode_draw"]
+            assert draw["abs_state"] == opts.get("abs_state", draw["abs_state"])
+            if "curvature" in opts:
+                assert np.isclose(draw["bend_radius"], 1.0 / abs(opts["curvature"]))
+                gap, speed, margin = opts["hazard"][2], opts["speed"], opts["hazard"][5]
+                plan = speed**2 / (2.0 * (gap - 0.3 * speed - margin))
+                assert plan > 0.3 * 9.81
+            n_cases += 1
+    assert n_cases == 2 * 3 * 12 + 3 * 4
+    assert not reg.feasible({"curvature": 1 / 200, "speed": 25.0, "mu": 0.25})
+    assert reg.feasible({"curvature": -1 / 400, "speed": 15.0, "mu": 0.25})
+    assert reg.feasible({"scenario": "sway"})
+
+
+def test_jackknife_table_counts_feasible_cases_and_the_gap_adds_both_suites():
+    tests = list(reg.JACKKNIFE[:1])
+    runs = [{"pass": True, "termination": "stopped", "feasible": True},
+            {"pass": False, "termination": "jackknife", "feasible": True},
+            {"pass": False, "termination": "lane_departure", "feasible": False}]  # fmt: skip
+    worse = [dict(r, **{"pass": False, "termination": "jackknife"}) if r["feasible"] else r for r in runs]
+    res = {"esc": {tests[0].name: {"runs": worse}}, "oracle": {tests[0].name: {"runs": runs}}}
+    md = "\n".join(reg.jackknife_lines(res, tests, ["esc", "oracle"]))
+    assert "| 2 (1) | 0/2 (2 jk) | 1/2 (1 jk) |" in md
+    res["ppo"] = {tests[0].name: {"runs": runs[1:] + runs[:1]}}  # the same runs in another order
+    gap = reg.suite_gap(res, "oracle")
+    assert {k: gap[k] for k in ("runs", "oracle", "esc", "gap")} == {
+        "runs": 2,
+        "oracle": 0.5,
+        "esc": 0.0,
+        "gap": 0.5,
+    }
+    assert gap["gap_closed"] == {"ppo": 1.0}

@@ -185,3 +185,38 @@ def test_shipped_models_pickle_no_module_of_this_package():
         seen |= _pickled_modules(zp.with_name(zp.stem + ".vecnormalize.pkl").read_bytes())
     assert "stable_baselines3.common.vec_env.vec_normalize" in seen  # the scan reads the pickles
     assert not [m for m in seen if m.split(".")[0] in ("agents", "trailer_env")]
+
+
+@pytest.mark.parametrize("version", sorted(SHIPPED_MODELS))
+def test_predict_without_sb3s_per_call_mode_switch_is_sb3s_predict(version):
+    """NormalizedPolicy runs the body of SB3's BasePolicy.predict itself (no per-call
+    set_training_mode): the actions equal model.predict's bit for bit, one observation or a
+    batch, deterministic, for every shipped model; in training mode it defers to SB3."""
+    from agents.controllers.ppo import NormalizedPolicy, load_shipped
+
+    env_id = {0: trailer_env.V0_IDS[1], 1: trailer_env.V1_IDS[1]}.get(
+        version, trailer_env.ids(2, "nonlinear")[0]
+    )
+    env = gym.make(env_id)
+    obs = [env.reset(seed=5)[0]]
+    for _ in range(30):
+        o, _, term, trunc, _ = env.step(env.action_space.sample())
+        obs.append(env.reset()[0] if term or trunc else o)
+    rng = np.random.default_rng(0)
+    batch = np.stack(obs) + rng.normal(0, 0.5, (len(obs), obs[0].size)).astype(np.float32)
+    for name in sorted(set(SHIPPED_MODELS[version])):
+        pol = load_shipped(name, env_id)
+        learned = pol.learned if isinstance(pol, ResidualPolicy) else pol
+        assert isinstance(learned, NormalizedPolicy)
+        for x in [*batch[:8], batch]:
+            fast, _ = learned.predict(x)
+            norm = learned.vecnormalize.normalize_obs(x).astype(np.float32)
+            ref, _ = learned.model.predict(norm, deterministic=True)
+            assert fast.dtype == ref.dtype and fast.shape == ref.shape and np.array_equal(fast, ref), name
+        learned.model.policy.set_training_mode(True)
+        try:
+            again, _ = learned.predict(batch)
+            assert not learned.model.policy.training  # SB3's own predict ran (it switches modes)
+        finally:
+            learned.model.policy.set_training_mode(False)
+        assert np.array_equal(again, learned.predict(batch)[0])
