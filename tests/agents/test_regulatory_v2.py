@@ -96,3 +96,34 @@ def test_jackknife_table_counts_feasible_cases_and_the_gap_adds_both_suites():
         "gap": 0.5,
     }
     assert gap["gap_closed"] == {"ppo": 1.0}
+
+
+def test_published_suites_are_current_and_the_oracle_bounds_every_run():
+    """docs/benchmark/TractorTrailerNonlinear-v2/regulatory: regulatory.md is what markdown()
+    makes of regulatory.json; every run some row passes, the oracle passes (it plans over all
+    of them, with the same seed and options); over both suites the oracle is at least 15 points
+    above esc."""
+    import json
+    from pathlib import Path
+
+    from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO
+
+    d = (
+        Path(__file__).resolve().parents[2]
+        / "docs"
+        / "benchmark"
+        / "TractorTrailerNonlinear-v2"
+        / "regulatory"
+    )
+    res = json.loads((d / "regulatory.json").read_text())
+    oracle = "oracle_clairvoyant"
+    assert (d / "regulatory.md").read_text() == reg.markdown(res, oracle)
+    assert set(res) - {oracle} <= set(DEFAULT_PORTFOLIO)
+    names = [t.name for t in (*reg.TESTS, *reg.JACKKNIFE)]
+    for c in res:
+        assert list(res[c]) == names, c
+    for t in names:
+        for k, run in enumerate(res[oracle][t]["runs"]):
+            beaten = [c for c in res if c != oracle and res[c][t]["runs"][k]["pass"] and not run["pass"]]
+            assert not beaten, (t, k, beaten)
+    assert reg.suite_gap(res, oracle)["gap"] >= 0.15
