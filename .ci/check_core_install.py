@@ -28,23 +28,17 @@ PHYSICS_COMMANDS = (["--help"], ["analyze", "--preset", "thesis-mack", "--speeds
 
 
 def check_cli() -> None:
-    """The physics subcommands run from ``trailer_env.cli``; the ``trailer-env`` console script
-    (``agents.cli``) does not yet without the ``rl`` extra: building its parser imports
-    ``agents.training.sweep``, which imports ``agents.training``, which imports stable_baselines3 at
-    module level.  That is checked as a known failure, so that this check is made strict
-    (every command through ``trailer-env`` too) once it is fixed."""
-    for args in PHYSICS_COMMANDS:
-        cmd = [sys.executable, "-m", "trailer_env.cli", *args]
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-        print("python -m trailer_env.cli", *args, "ok")
+    """The physics subcommands run from ``trailer_env.cli`` and through the ``trailer-env``
+    console script (``agents.cli``), which needs no extra to build its parser; ``trailer-env
+    train`` says that training needs the ``rl`` extra (exit status 2)."""
     script = str(Path(sys.executable).with_name("trailer-env"))
-    proc = subprocess.run([script, "--help"], capture_output=True, text=True)
-    known = "No module named 'stable_baselines3'"
-    assert proc.returncode != 0 and known in proc.stderr, (
-        "trailer-env --help now runs without the rl extra: make check_cli strict "
-        "(run PHYSICS_COMMANDS through trailer-env too)\n" + proc.stderr
-    )
-    print("trailer-env --help without the rl extra: known failure (stable_baselines3 via agents.training)")
+    for args in PHYSICS_COMMANDS:
+        for cmd in ([sys.executable, "-m", "trailer_env.cli", *args], [script, *args]):
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+            print(Path(cmd[0]).name, *cmd[1:], "ok")
+    proc = subprocess.run([script, "train", "--total-timesteps", "10"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "needs the rl extra" in proc.stderr, proc.stderr
+    print("trailer-env train without the rl extra: says what to install")
 
 
 def main() -> int:

@@ -436,11 +436,17 @@ def run_train(rest: Sequence[str]) -> int:
 
     :return: the exit code (argparse's for ``--help`` and bad flags, 130 on Ctrl-C, else 0)
     """
-    from agents.training import run
     from agents.training.args import parse_args
 
     try:
-        run.train(parse_args(list(rest), prog=f"{physics_cli.PROG} train"))
+        try:
+            args = parse_args(list(rest), prog=f"{physics_cli.PROG} train")
+            from agents.training import run
+        except ImportError as exc:  # the core install: no stable-baselines3 or torch
+            print(f"{physics_cli.PROG} train: {exc.name or exc} is not installed; training needs the "
+                  "rl extra: pip install 'trailer-env[rl]'", file=sys.stderr)  # fmt: skip
+            return 2
+        run.train(args)
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else 0
     return 0

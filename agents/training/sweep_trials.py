@@ -22,7 +22,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from agents.training import run
 from agents.training.args import Args, str2bool, training_env_kwargs
 from trailer_env._io import atomic_write
 
@@ -144,6 +143,8 @@ def run_trial(args_dict: dict[str, Any]) -> dict[str, Any]:
     :param args_dict: the trial's ``Args`` as a dict (``out_dir`` = the trial directory)
     :return: the content of ``result.json`` (``eval`` is the run's ``eval.json``)
     """
+    from agents.training import run  # stable-baselines3: only where a trial trains
+
     args = Args(**args_dict)
     trial_dir = Path(args.out_dir)
     before = set(_run_dirs(trial_dir))

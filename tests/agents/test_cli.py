@@ -415,3 +415,23 @@ def test_analyze_truck_preset_reports_the_payload_range():
     want = truck.stability_table(truck.US_5AXLE_53FT_VAN)
     assert [r["critical_speed"] for r in report["payload_stability"]] == [r["critical_speed"] for r in want]
     assert any(r["mode"] == "oscillatory" for r in report["payload_stability"])
+
+
+def test_console_script_builds_without_the_rl_extra():
+    """With stable-baselines3, torch and matplotlib hidden (the core install), ``trailer-env``
+    builds its parser and runs the physics commands; ``train`` says which extra it needs."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "for m in ('stable_baselines3', 'torch', 'matplotlib'): sys.modules[m] = None\n"
+        "from agents.cli import main\n"
+        "codes = [main(['analyze', '--preset', 'thesis-mack', '--speeds', '10,25']), main(['inertia']),\n"
+        "         main(['train', '--total-timesteps', '10'])]\n"
+        "print(codes)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[0, 0, 2]"
+    assert "torch is not installed; training needs the rl extra" in proc.stderr
