@@ -108,9 +108,11 @@ def _instrument() -> None:
 
         core_mod.BatchCore.reset_many = reset_many
         reset_mod = sys.modules["trailer_env.envs._reset"]
-        reset_mod.draws = _timed("reset: compiled draws (generators, load, vehicle)", reset_mod.draws)
-        reset_mod.finish = _timed(
-            "reset: compiled finish (road stage, plant, first observation)", reset_mod.finish
+        # the compiled calls (in _reset itself in older checkouts)
+        kernels_mod = sys.modules.get("trailer_env.envs._reset_kernels", reset_mod)
+        kernels_mod.draws = _timed("reset: compiled draws (generators, load, vehicle)", kernels_mod.draws)
+        kernels_mod.finish = _timed(
+            "reset: compiled finish (road stage, plant, first observation)", kernels_mod.finish
         )
         reset_mod.record = _timed("reset: records, built in the infos", reset_mod.record)
         reset_mod.columns = _timed("reset: records, built in the infos", reset_mod.columns)

@@ -1,4 +1,4 @@
-"""The compiled v1 reset (:mod:`trailer_env.envs._reset`) gives the bits of the Python reset.
+"""The compiled v1 reset (:mod:`trailer_env.envs._reset_kernels`) gives the bits of the Python reset.
 
 Oracle: ``BatchCore._reset_v1`` (the Python draw, the loaded vehicle, the plant vector, the
 first observation), selected with ``core._compiled_reset = False``.  Compared: observations,
@@ -18,11 +18,11 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import trailer_env
-from trailer_env.envs import _reset
+from trailer_env.envs import _reset, _reset_kernels
 from trailer_env.physics import truck as trk
 
 V1 = trailer_env.V1_IDS[1]
-pytestmark = pytest.mark.skipif(not _reset.HAVE_NUMBA, reason="the compiled reset needs numba")
+pytestmark = pytest.mark.skipif(not _reset_kernels.HAVE_NUMBA, reason="the compiled reset needs numba")
 
 
 def _episodes(compiled: bool, n: int, steps: int, **kwargs):
@@ -141,7 +141,7 @@ def test_platform_primitives_agree():
     """numba's generator draws, run-time ``pow`` and tyre law give numpy's and Python's bits
     here (else every reset would take the Python path, and the tests above would compare the
     Python path with itself)."""
-    assert _reset.agrees()
+    assert _reset_kernels.agrees()
 
 
 @pytest.mark.parametrize("compiled", [True, False])
@@ -158,7 +158,7 @@ def test_invalid_load_raises_the_python_error(compiled):
 def test_critical_speed_left_to_python(monkeypatch):
     """A rear load whose compiled search ends in its ``FALLBACK`` is finished after the
     Python search: emulated by holding every rear load back from the first finish call."""
-    real = _reset.finish
+    real = _reset_kernels.finish
     given = []
 
     def finish(threaded, idx, c, rec, *rest):
@@ -169,10 +169,10 @@ def test_critical_speed_left_to_python(monkeypatch):
         given.append(int(np.sum(rec[idx, _reset.Rec.CRIT_GIVEN] == 1.0)))
         return real(threaded, idx, c, rec, *rest)
 
-    monkeypatch.setattr(_reset, "finish", finish)
+    monkeypatch.setattr(_reset_kernels, "finish", finish)
     kwargs = {"load_class_probs": (0.0, 0.0, 0.5, 0.5)}
     fast = _episodes(True, 16, 60, **kwargs)
-    monkeypatch.setattr(_reset, "finish", real)
+    monkeypatch.setattr(_reset_kernels, "finish", real)
     _same(fast, _episodes(False, 16, 60, **kwargs))
     assert sum(given) > 20  # rear loads finished with the critical speed of the Python search
 
@@ -197,11 +197,11 @@ def test_bad_axle_load_raises_the_python_error(compiled):
 def test_a_platform_that_disagrees_is_said_not_silent(monkeypatch):
     """Where numba's primitives differ from numpy's, the compiled reset is off and a
     RuntimeWarning says so (a fast path that switches itself off silently is a defect)."""
-    monkeypatch.setattr(_reset, "_CHECKED", [])
-    monkeypatch.setattr(_reset, "_check", lambda: False)
+    monkeypatch.setattr(_reset_kernels, "_CHECKED", [])
+    monkeypatch.setattr(_reset_kernels, "_check", lambda: False)
     with pytest.warns(RuntimeWarning, match="the compiled reset is off on this machine"):
-        assert _reset.agrees() is False
-    assert _reset.agrees() is False  # said once per process
+        assert _reset_kernels.agrees() is False
+    assert _reset_kernels.agrees() is False  # said once per process
 
 
 def test_the_tyre_law_of_both_resets_is_the_c_librarys():

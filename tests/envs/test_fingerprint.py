@@ -9,7 +9,7 @@ import gymnasium as gym
 import pytest
 
 import trailer_env
-from trailer_env.envs import _reset
+from trailer_env.envs import _reset_kernels
 from trailer_env.envs import core as core_mod
 from trailer_env.envs import fingerprint as fp
 
@@ -48,7 +48,7 @@ def test_one_ulp_of_behaviour_changes_the_digest(monkeypatch):
     the Python reset, which the compiled reset reproduces bit for bit: the same digest."""
     cfg = _cfg()
     before = fp.dynamics_digest(cfg)
-    monkeypatch.setattr(_reset, "agrees", lambda: False)  # every reset on the Python path
+    monkeypatch.setattr(_reset_kernels, "agrees", lambda: False)  # every reset on the Python path
     fp.battery_digest.cache_clear()
     assert fp.dynamics_digest(cfg) == before
     real = core_mod.steady_articulation_coefficient

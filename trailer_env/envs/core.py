@@ -15,7 +15,7 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from trailer_env.envs import _noise, _reset, kernels
+from trailer_env.envs import _noise, _reset, _reset_kernels, kernels
 from trailer_env.envs import episode as v1draw
 from trailer_env.envs._batch import pack_constants
 from trailer_env.envs.config import OPTION_KEYS, InputTypeError, TrailerEnvConfig, is_real
@@ -222,7 +222,7 @@ class BatchCore:
         self._typed_rngs: Any = _UNBUILT
         self.rngs = tuple(np.random.default_rng() for _ in range(n))
         self._kern = kernels.batch_kernel(n, self.use_numba, threaded)
-        #: the compiled v1 reset (:mod:`trailer_env.envs._reset`): nonlinear v1 with numba;
+        #: the compiled v1 reset (:mod:`trailer_env.envs._reset_kernels`): nonlinear v1 with numba;
         #: ``_compiled_reset = False`` makes every reset take the Python path (the tests' oracle)
         self._compiled_reset = self.v1 and not self.linear and self.truck is not None and HAVE_NUMBA
         if self._compiled_reset:
@@ -341,7 +341,7 @@ class BatchCore:
 
     def reset_many(self, idx: np.ndarray) -> None:
         """:meth:`reset_one` without options for the envs ``idx`` (int64, ascending): the
-        compiled v1 reset of :mod:`trailer_env.envs._reset` where it applies (same bits, same
+        compiled v1 reset of :mod:`trailer_env.envs._reset_kernels` where it applies (same bits, same
         generator states), else one :meth:`reset_one` each."""
         gens = self._compiled_gens() if self._compiled_reset else None
         if gens is None:
@@ -351,16 +351,18 @@ class BatchCore:
             self._reset_compiled(idx, gens)
 
     def _reset_compiled(self, idx: np.ndarray, gens: Any) -> None:
-        """The compiled v1 reset of envs ``idx`` (:mod:`trailer_env.envs._reset`)."""
+        """The compiled v1 reset of envs ``idx`` (:mod:`trailer_env.envs._reset_kernels`)."""
         assert self.truck is not None
         rec, probs = self._rec, self._probs
-        if _reset.draws(gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds, self._noise_buf):
+        if _reset_kernels.draws(
+            gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds, self._noise_buf
+        ):
             for i in idx[rec[idx, _reset.Rec.INVALID] != 0.0].tolist():
                 trk.loaded_vehicle(self.truck, _reset.payload(self, i))  # raises the check's error
             raise AssertionError("a load the compiled check rejects passed loaded_vehicle")
         threaded = self._threaded_reset and idx.size > 1
         args = (self._kc, rec, self._seeds, self._crit_speeds, self._bad_load, _OBSERVED, *self._args)
-        status = _reset.finish(threaded, idx, *args)
+        status = _reset_kernels.finish(threaded, idx, *args)
         bad_load = status >= 1000
         if status % 1000:  # rear loads whose critical-speed search needs the Python path
             left = idx[rec[idx, _reset.Rec.CRIT_GIVEN] < 0.0]
@@ -369,7 +371,7 @@ class BatchCore:
                 rec[i, _reset.Rec.CRIT] = np.nan if cs.speed is None else cs.speed
                 rec[i, _reset.Rec.MODE] = _reset.MODES.index(cs.mode)
                 rec[i, _reset.Rec.CRIT_GIVEN] = 1.0
-            bad_load = _reset.finish(False, left, *args) >= 1000 or bad_load
+            bad_load = _reset_kernels.finish(False, left, *args) >= 1000 or bad_load
         if bad_load:
             for i in np.nonzero(self._bad_load)[0].tolist():
                 self._bad_load[i] = False
@@ -391,11 +393,11 @@ class BatchCore:
     def _compiled_gens(self) -> Any:
         """The generators as the compiled reset takes them (a numba typed list), or ``None``
         where it does not apply (a generator that is not a ``numpy.random.Generator``, or a
-        numba whose primitives differ from numpy's here: :func:`trailer_env.envs._reset.agrees`)."""
+        numba whose primitives differ from numpy's here: :func:`trailer_env.envs._reset_kernels.agrees`)."""
         gens = self._typed_rngs
         if gens is _UNBUILT:
             gens = None
-            if all(type(g) is np.random.Generator for g in self._rngs) and _reset.agrees():
+            if all(type(g) is np.random.Generator for g in self._rngs) and _reset_kernels.agrees():
                 gens = _noise.typed_list(self._rngs)
             self._typed_rngs = gens
         return gens
