@@ -9,7 +9,6 @@ discretisation of :func:`trailer_env.physics.linear.lane_model` (linear).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
@@ -18,7 +17,7 @@ import numpy as np
 from trailer_env.envs import _noise, _reset, _reset_kernels, kernels
 from trailer_env.envs import episode as v1draw
 from trailer_env.envs._batch import pack_constants
-from trailer_env.envs.config import OPTION_KEYS, InputTypeError, TrailerEnvConfig, is_real
+from trailer_env.envs.config import InputTypeError, TrailerEnvConfig
 from trailer_env.envs.layout import (
     HISTORY,
     LIN_STATE,
@@ -38,17 +37,29 @@ from trailer_env.envs.layout import (
     obs_bounds,
     obs_offsets,
 )
+from trailer_env.envs.options import (
+    BRAKE_AXLES,
+    brake_option,
+    check_options,
+    gust_option,
+    opt_ey0,
+    opt_float,
+    opt_scalar,
+    override,
+    record_options,
+    road_option,
+    v0_road,
+)
 from trailer_env.physics import jackknife as jk
 from trailer_env.physics import steady
 from trailer_env.physics import truck as trk
 from trailer_env.physics._jitable import HAVE_NUMBA
-from trailer_env.physics.brakes import LOCK_PRESSURE, lag_factor
+from trailer_env.physics.brakes import lag_factor
 from trailer_env.physics.linear import discretize, lane_model
-from trailer_env.physics.nonlinear import NLInput, PIdx, PlantConfig, plant_vector
-from trailer_env.physics.params import G, VehicleParams
+from trailer_env.physics.nonlinear import PIdx, PlantConfig, plant_vector
+from trailer_env.physics.params import VehicleParams
 from trailer_env.physics.payload import Payload, max_payload, trailer_with_payload
 from trailer_env.physics.presets import get_preset
-from trailer_env.physics.road import constant_curvature, random_curvature
 from trailer_env.physics.tyres import tyre_model
 
 ROAD_MARGIN = 150.0  #: [m] road beyond the longest episode (preview and braking)
@@ -57,7 +68,6 @@ _EVENT_NAMES = {int(e): name for e, name in jk.EVENT_NAMES.items()}  #: by integ
 #: v0's ``brake`` record of an episode without braking (the shape of one with: start [s],
 #: duration [s], axle, demand)
 V0_NO_BRAKE = (math.inf, 0.0, "none", 0.0)
-_BRAKE_AXLES = {"front": NLInput.BRAKE_FRONT, "drive": NLInput.BRAKE_DRIVE, "trailer": NLInput.BRAKE_TRAILER}
 
 
 @dataclass
@@ -276,8 +286,9 @@ class BatchCore:
     def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:
         """Draw a new episode for env ``i`` from ``self.rngs[i]`` and set its initial state.
 
-        Stages: :meth:`draw` (the random stream), :meth:`_override` (reset options and their
-        checks), :meth:`_road`, :meth:`_init_state`, the episode record, the first observation.
+        Stages: :meth:`draw` (the random stream), :func:`~trailer_env.envs.options.override` (reset
+        options and their checks), :func:`~trailer_env.envs.options.v0_road`, :meth:`_init_state`,
+        the episode record, the first observation.
         The published numbers of v0 depend on the exact draws from ``self.rngs[i]``, in this
         order (every draw is made whatever the options, so options never shift the stream):
 
@@ -301,7 +312,7 @@ class BatchCore:
 
         ``uniform(lo, hi)`` is ``lo + (hi - lo) * random()``, bit for bit ``rng.uniform``.
         """
-        opts = self._check_options(options)
+        opts = check_options(options, self.linear)
         if self.v1:
             gens = self._compiled_gens() if not opts and self._compiled_reset else None
             if gens is not None:
@@ -316,8 +327,8 @@ class BatchCore:
                 f"option payload_cg={opts['payload_cg']!r} needs draws='stratified' (the v1 ids); "
                 "v0 takes payload_front, payload_length and payload_mass"
             )
-        d = self._override(self.draw(self.rngs[i]), opts)
-        self.K[i] = self._road(d, opts)
+        d = override(self, self.draw(self.rngs[i]), opts)
+        self.K[i] = v0_road(self, d, opts)
         self.params[i] = d.params
         self._init_state(i, d)
         self.episode[i] = {
@@ -455,105 +466,17 @@ class BatchCore:
             speed, mass, length, front, p, mu, road_seed, ey0, epsi0, psi0, gust_on, gust, brake_on, brake
         )
 
-    def _check_options(self, options: Any) -> dict[str, Any]:
-        """The reset options as a dict (checked: a mapping of known names, no two that
-        contradict each other, none that cannot apply to this model)."""
-        if options is None:
-            return {}
-        if not isinstance(options, Mapping):
-            raise InputTypeError(
-                f"reset options must be a dict of option names to values, not {type(options).__name__}: "
-                f"{options!r}; valid options: {list(OPTION_KEYS)}"
-            )
-        opts = dict(options)
-        unknown = sorted(set(opts) - _OPTION_SET, key=str)
-        if unknown:
-            raise InputTypeError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
-        roads = [k for k in _ROAD_OPTIONS if k in opts]
-        if len(roads) > 1:
-            a, b = roads[:2]
-            raise ValueError(
-                f"options {a} and {b} contradict each other ({a}={_short(opts[a])}, {b}={_short(opts[b])}): "
-                "road and curvature each replace the random road, kappa_max bounds the random road; "
-                f"give at most one of {list(_ROAD_OPTIONS)}"
-            )
-        if self.linear and "mu" in opts:
-            raise ValueError(
-                f"option mu={opts['mu']!r} cannot apply to the linear model (linear tyres have no friction "
-                "limit): it is an option of the nonlinear ids only (mu in [0.05, 1.5])"
-            )
-        return opts
-
     def _horizon(self) -> float:
         """[s] the episode's length (its time limit, the registered 300 steps by default):
         events must start before it."""
         return (self.max_steps or 300) * self.cfg.dt
-
-    def _override(self, d: EpisodeDraw, opts: dict[str, Any]) -> EpisodeDraw:
-        """``d`` with the scripted reset options applied (and checked as the v1 ones are)."""
-        if not opts:
-            return d
-        cfg = self.cfg
-        d.speed = _opt_float(opts, "speed", d.speed, 1.0, 45.0, "m/s")
-        payload = [k for k in ("payload_mass", "payload_front", "payload_length") if k in opts]
-        if payload:
-            d.mass = _opt_float(opts, "payload_mass", d.mass, -math.inf, math.inf, "kg")
-            d.length = _opt_float(opts, "payload_length", d.length, -math.inf, math.inf, "m")
-            d.front = _opt_float(opts, "payload_front", d.front, -math.inf, math.inf, "m")
-            try:
-                d.params = trailer_with_payload(self.full, Payload(d.mass, d.front, d.length))
-            except ValueError as exc:
-                given = ", ".join(f"{k}={opts[k]!r}" for k in payload)
-                raise ValueError(f"option(s) {given}: {exc}") from None
-        d.mu = _opt_float(opts, "mu", d.mu, 0.05, 1.5, "-")
-        d.ey0 = _opt_ey0(opts, d.ey0, cfg.lane_limit)
-        d.epsi0 = _opt_float(opts, "epsi0", d.epsi0, -0.5, 0.5, "rad")
-        d.psi0 = _opt_float(opts, "psi0", d.psi0, -0.5, 0.5, "rad")
-        horizon = self._horizon()
-        if "gust" in opts:
-            gust = _gust_option(opts["gust"], horizon)
-            d.gust_on, d.gust = gust is not None, gust or (0.0, 1.0, 0.0)
-        if "brake" in opts:
-            b = opts["brake"]
-            if b is not None and self.linear:
-                raise ValueError(
-                    f"option brake={b!r} cannot apply to the linear model (constant speed, no braking): "
-                    "give None, or use the nonlinear id"
-                )
-            brake = _v0_brake_option(b, horizon)
-            d.brake_on, d.brake = brake is not None, brake or (0.0, 1.0, "drive", 0.0)
-        return d
-
-    def _road(self, d: EpisodeDraw, opts: dict[str, Any]) -> np.ndarray:
-        """The curvature grid of the episode: option ``road`` or ``curvature``, else random."""
-        cfg = self.cfg
-        if "road" in opts:
-            road = _road_samples(opts["road"])
-            K = np.full(self.n_grid, road[-1])
-            K[: min(road.size, self.n_grid)] = road[: self.n_grid]
-        elif "curvature" in opts:
-            kappa = _opt_float(opts, "curvature", 0.0, -0.05, 0.05, "1/m")
-            K = constant_curvature(self.n_grid * cfg.road_ds, cfg.road_ds, kappa, 30.0)
-        else:
-            kmax = _opt_float(
-                opts,
-                "kappa_max",
-                min(cfg.kappa_max, cfg.lateral_accel_fraction * d.mu * G / d.speed**2),
-                0.0,
-                0.05,
-                "1/m",
-            )
-            K = random_curvature(
-                np.random.default_rng(d.road_seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax
-            )
-        return K[: self.n_grid]
 
     def _init_state(self, i: int, d: EpisodeDraw) -> None:
         """Env ``i``'s model (plant vector, ZOH matrices), disturbances and initial state."""
         a = self.arrays
         a.gust[i] = d.gust if d.gust_on else (0.0, 1.0, 0.0)
         b = d.brake
-        a.brake[i] = (b[0], b[1], _BRAKE_AXLES[b[2]], b[3]) if d.brake_on else (0, 0, 0, 0)
+        a.brake[i] = (b[0], b[1], BRAKE_AXLES[b[2]], b[3]) if d.brake_on else (0, 0, 0, 0)
         self._init_plant(i, d.params, d.speed, d.mu, d.ey0, d.epsi0, d.psi0)
 
     def _init_plant(
@@ -593,8 +516,8 @@ class BatchCore:
         horizon = (self.max_steps or 300) * cfg.dt
         d = v1draw.draw_episode(self.rngs[i], cfg, self.truck, self.n_grid * cfg.road_ds, horizon)
         info = d.info()
-        speed = _opt_float(opts, "speed", d.speed, 1.0, 45.0, "m/s")
-        mu = _opt_float(opts, "mu", d.mu, 0.05, 1.5, "-")
+        speed = opt_scalar(opts, "speed", d.speed)
+        mu = opt_scalar(opts, "mu", d.mu)
         vehicle, load = d.vehicle, d.payload
         if opts and any(k in opts for k in ("payload_mass", "payload_cg", "payload_length", "payload_front")):
             if "payload_front" in opts:
@@ -603,9 +526,9 @@ class BatchCore:
                     "(the v1 ids) takes payload_cg (m behind the kingpin), payload_length and payload_mass"
                 )
             load = trk.Payload(
-                _opt_float(opts, "payload_mass", load.mass, 0.0, self.truck.trailer.max_payload, "kg"),
-                _opt_float(opts, "payload_cg", load.cg, -5.0, 30.0, "m"),
-                _opt_float(opts, "payload_length", load.length, 1e-3, self.truck.trailer.deck_length, "m"),
+                opt_float(opts, "payload_mass", load.mass, 0.0, self.truck.trailer.max_payload, "kg"),
+                opt_float(opts, "payload_cg", load.cg, -5.0, 30.0, "m"),
+                opt_float(opts, "payload_length", load.length, 1e-3, self.truck.trailer.deck_length, "m"),
             )
             vehicle = trk.loaded_vehicle(self.truck, load)
             info.update(
@@ -614,16 +537,16 @@ class BatchCore:
             )  # fmt: skip
         road = d.road
         if opts and ("road" in opts or "curvature" in opts or "kappa_max" in opts):
-            road = self._road_option(opts, d.road_seed, speed, mu)
-        ey0 = _opt_ey0(opts, d.ey0, cfg.lane_limit)
-        epsi0 = _opt_float(opts, "epsi0", d.epsi0, -0.5, 0.5, "rad")
-        psi0 = _opt_float(opts, "psi0", d.psi0, -0.5, 0.5, "rad")
+            road = road_option(self, opts, d.road_seed, speed, mu)
+        ey0 = opt_ey0(opts, d.ey0, cfg.lane_limit)
+        epsi0 = opt_scalar(opts, "epsi0", d.epsi0)
+        psi0 = opt_scalar(opts, "psi0", d.psi0)
         horizon = self._horizon()
-        gust = _gust_option(opts["gust"], horizon) if "gust" in opts else d.gust
+        gust = gust_option(opts["gust"], horizon) if "gust" in opts else d.gust
         brake = d.brake
         drv = (0.0, 0.0, 0.0, 0.0, 0.0) if brake is None else (brake.start, brake.duration, *brake.pressure)
         if "brake" in opts:
-            drv = _brake_option(opts["brake"], horizon)
+            drv = brake_option(opts["brake"], horizon)
             scripted = None if drv[1] == 0.0 else v1draw.BrakeEvent(drv[0], drv[1], drv[2:], None, False)
             info.update(v1draw.brake_info(scripted))
             if scripted is not None:  # a scripted panic application: the group beyond lock-up
@@ -631,7 +554,7 @@ class BatchCore:
                 info.update(lock_axle=locked[0] if locked else v1draw.NONE, brake_in_bend=False)
         info.update(speed=speed, mu=mu, gust=v1draw.NO_EVENT if gust is None else gust)
         if opts:
-            self._record_options(info, d, opts, vehicle, speed, mu, road[: self.n_grid], gust)
+            record_options(self, info, d, opts, vehicle, speed, mu, road[: self.n_grid], gust)
         self.K[i] = road[: self.n_grid]
         self.params[i] = vehicle
         a.gust[i] = gust if gust is not None else (0.0, 1.0, 0.0)
@@ -646,63 +569,6 @@ class BatchCore:
         for key, arr in self.episode_arrays.items():
             val = info[key]
             arr[i] = np.nan if val is None else val
-
-    def _record_options(
-        self,
-        info: dict[str, Any],
-        d: v1draw.EpisodeDraw,
-        opts: dict[str, Any],
-        vehicle: VehicleParams,
-        speed: float,
-        mu: float,
-        road: np.ndarray,
-        gust: tuple[float, float, float] | None,
-    ) -> None:
-        """The v1 record of an episode with reset options: what is driven, not the draw the
-        options replaced (classes ``custom`` where an option set them; the critical speed of a
-        scripted load; the sharpest bend, its steady offtracking and the bend-entry braking of
-        the road, speed, vehicle and friction driven)."""
-        payload = any(k in opts for k in ("payload_mass", "payload_cg", "payload_length"))
-        if payload:
-            cs = v1draw.critical_speed(vehicle, u_max=45.0)
-            info.update(
-                load_class="custom",
-                critical_speed=math.inf if cs.speed is None else cs.speed,
-                critical_mode=v1draw.NONE if cs.mode is None else cs.mode,
-            )
-        if "mu" in opts:
-            info["mu_class"] = "custom"
-        crit = info["critical_speed"]
-        info["above_critical_speed"] = speed > crit  # False without one (inf)
-        info["gust_per_trailer_mass"] = 0.0 if gust is None else gust[2] / vehicle.m2
-        new_road = any(k in opts for k in _ROAD_OPTIONS)
-        if new_road or payload or "speed" in opts or "mu" in opts:
-            sharpest = float(np.abs(road).max()) if road.size else 0.0
-            offtrack = 0.0
-            if sharpest > 0.0:
-                turn = steady.steady_turn(vehicle, speed, sharpest, mu=mu)
-                offtrack = abs(turn.trailer_offset) if turn.feasible else math.inf
-            info.update(sharpest_bend=sharpest, steady_offtracking=offtrack)
-            if new_road:
-                info["bends_flattened"] = 0
-            if "brake" not in opts and d.brake is not None and d.brake.in_bend:
-                entry = v1draw._bend_entry_time(road, self.cfg.road_ds, speed)
-                lo, hi = self.cfg.event_window
-                info["brake_in_bend"] = entry is not None and d.brake.start == min(max(entry, lo), hi)
-
-    def _road_option(self, opts: dict[str, Any], seed: int, speed: float, mu: float) -> np.ndarray:
-        """The road of the options ``road``, ``curvature`` or ``kappa_max`` (checked)."""
-        cfg = self.cfg
-        if "road" in opts:
-            road = _road_samples(opts["road"])
-            K = np.full(self.n_grid, road[-1])
-            K[: min(road.size, self.n_grid)] = road[: self.n_grid]
-            return K
-        if "curvature" in opts:
-            kappa = _opt_float(opts, "curvature", 0.0, -0.05, 0.05, "1/m")
-            return constant_curvature(self.n_grid * cfg.road_ds, cfg.road_ds, kappa, 30.0)[: self.n_grid]
-        kmax = _opt_float(opts, "kappa_max", 0.0, 0.0, 0.05, "1/m")
-        return random_curvature(np.random.default_rng(seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax)
 
     # ------------------------------------------------------------------------------ copies
     def __getstate__(self) -> dict[str, Any]:
@@ -867,163 +733,6 @@ _TERMINATION, _BRAKING, _REWARD = int(R.TERMINATION), int(R.BRAKING), int(R.REWA
 #: result slots the observation reads (the brake entries of v1)
 _OBSERVED_SLOTS = (int(R.BRAKING), int(R.BRAKE_USE_FRONT), int(R.BRAKE_USE_DRIVE), int(R.BRAKE_USE_TRAILER))
 _OBSERVED = np.array(_OBSERVED_SLOTS, dtype=np.int64)
-_OPTION_SET = frozenset(OPTION_KEYS)
-
-
-_ROAD_OPTIONS = ("road", "curvature", "kappa_max")
-
-
-def _short(v: Any) -> str:
-    """A short repr of an option's value (arrays by their shape)."""
-    if isinstance(v, np.ndarray):
-        return f"array of shape {v.shape}"
-    text = repr(v)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _road_samples(v: Any) -> np.ndarray:
-    """Option ``road``: a 1-D finite array of at least 2 curvature samples [1/m], ``|kappa| <= 0.05``."""
-    try:
-        road = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise InputTypeError(
-            f"option road={_short(v)} must be an array of curvature samples [1/m] (numbers)"
-        ) from None
-    if road.ndim != 1 or road.size < 2:
-        raise ValueError(
-            f"option road has shape {road.shape}; it must be a 1-D array of at least 2 curvature "
-            "samples [1/m]"
-        )
-    bad = road[~np.isfinite(road)]
-    if bad.size:
-        raise ValueError(f"option road has a non-finite sample {bad[0]!r}; every sample must be finite [1/m]")
-    if np.abs(road).max() > 0.05:
-        raise ValueError(
-            f"option road has |curvature| {np.abs(road).max():g} 1/m; allowed: samples in [-0.05, 0.05] 1/m"
-        )
-    return road
-
-
-def _opt_ey0(opts: dict[str, Any], default: float, lane_limit: float) -> float:
-    """Option ``ey0``: an initial offset inside the lane, ``|ey0| < lane_limit`` (and ``<= 2`` m)."""
-    x = _opt_float(opts, "ey0", default, -2.0, 2.0, "m")
-    if "ey0" in opts and abs(x) >= lane_limit:
-        raise ValueError(
-            f"option ey0={opts['ey0']!r} m starts outside the lane: the initial offset must lie inside "
-            f"(-{lane_limit:g}, {lane_limit:g}) m (|ey0| below lane_limit={lane_limit:g} m)"
-        )
-    return x
-
-
-def _number(v: Any, what: str, allowed: str) -> float:
-    """``v`` as a float; a ``TypeError`` naming ``what`` and ``allowed`` if it is not a real number."""
-    if not is_real(v):
-        raise InputTypeError(f"{what}: {v!r} is not a number; {allowed}")
-    return float(v)
-
-
-def _opt_float(opts: dict[str, Any], key: str, default: float, lo: float, hi: float, unit: str) -> float:
-    """Reset option ``key`` as a float in ``[lo, hi]`` (``default`` when absent)."""
-    if key not in opts:
-        return float(default)
-    v = opts[key]
-    if not is_real(v) and not (isinstance(v, np.ndarray) and v.ndim == 0 and is_real(v.item())):
-        raise InputTypeError(
-            f"option {key}={v!r} ({type(v).__name__}) must be a number in [{lo:g}, {hi:g}] {unit}".rstrip()
-        )
-    x = float(v)
-    if not (math.isfinite(x) and lo <= x <= hi):
-        raise ValueError(f"option {key}={v!r} must be a finite number in [{lo:g}, {hi:g}] {unit}")
-    return x
-
-
-def _event_head(
-    v: Any, name: str, form: str, lengths: tuple[int, ...], horizon: float
-) -> tuple[float, float]:
-    """The ``(start, duration)`` of option ``name`` (a tuple of ``lengths`` entries, ``form``),
-    checked: the start within the episode, ``[0, horizon)``, a positive duration."""
-    if not isinstance(v, (tuple, list)):
-        raise InputTypeError(f"option {name}={v!r} must be None or {form}")
-    if len(v) not in lengths:
-        raise ValueError(f"option {name}={v!r} has {len(v)} entries; it must be None or {form}")
-    start = _number(v[0], f"option {name}={v!r}", f"the start must be a number in [0, {horizon:g}) s")
-    dur = _number(v[1], f"option {name}={v!r}", "the duration must be a number > 0 s")
-    if not (math.isfinite(start) and 0.0 <= start < horizon):
-        raise ValueError(
-            f"option {name}={v!r}: start {start!r} s cannot apply, the episode ends at {horizon:g} s; "
-            f"the start must be in [0, {horizon:g}) s"
-        )
-    if not (math.isfinite(dur) and 0.0 < dur <= 600.0):
-        raise ValueError(f"option {name}={v!r}: duration {dur!r} s must be in (0, 600] s")
-    return start, dur
-
-
-def _gust_option(g: Any, horizon: float) -> tuple[float, float, float] | None:
-    """``gust`` option: ``None`` or ``(start [s], duration [s], peak force [N])``."""
-    if g is None:
-        return None
-    form = "(start [s], duration [s], peak force [N])"
-    start, dur = _event_head(g, "gust", form, (3,), horizon)
-    force = _number(g[2], f"option gust={g!r}", "the peak force must be a number in [-2e5, 2e5] N")
-    if not (math.isfinite(force) and abs(force) <= 2e5):
-        raise ValueError(f"option gust={g!r}: peak force {force!r} N must be in [-2e5, 2e5] N")
-    return start, dur, force
-
-
-def _axle_demand(b: Any, axles: tuple[str, ...]) -> tuple[str, float]:
-    """The ``(axle, demand)`` entries of a ``brake`` option ``(start, duration, axle, demand)``."""
-    axle = b[2]
-    if axle not in axles:
-        raise ValueError(f"option brake={b!r}: axle {axle!r}; choose one of {list(axles)}")
-    demand = _number(b[3], f"option brake={b!r}", "the demand must be a number in [0, 1] (1 = lock)")
-    if not (math.isfinite(demand) and 0.0 <= demand <= 1.0):
-        raise ValueError(f"option brake={b!r}: demand {demand!r} must be in [0, 1] (1 = lock)")
-    return axle, demand
-
-
-def _missing_demand(b: Any, form: str) -> None:
-    if len(b) == 3 and isinstance(b[2], str):
-        raise ValueError(f"option brake={b!r}: axle {b[2]!r} needs a demand in [0, 1]: {form}")
-
-
-def _v0_brake_option(b: Any, horizon: float) -> tuple[float, float, str, float] | None:
-    """``brake`` option of v0's instant brakes: ``None`` or ``(start, duration, axle, demand)``."""
-    if b is None:
-        return None
-    form = "(start [s], duration [s], axle, demand)"
-    if isinstance(b, (tuple, list)):
-        _missing_demand(b, form)
-    start, dur = _event_head(b, "brake", form, (4,), horizon)
-    axle, demand = _axle_demand(b, tuple(_BRAKE_AXLES))
-    return start, dur, axle, demand
-
-
-def _brake_option(b: Any, horizon: float) -> tuple[float, float, float, float, float]:
-    """``brake`` option of the pneumatic model: ``None``, ``(start, duration, axle, demand)``
-    (the named axle group braked with ``demand``, 1 = a panic application beyond lock-up) or
-    ``(start, duration, (p_front, p_drive, p_trailer))`` (target pressures, 1 = lock-up)."""
-    if b is None:
-        return (0.0, 0.0, 0.0, 0.0, 0.0)
-    form = "(start [s], duration [s], axle, demand) or (start [s], duration [s], (pf, pd, pt))"
-    if isinstance(b, (tuple, list)):
-        _missing_demand(b, form)
-    start, dur = _event_head(b, "brake", form, (3, 4), horizon)
-    if len(b) == 4:
-        axle, demand = _axle_demand(b, v1draw.AXLE_GROUPS)
-        p = [0.0, 0.0, 0.0]
-        p[v1draw.AXLE_GROUPS.index(axle)] = LOCK_PRESSURE if demand >= 1.0 else demand
-        return (start, dur, p[0], p[1], p[2])
-    raw = b[2]
-    if not isinstance(raw, (tuple, list, np.ndarray)) or len(raw) != 3:
-        raise ValueError(
-            f"option brake={b!r}: pressures {raw!r} must be three numbers in [0, 2] (1 = lock-up)"
-        )
-    pressures = tuple(_number(x, f"option brake={b!r}", "pressures must be numbers in [0, 2]") for x in raw)
-    if not all(math.isfinite(x) and 0.0 <= x <= 2.0 for x in pressures):
-        raise ValueError(
-            f"option brake={b!r}: pressures {raw!r} must be three numbers in [0, 2] (1 = lock-up)"
-        )
-    return (start, dur, pressures[0], pressures[1], pressures[2])
 
 
 def steady_articulation_coefficient(
