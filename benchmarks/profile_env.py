@@ -93,7 +93,9 @@ def _instrument() -> None:
             "reset: road stage (compiled, 2 steady turns)", episode_mod._road_stage
         )
     trk.loaded_vehicle = _timed("reset: loaded vehicle", trk.loaded_vehicle)
-    core_mod.plant_vector = _timed("reset: plant vector", core_mod.plant_vector)
+    # the Python reset's module (trailer_env.envs.reset; in older checkouts the core itself)
+    python_reset = sys.modules.get("trailer_env.envs.reset", core_mod)
+    python_reset.plant_vector = _timed("reset: plant vector", python_reset.plant_vector)
     kernels.observe = _timed("reset: first observation", kernels.observe)
     if hasattr(core_mod.BatchCore, "reset_many"):  # the vector env's resets: one call per step
         many = core_mod.BatchCore.reset_many

@@ -74,7 +74,7 @@ def nominal_steady_articulation(config: TrailerEnvConfig) -> tuple[float, float]
     """``(l_eff, q)`` of the steady articulation ``psi_ss = (-l_eff + q u^2) kappa`` of the
     nominal vehicle of ``config``'s preset (the env's reference uses the episode's vehicle, whose
     load is not observed); the stability systems of v1 and v2 both use it."""
-    from trailer_env.envs.core import steady_articulation_coefficient
+    from trailer_env.envs.reset import steady_articulation_coefficient
     from trailer_env.physics.presets import get_preset
 
     full = get_preset(config.preset)

@@ -10,8 +10,8 @@ import pytest
 
 import trailer_env
 from trailer_env.envs import _reset_kernels
-from trailer_env.envs import core as core_mod
 from trailer_env.envs import fingerprint as fp
+from trailer_env.envs import reset as reset_mod
 
 V1 = trailer_env.V1_IDS[1]
 
@@ -51,9 +51,9 @@ def test_one_ulp_of_behaviour_changes_the_digest(monkeypatch):
     monkeypatch.setattr(_reset_kernels, "agrees", lambda: False)  # every reset on the Python path
     fp.battery_digest.cache_clear()
     assert fp.dynamics_digest(cfg) == before
-    real = core_mod.steady_articulation_coefficient
+    real = reset_mod.steady_articulation_coefficient
     monkeypatch.setattr(
-        core_mod, "steady_articulation_coefficient", lambda *a, **k: real(*a, **k) * (1 + 1e-15)
+        reset_mod, "steady_articulation_coefficient", lambda *a, **k: real(*a, **k) * (1 + 1e-15)
     )
     fp.battery_digest.cache_clear()
     try:

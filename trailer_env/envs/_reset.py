@@ -5,7 +5,7 @@ The compiled reset reads one constant vector per configuration (:class:`K`, pack
 (``info["episode_draw"]``: :func:`record`, :func:`columns`) and the vehicle's
 :class:`~trailer_env.physics.params.VehicleParams` (:func:`vehicle`) are built from the record
 row when first read, with the values, keys and types of the Python reset
-(:meth:`BatchCore._reset_v1 <trailer_env.envs.core.BatchCore._reset_v1>`).
+(:func:`trailer_env.envs.reset.reset_v1`).
 """
 
 from __future__ import annotations

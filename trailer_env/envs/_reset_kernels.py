@@ -1,6 +1,6 @@
 """The v1 resets of many sub-envs in two compiled calls, with the bits of the Python reset.
 
-:meth:`BatchCore._reset_v1 <trailer_env.envs.core.BatchCore._reset_v1>` (the draw of
+:func:`trailer_env.envs.reset.reset_v1` (the Python reset: the draw of
 :func:`trailer_env.envs.episode.draw_episode`, the loaded vehicle, the plant vector and the
 initial state) costs about 0.15 ms of Python per episode, most of a vector-env step with random
 actions at N = 4096.  For resets without options, :meth:`BatchCore.reset_many
@@ -165,7 +165,7 @@ def _make_finish(loop):  # pragma: no cover - compiled by numba
         Bd, Arow, Brow, speed0, hist, hist_len, noise, cc, prev_t, at, lo, hi, obs, res,
     ):  # fmt: skip
         """Steps 3 (the rear loads' critical speed and the sway-speed rule) to 8 of the draw, the
-        plant and the first observation of the sub-envs ``idx`` (``_reset_v1``, ``_init_plant``,
+        plant and the first observation of the sub-envs ``idx`` (``reset_v1``, ``init_plant``,
         ``observe``); rows are independent.
 
         The critical speed is :func:`~trailer_env.physics.linear.critical_speed`'s compiled
@@ -264,7 +264,7 @@ def _finish_row(k, c, row, i, seed, speeds, bad_load, obs_slots):  # pragma: no 
     row[Rec.LOCK] = lock_k if lock else 0
     row[Rec.IN_BEND] = in_bend
     row[Rec.BIAS] = c[K.BIAS0] + c[K.BIAS_MAX] * (2.0 * w[14] - 1.0)
-    # the arrays (_reset_v1, _init_plant)
+    # the arrays (reset.reset_v1, reset.init_plant)
     if gust_on:
         gust[i, 0], gust[i, 1], gust[i, 2] = g_start, g_dur, g_force
     else:

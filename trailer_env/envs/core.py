@@ -4,20 +4,22 @@ One :class:`BatchCore` holds N independent episodes (each with its own random ge
 that the single env (N = 1) and the vector env (N envs) run the same code and agree step for
 step.  Physics comes from :mod:`trailer_env.physics.sim` (nonlinear) or the exact zero-order-hold
 discretisation of :func:`trailer_env.physics.linear.lane_model` (linear).
+
+The core holds the arrays, the step and the infos, and chooses each reset's path; the resets
+themselves are functions of the core in :mod:`trailer_env.envs.reset` (the reset options in
+:mod:`trailer_env.envs.options`, the compiled v1 reset in :mod:`trailer_env.envs._reset_kernels`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 import numpy as np
 
 from trailer_env.envs import _noise, _reset, _reset_kernels, kernels
-from trailer_env.envs import episode as v1draw
 from trailer_env.envs._batch import pack_constants
-from trailer_env.envs.config import InputTypeError, TrailerEnvConfig
+from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.layout import (
     HISTORY,
     LIN_STATE,
@@ -30,66 +32,26 @@ from trailer_env.envs.layout import (
     V1_STEP_INFO,
     C,
     Lin,
-    Nl,
     R,
     Termination,
     action_index,
     obs_bounds,
     obs_offsets,
 )
-from trailer_env.envs.options import (
-    BRAKE_AXLES,
-    brake_option,
-    check_options,
-    gust_option,
-    opt_ey0,
-    opt_float,
-    opt_scalar,
-    override,
-    record_options,
-    road_option,
-    v0_road,
-)
+from trailer_env.envs.options import check_options
+from trailer_env.envs.reset import reset_compiled, reset_v0, reset_v1
 from trailer_env.physics import jackknife as jk
-from trailer_env.physics import steady
 from trailer_env.physics import truck as trk
 from trailer_env.physics._jitable import HAVE_NUMBA
 from trailer_env.physics.brakes import lag_factor
-from trailer_env.physics.linear import discretize, lane_model
-from trailer_env.physics.nonlinear import PIdx, PlantConfig, plant_vector
+from trailer_env.physics.nonlinear import PIdx, PlantConfig
 from trailer_env.physics.params import VehicleParams
-from trailer_env.physics.payload import Payload, max_payload, trailer_with_payload
 from trailer_env.physics.presets import get_preset
 from trailer_env.physics.tyres import tyre_model
 
 ROAD_MARGIN = 150.0  #: [m] road beyond the longest episode (preview and braking)
 LOCK_WINDOW = 30  #: steps (3 s) before an event in which a locked axle group labels it
 _EVENT_NAMES = {int(e): name for e, name in jk.EVENT_NAMES.items()}  #: by integer code
-#: v0's ``brake`` record of an episode without braking (the shape of one with: start [s],
-#: duration [s], axle, demand)
-V0_NO_BRAKE = (math.inf, 0.0, "none", 0.0)
-
-
-@dataclass
-class EpisodeDraw:
-    """The random quantities of one episode (drawn by :meth:`BatchCore.draw`, then overridden
-    by the reset options)."""
-
-    speed: float
-    mass: float
-    length: float
-    front: float
-    params: VehicleParams
-    mu: float
-    road_seed: int
-    ey0: float
-    epsi0: float
-    psi0: float
-    gust_on: bool
-    gust: tuple[float, float, float]
-    brake_on: bool
-    brake: tuple[float, float, str, float]
-
 
 _UNBUILT = object()  #: BatchCore._noise_gens before its first batch draw
 _T = TypeVar("_T")
@@ -286,120 +248,38 @@ class BatchCore:
     def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:
         """Draw a new episode for env ``i`` from ``self.rngs[i]`` and set its initial state.
 
-        Stages: :meth:`draw` (the random stream), :func:`~trailer_env.envs.options.override` (reset
-        options and their checks), :func:`~trailer_env.envs.options.v0_road`, :meth:`_init_state`,
-        the episode record, the first observation.
-        The published numbers of v0 depend on the exact draws from ``self.rngs[i]``, in this
-        order (every draw is made whatever the options, so options never shift the stream):
-
-        1. speed: ``uniform(speed_range)``;
-        2. payload, repeated (at most 100 times) while the cg is less than
-           ``min_cg_ahead_of_axle`` ahead of the trailer axle: mass fraction
-           ``uniform(payload_fraction_range)``, length fraction
-           ``uniform(payload_length_fraction_range)``, front position ``random()``;
-        3. friction: ``uniform(mu_range)`` (drawn on the linear model too);
-        4. road seed: ``integers(2**63 - 1)`` (the road is drawn from its own generator);
-        5. ``ey0``, ``epsi0``, ``psi0``: ``uniform`` of their ranges, in this order;
-        6. gust: on with ``random() < gust_probability``, then start ``uniform(event_window)``,
-           duration ``uniform(gust_duration_range)``, force ``(2 random() - 1) gust_force_max``;
-        7. braking, nonlinear model only (no draw at all on the linear model): on with
-           ``random() < brake_probability``;
-        8. brake axle: ``random() < brake_trailer_share`` (trailer, else drive), start
-           ``uniform(event_window)``, duration ``uniform(brake_duration_range)``, demand
-           ``uniform(brake_demand_range)``;
-        9. sensor noise of the first observation, if noisy: articulation, then articulation
-           rate, one ``standard_normal()`` each.
-
-        ``uniform(lo, hi)`` is ``lo + (hi - lo) * random()``, bit for bit ``rng.uniform``.
+        Stages (v0: :func:`~trailer_env.envs.reset.reset_v0`): :func:`~trailer_env.envs.reset.draw_v0`
+        (the random stream, steps 1-8 of its list), :func:`~trailer_env.envs.options.override`
+        (reset options and their checks), :func:`~trailer_env.envs.options.v0_road`,
+        :func:`~trailer_env.envs.reset.init_state`, the episode record, the first observation
+        (step 9: its sensor noise, if noisy).  The published numbers of v0 depend on the exact
+        draws from ``self.rngs[i]``, in the order :func:`~trailer_env.envs.reset.draw_v0` lists.
+        v1: :func:`~trailer_env.envs.reset.reset_v1` and the first observation, or without
+        options the compiled reset (:func:`~trailer_env.envs.reset.reset_compiled`, which makes
+        the first observation too).
         """
         opts = check_options(options, self.linear)
         if self.v1:
             gens = self._compiled_gens() if not opts and self._compiled_reset else None
             if gens is not None:
-                self._reset_compiled(np.array([i], dtype=np.int64), gens)
+                reset_compiled(self, np.array([i], dtype=np.int64), gens)
                 return
             self._reset_v1(i, opts)
-            self._draw_noise(i)
-            self.arrays.prev_art[i] = kernels.observe(self.arrays, i, self.use_numba)
-            return
-        if "payload_cg" in opts:
-            raise InputTypeError(
-                f"option payload_cg={opts['payload_cg']!r} needs draws='stratified' (the v1 ids); "
-                "v0 takes payload_front, payload_length and payload_mass"
-            )
-        d = override(self, self.draw(self.rngs[i]), opts)
-        self.K[i] = v0_road(self, d, opts)
-        self.params[i] = d.params
-        self._init_state(i, d)
-        self.episode[i] = {
-            "speed": d.speed,
-            "mu": d.mu if not self.linear else math.inf,  # linear tyres: no friction limit
-            "payload_mass": d.mass,
-            "payload_front": d.front,
-            "payload_length": d.length,
-            "trailer_mass": d.params.m2,
-            "trailer_e": d.params.e,
-            "trailer_h": d.params.h,
-            "trailer_I2": d.params.I2,
-            "gust": tuple(self.gust[i].tolist()) if d.gust_on else v1draw.NO_EVENT,
-            "brake": d.brake if d.brake_on else V0_NO_BRAKE,
-        }
-        for key, arr in self.episode_arrays.items():
-            val = self.episode[i][key]
-            arr[i] = np.nan if val is None else val
+        else:
+            reset_v0(self, i, opts)
         self._draw_noise(i)
         self.arrays.prev_art[i] = kernels.observe(self.arrays, i, self.use_numba)
 
     def reset_many(self, idx: np.ndarray) -> None:
         """:meth:`reset_one` without options for the envs ``idx`` (int64, ascending): the
-        compiled v1 reset of :mod:`trailer_env.envs._reset_kernels` where it applies (same bits, same
-        generator states), else one :meth:`reset_one` each."""
+        compiled v1 reset (:func:`~trailer_env.envs.reset.reset_compiled`) where it applies (same
+        bits, same generator states), else one :meth:`reset_one` each."""
         gens = self._compiled_gens() if self._compiled_reset else None
         if gens is None:
             for i in idx.tolist():
                 self.reset_one(i)
         else:
-            self._reset_compiled(idx, gens)
-
-    def _reset_compiled(self, idx: np.ndarray, gens: Any) -> None:
-        """The compiled v1 reset of envs ``idx`` (:mod:`trailer_env.envs._reset_kernels`)."""
-        assert self.truck is not None
-        rec, probs = self._rec, self._probs
-        if _reset_kernels.draws(
-            gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds, self._noise_buf
-        ):
-            for i in idx[rec[idx, _reset.Rec.INVALID] != 0.0].tolist():
-                trk.loaded_vehicle(self.truck, _reset.payload(self, i))  # raises the check's error
-            raise AssertionError("a load the compiled check rejects passed loaded_vehicle")
-        threaded = self._threaded_reset and idx.size > 1
-        args = (self._kc, rec, self._seeds, self._crit_speeds, self._bad_load, _OBSERVED, *self._args)
-        status = _reset_kernels.finish(threaded, idx, *args)
-        bad_load = status >= 1000
-        if status % 1000:  # rear loads whose critical-speed search needs the Python path
-            left = idx[rec[idx, _reset.Rec.CRIT_GIVEN] < 0.0]
-            for i in left.tolist():
-                cs = v1draw.critical_speed(self._vehicle(i), u_max=self._u_max)
-                rec[i, _reset.Rec.CRIT] = np.nan if cs.speed is None else cs.speed
-                rec[i, _reset.Rec.MODE] = _reset.MODES.index(cs.mode)
-                rec[i, _reset.Rec.CRIT_GIVEN] = 1.0
-            bad_load = _reset_kernels.finish(False, left, *args) >= 1000 or bad_load
-        if bad_load:
-            for i in np.nonzero(self._bad_load)[0].tolist():
-                self._bad_load[i] = False
-                plant_vector(self._vehicle(i), self.plant_cfg, float(rec[i, _reset.Rec.MU]))  # raises
-            raise AssertionError("a vehicle the compiled check rejects passed plant_vector")
-        ids = idx.tolist()
-        self.episode.defer(ids)
-        self.params.defer(ids)
-        arrays = self.episode_arrays
-        if len(ids) > 8:
-            for key, col in _reset.EPISODE_ARRAYS.items():
-                arrays[key][idx] = rec[idx, col]
-        else:  # a few resets: element by element costs less than fancy indexing
-            for i in ids:
-                row = rec[i]
-                for key, col in _reset.EPISODE_ARRAYS.items():
-                    arrays[key][i] = row[col]
+            reset_compiled(self, idx, gens)
 
     def _compiled_gens(self) -> Any:
         """The generators as the compiled reset takes them (a numba typed list), or ``None``
@@ -426,149 +306,15 @@ class BatchCore:
     def _vehicle(self, i: int) -> VehicleParams:
         return _reset.vehicle(self, i)
 
-    def draw(self, rng: np.random.Generator) -> EpisodeDraw:
-        """Every random quantity of an episode, in the order of :meth:`reset_one` (steps 1-8)."""
-        cfg, full = self.cfg, self.full
-        L = full.trailer_length
-        rand = rng.random
-
-        def uniform(lo_hi: tuple[float, float]) -> float:
-            # the draw of rng.uniform(lo, hi), bit for bit (lo + (hi - lo) * next_double), cheaper
-            return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * rand()
-
-        speed = uniform(cfg.speed_range)
-        mmax = max_payload(full)
-        for _ in range(100):  # loads that would put the cg too near the axle are redrawn
-            mass = uniform(cfg.payload_fraction_range) * mmax
-            length = uniform(cfg.payload_length_fraction_range) * L
-            front = rand() * (L - length)
-            p = trailer_with_payload(full, Payload(mass, front, length))
-            if p.h >= cfg.min_cg_ahead_of_axle:
-                break
-        mu = uniform(cfg.mu_range)
-        road_seed = int(rng.integers(2**63 - 1))
-        ey0, epsi0, psi0 = uniform(cfg.ey0_range), uniform(cfg.epsi0_range), uniform(cfg.psi0_range)
-        gust_on = rand() < cfg.gust_probability
-        gust = (
-            uniform(cfg.event_window),
-            uniform(cfg.gust_duration_range),
-            (-1.0 + 2.0 * rand()) * cfg.gust_force_max,
-        )
-        brake_on = (not self.linear) and rand() < cfg.brake_probability
-        brake_axle = "trailer" if rand() < cfg.brake_trailer_share else "drive"
-        brake = (
-            uniform(cfg.event_window),
-            uniform(cfg.brake_duration_range),
-            brake_axle,
-            uniform(cfg.brake_demand_range),
-        )
-        return EpisodeDraw(
-            speed, mass, length, front, p, mu, road_seed, ey0, epsi0, psi0, gust_on, gust, brake_on, brake
-        )
-
     def _horizon(self) -> float:
         """[s] the episode's length (its time limit, the registered 300 steps by default):
         events must start before it."""
         return (self.max_steps or 300) * self.cfg.dt
 
-    def _init_state(self, i: int, d: EpisodeDraw) -> None:
-        """Env ``i``'s model (plant vector, ZOH matrices), disturbances and initial state."""
-        a = self.arrays
-        a.gust[i] = d.gust if d.gust_on else (0.0, 1.0, 0.0)
-        b = d.brake
-        a.brake[i] = (b[0], b[1], BRAKE_AXLES[b[2]], b[3]) if d.brake_on else (0, 0, 0, 0)
-        self._init_plant(i, d.params, d.speed, d.mu, d.ey0, d.epsi0, d.psi0)
-
-    def _init_plant(
-        self, i: int, p: VehicleParams, speed: float, mu: float, ey0: float, epsi0: float, psi0: float
-    ) -> None:
-        """Env ``i``'s plant (vector, ZOH matrices) for vehicle ``p``, and its initial state."""
-        cfg, a = self.cfg, self.arrays
-        self.z[i] = 0.0
-        if self.linear:
-            A, B = lane_model(p, speed, cfg.steer_tau, yaw_moment=a.Bd.shape[2] > 3)
-            a.Ad[i], a.Bd[i] = discretize(A, B, cfg.dt)
-            a.Arow[i], a.Brow[i] = A[Lin.V1], B[Lin.V1]
-            self.lin[i, [Lin.EY, Lin.EPSI, Lin.PSI]] = (ey0, epsi0, psi0)
-            a.P[i] = plant_vector(p, self.plant_cfg.replace(tyre="linear"), mu)
-        else:
-            a.P[i] = plant_vector(p, self.plant_cfg, mu)
-            z = self.nl[i]
-            z[Nl.Y], z[Nl.THETA1], z[Nl.PSI], z[Nl.U] = ey0, epsi0, psi0, speed
-            z[Nl.EY], z[Nl.EPSI] = ey0, epsi0
-        a.speed0[i] = speed
-        a.t[i] = 0
-        a.prev_a[i] = 0.0
-        a.ay[i] = 0.0
-        a.ax[i] = 0.0
-        a.brk[i] = 0.0
-        res = a.res[i]  # the first observation reads no result of an earlier episode
-        for slot in _OBSERVED_SLOTS:
-            res[slot] = 0.0
-        a.hist_len[i] = 0
-
-    # ------------------------------------------------------------------------------ v1 reset
     def _reset_v1(self, i: int, opts: dict[str, Any]) -> None:
-        """Draw env ``i``'s v1 episode (:func:`trailer_env.envs.episode.draw_episode`), apply the
-        reset options and set the arrays."""
-        cfg, a = self.cfg, self.arrays
-        assert self.truck is not None
-        horizon = (self.max_steps or 300) * cfg.dt
-        d = v1draw.draw_episode(self.rngs[i], cfg, self.truck, self.n_grid * cfg.road_ds, horizon)
-        info = d.info()
-        speed = opt_scalar(opts, "speed", d.speed)
-        mu = opt_scalar(opts, "mu", d.mu)
-        vehicle, load = d.vehicle, d.payload
-        if opts and any(k in opts for k in ("payload_mass", "payload_cg", "payload_length", "payload_front")):
-            if "payload_front" in opts:
-                raise InputTypeError(
-                    f"option payload_front={opts['payload_front']!r} is v0's; draws='stratified' "
-                    "(the v1 ids) takes payload_cg (m behind the kingpin), payload_length and payload_mass"
-                )
-            load = trk.Payload(
-                opt_float(opts, "payload_mass", load.mass, 0.0, self.truck.trailer.max_payload, "kg"),
-                opt_float(opts, "payload_cg", load.cg, -5.0, 30.0, "m"),
-                opt_float(opts, "payload_length", load.length, 1e-3, self.truck.trailer.deck_length, "m"),
-            )
-            vehicle = trk.loaded_vehicle(self.truck, load)
-            info.update(
-                payload_mass=load.mass, payload_cg=load.cg, payload_length=load.length,
-                trailer_mass=vehicle.m2, trailer_e=vehicle.e, trailer_h=vehicle.h, trailer_I2=vehicle.I2,
-            )  # fmt: skip
-        road = d.road
-        if opts and ("road" in opts or "curvature" in opts or "kappa_max" in opts):
-            road = road_option(self, opts, d.road_seed, speed, mu)
-        ey0 = opt_ey0(opts, d.ey0, cfg.lane_limit)
-        epsi0 = opt_scalar(opts, "epsi0", d.epsi0)
-        psi0 = opt_scalar(opts, "psi0", d.psi0)
-        horizon = self._horizon()
-        gust = gust_option(opts["gust"], horizon) if "gust" in opts else d.gust
-        brake = d.brake
-        drv = (0.0, 0.0, 0.0, 0.0, 0.0) if brake is None else (brake.start, brake.duration, *brake.pressure)
-        if "brake" in opts:
-            drv = brake_option(opts["brake"], horizon)
-            scripted = None if drv[1] == 0.0 else v1draw.BrakeEvent(drv[0], drv[1], drv[2:], None, False)
-            info.update(v1draw.brake_info(scripted))
-            if scripted is not None:  # a scripted panic application: the group beyond lock-up
-                locked = [g for g, x in zip(v1draw.AXLE_GROUPS, drv[2:], strict=True) if x >= 1.0]
-                info.update(lock_axle=locked[0] if locked else v1draw.NONE, brake_in_bend=False)
-        info.update(speed=speed, mu=mu, gust=v1draw.NO_EVENT if gust is None else gust)
-        if opts:
-            record_options(self, info, d, opts, vehicle, speed, mu, road[: self.n_grid], gust)
-        self.K[i] = road[: self.n_grid]
-        self.params[i] = vehicle
-        a.gust[i] = gust if gust is not None else (0.0, 1.0, 0.0)
-        a.brake[i] = 0.0
-        a.drv[i] = drv
-        a.bias[i] = d.articulation_bias
-        a.psi_q[i] = steady_articulation_coefficient(
-            vehicle, self.l_eff, d.reference_articulation if vehicle is d.vehicle else None
-        )
-        self._init_plant(i, vehicle, speed, mu, ey0, epsi0, psi0)
-        self.episode[i] = info
-        for key, arr in self.episode_arrays.items():
-            val = info[key]
-            arr[i] = np.nan if val is None else val
+        """Env ``i``'s v1 episode on the Python path, options applied
+        (:func:`trailer_env.envs.reset.reset_v1`; ``benchmarks/profile_env.py`` times it here)."""
+        reset_v1(self, i, opts)
 
     # ------------------------------------------------------------------------------ copies
     def __getstate__(self) -> dict[str, Any]:
@@ -730,22 +476,6 @@ class BatchCore:
 
 
 _TERMINATION, _BRAKING, _REWARD = int(R.TERMINATION), int(R.BRAKING), int(R.REWARD)
-#: result slots the observation reads (the brake entries of v1)
-_OBSERVED_SLOTS = (int(R.BRAKING), int(R.BRAKE_USE_FRONT), int(R.BRAKE_USE_DRIVE), int(R.BRAKE_USE_TRAILER))
-_OBSERVED = np.array(_OBSERVED_SLOTS, dtype=np.int64)
-
-
-def steady_articulation_coefficient(
-    p: VehicleParams, l_eff: float, articulation: float | None = None
-) -> float:
-    """``q`` of the linear model's steady articulation ``psi_ss = (-l_eff + q U^2) kappa``
-    (exactly quadratic in the speed: the slip angles grow with ``U^2 kappa``), from the steady
-    turn of ``p`` at :data:`~trailer_env.envs.episode.REFERENCE_TURN`; ``articulation``: that
-    turn's articulation [rad] when already computed (the v1 draw's ``reference_articulation``)."""
-    speed, kappa = v1draw.REFERENCE_TURN
-    if articulation is None:
-        articulation = steady.steady_turn(p, speed, kappa).articulation
-    return (articulation / kappa + l_eff) / (speed * speed)
 
 
 def _fresh(d: dict[str, Any]) -> dict[str, Any]:

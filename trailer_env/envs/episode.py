@@ -71,7 +71,7 @@ BEND_FLATTEN = 0.8  #: bends that fail the offtracking check are scaled by this 
 MAX_FLATTEN = 200
 _N_BEFORE_ROAD, _N_AFTER_ROAD = 8, 15  #: uniforms drawn before and after the road seed
 #: (speed [m/s], curvature [1/m]) of the steady turn with linear tyres whose articulation gives
-#: the env's steady-articulation coefficient (``core.steady_articulation_coefficient``)
+#: the env's steady-articulation coefficient (``reset.steady_articulation_coefficient``)
 REFERENCE_TURN = (20.0, 1e-3)
 _REF_SPEED, _REF_KAPPA = REFERENCE_TURN
 

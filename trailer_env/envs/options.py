@@ -8,10 +8,9 @@ id (:func:`opt_scalar` reads one; :func:`opt_float` a number in any range); the 
 parsers check their form (:func:`road_samples`, :func:`gust_option`, :func:`v0_brake_option`,
 :func:`brake_option`).  An option replaces the draw of its quantity, never a draw itself (every
 draw is made whatever the options, so options never shift the random stream): on v0 through
-:func:`override` and :func:`v0_road`, on v1 in the reset
-(:meth:`BatchCore._reset_v1 <trailer_env.envs.core.BatchCore._reset_v1>`) through
-:func:`road_option`; :func:`record_options` makes v1's episode record describe the episode
-driven.
+:func:`override` and :func:`v0_road`, on v1 in the reset (:func:`trailer_env.envs.reset.reset_v1`)
+through :func:`road_option`; :func:`record_options` makes v1's episode record describe the
+episode driven.
 """
 
 from __future__ import annotations
@@ -32,7 +31,8 @@ from trailer_env.physics.payload import Payload, trailer_with_payload
 from trailer_env.physics.road import constant_curvature, random_curvature
 
 if TYPE_CHECKING:
-    from trailer_env.envs.core import BatchCore, EpisodeDraw
+    from trailer_env.envs.core import BatchCore
+    from trailer_env.envs.reset import EpisodeDraw
     from trailer_env.physics.params import VehicleParams
 
 _OPTION_SET = frozenset(OPTION_KEYS)
