@@ -93,7 +93,9 @@ def _instrument() -> None:
             "reset: road stage (compiled, 2 steady turns)", episode_mod._road_stage
         )
     trk.loaded_vehicle = _timed("reset: loaded vehicle", trk.loaded_vehicle)
-    core_mod.plant_vector = _timed("reset: plant vector", core_mod.plant_vector)
+    # the Python reset's module (trailer_env.envs.reset; in older checkouts the core itself)
+    python_reset = sys.modules.get("trailer_env.envs.reset", core_mod)
+    python_reset.plant_vector = _timed("reset: plant vector", python_reset.plant_vector)
     kernels.observe = _timed("reset: first observation", kernels.observe)
     if hasattr(core_mod.BatchCore, "reset_many"):  # the vector env's resets: one call per step
         many = core_mod.BatchCore.reset_many
@@ -108,9 +110,11 @@ def _instrument() -> None:
 
         core_mod.BatchCore.reset_many = reset_many
         reset_mod = sys.modules["trailer_env.envs._reset"]
-        reset_mod.draws = _timed("reset: compiled draws (generators, load, vehicle)", reset_mod.draws)
-        reset_mod.finish = _timed(
-            "reset: compiled finish (road stage, plant, first observation)", reset_mod.finish
+        # the compiled calls (in _reset itself in older checkouts)
+        kernels_mod = sys.modules.get("trailer_env.envs._reset_kernels", reset_mod)
+        kernels_mod.draws = _timed("reset: compiled draws (generators, load, vehicle)", kernels_mod.draws)
+        kernels_mod.finish = _timed(
+            "reset: compiled finish (road stage, plant, first observation)", kernels_mod.finish
         )
         reset_mod.record = _timed("reset: records, built in the infos", reset_mod.record)
         reset_mod.columns = _timed("reset: records, built in the infos", reset_mod.columns)

@@ -4,21 +4,22 @@ One :class:`BatchCore` holds N independent episodes (each with its own random ge
 that the single env (N = 1) and the vector env (N envs) run the same code and agree step for
 step.  Physics comes from :mod:`trailer_env.physics.sim` (nonlinear) or the exact zero-order-hold
 discretisation of :func:`trailer_env.physics.linear.lane_model` (linear).
+
+The core holds the arrays, the step and the infos, and chooses each reset's path; the resets
+themselves are functions of the core in :mod:`trailer_env.envs.reset` (the reset options in
+:mod:`trailer_env.envs.options`, the compiled v1 reset in :mod:`trailer_env.envs._reset_kernels`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from trailer_env.envs import _noise, _reset, kernels
-from trailer_env.envs import episode as v1draw
+from trailer_env.envs import _noise, _reset, _reset_kernels, kernels
 from trailer_env.envs._batch import pack_constants
-from trailer_env.envs.config import OPTION_KEYS, InputTypeError, TrailerEnvConfig, is_real
+from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.layout import (
     HISTORY,
     LIN_STATE,
@@ -31,55 +32,26 @@ from trailer_env.envs.layout import (
     V1_STEP_INFO,
     C,
     Lin,
-    Nl,
     R,
     Termination,
     action_index,
     obs_bounds,
     obs_offsets,
 )
+from trailer_env.envs.options import check_options
+from trailer_env.envs.reset import reset_compiled, reset_v0, reset_v1
 from trailer_env.physics import jackknife as jk
-from trailer_env.physics import steady
 from trailer_env.physics import truck as trk
 from trailer_env.physics._jitable import HAVE_NUMBA
-from trailer_env.physics.brakes import LOCK_PRESSURE, lag_factor
-from trailer_env.physics.linear import discretize, lane_model
-from trailer_env.physics.nonlinear import NLInput, PIdx, PlantConfig, plant_vector
-from trailer_env.physics.params import G, VehicleParams
-from trailer_env.physics.payload import Payload, max_payload, trailer_with_payload
+from trailer_env.physics.brakes import lag_factor
+from trailer_env.physics.nonlinear import PIdx, PlantConfig
+from trailer_env.physics.params import VehicleParams
 from trailer_env.physics.presets import get_preset
-from trailer_env.physics.road import constant_curvature, random_curvature
 from trailer_env.physics.tyres import tyre_model
 
 ROAD_MARGIN = 150.0  #: [m] road beyond the longest episode (preview and braking)
 LOCK_WINDOW = 30  #: steps (3 s) before an event in which a locked axle group labels it
 _EVENT_NAMES = {int(e): name for e, name in jk.EVENT_NAMES.items()}  #: by integer code
-#: v0's ``brake`` record of an episode without braking (the shape of one with: start [s],
-#: duration [s], axle, demand)
-V0_NO_BRAKE = (math.inf, 0.0, "none", 0.0)
-_BRAKE_AXLES = {"front": NLInput.BRAKE_FRONT, "drive": NLInput.BRAKE_DRIVE, "trailer": NLInput.BRAKE_TRAILER}
-
-
-@dataclass
-class EpisodeDraw:
-    """The random quantities of one episode (drawn by :meth:`BatchCore.draw`, then overridden
-    by the reset options)."""
-
-    speed: float
-    mass: float
-    length: float
-    front: float
-    params: VehicleParams
-    mu: float
-    road_seed: int
-    ey0: float
-    epsi0: float
-    psi0: float
-    gust_on: bool
-    gust: tuple[float, float, float]
-    brake_on: bool
-    brake: tuple[float, float, str, float]
-
 
 _UNBUILT = object()  #: BatchCore._noise_gens before its first batch draw
 _T = TypeVar("_T")
@@ -222,7 +194,7 @@ class BatchCore:
         self._typed_rngs: Any = _UNBUILT
         self.rngs = tuple(np.random.default_rng() for _ in range(n))
         self._kern = kernels.batch_kernel(n, self.use_numba, threaded)
-        #: the compiled v1 reset (:mod:`trailer_env.envs._reset`): nonlinear v1 with numba;
+        #: the compiled v1 reset (:mod:`trailer_env.envs._reset_kernels`): nonlinear v1 with numba;
         #: ``_compiled_reset = False`` makes every reset take the Python path (the tests' oracle)
         self._compiled_reset = self.v1 and not self.linear and self.truck is not None and HAVE_NUMBA
         if self._compiled_reset:
@@ -276,126 +248,47 @@ class BatchCore:
     def reset_one(self, i: int, options: dict[str, Any] | None = None) -> None:
         """Draw a new episode for env ``i`` from ``self.rngs[i]`` and set its initial state.
 
-        Stages: :meth:`draw` (the random stream), :meth:`_override` (reset options and their
-        checks), :meth:`_road`, :meth:`_init_state`, the episode record, the first observation.
-        The published numbers of v0 depend on the exact draws from ``self.rngs[i]``, in this
-        order (every draw is made whatever the options, so options never shift the stream):
-
-        1. speed: ``uniform(speed_range)``;
-        2. payload, repeated (at most 100 times) while the cg is less than
-           ``min_cg_ahead_of_axle`` ahead of the trailer axle: mass fraction
-           ``uniform(payload_fraction_range)``, length fraction
-           ``uniform(payload_length_fraction_range)``, front position ``random()``;
-        3. friction: ``uniform(mu_range)`` (drawn on the linear model too);
-        4. road seed: ``integers(2**63 - 1)`` (the road is drawn from its own generator);
-        5. ``ey0``, ``epsi0``, ``psi0``: ``uniform`` of their ranges, in this order;
-        6. gust: on with ``random() < gust_probability``, then start ``uniform(event_window)``,
-           duration ``uniform(gust_duration_range)``, force ``(2 random() - 1) gust_force_max``;
-        7. braking, nonlinear model only (no draw at all on the linear model): on with
-           ``random() < brake_probability``;
-        8. brake axle: ``random() < brake_trailer_share`` (trailer, else drive), start
-           ``uniform(event_window)``, duration ``uniform(brake_duration_range)``, demand
-           ``uniform(brake_demand_range)``;
-        9. sensor noise of the first observation, if noisy: articulation, then articulation
-           rate, one ``standard_normal()`` each.
-
-        ``uniform(lo, hi)`` is ``lo + (hi - lo) * random()``, bit for bit ``rng.uniform``.
+        Stages (v0: :func:`~trailer_env.envs.reset.reset_v0`): :func:`~trailer_env.envs.reset.draw_v0`
+        (the random stream, steps 1-8 of its list), :func:`~trailer_env.envs.options.override`
+        (reset options and their checks), :func:`~trailer_env.envs.options.v0_road`,
+        :func:`~trailer_env.envs.reset.init_state`, the episode record, the first observation
+        (step 9: its sensor noise, if noisy).  The published numbers of v0 depend on the exact
+        draws from ``self.rngs[i]``, in the order :func:`~trailer_env.envs.reset.draw_v0` lists.
+        v1: :func:`~trailer_env.envs.reset.reset_v1` and the first observation, or without
+        options the compiled reset (:func:`~trailer_env.envs.reset.reset_compiled`, which makes
+        the first observation too).
         """
-        opts = self._check_options(options)
+        opts = check_options(options, self.linear)
         if self.v1:
             gens = self._compiled_gens() if not opts and self._compiled_reset else None
             if gens is not None:
-                self._reset_compiled(np.array([i], dtype=np.int64), gens)
+                reset_compiled(self, np.array([i], dtype=np.int64), gens)
                 return
             self._reset_v1(i, opts)
-            self._draw_noise(i)
-            self.arrays.prev_art[i] = kernels.observe(self.arrays, i, self.use_numba)
-            return
-        if "payload_cg" in opts:
-            raise InputTypeError(
-                f"option payload_cg={opts['payload_cg']!r} needs draws='stratified' (the v1 ids); "
-                "v0 takes payload_front, payload_length and payload_mass"
-            )
-        d = self._override(self.draw(self.rngs[i]), opts)
-        self.K[i] = self._road(d, opts)
-        self.params[i] = d.params
-        self._init_state(i, d)
-        self.episode[i] = {
-            "speed": d.speed,
-            "mu": d.mu if not self.linear else math.inf,  # linear tyres: no friction limit
-            "payload_mass": d.mass,
-            "payload_front": d.front,
-            "payload_length": d.length,
-            "trailer_mass": d.params.m2,
-            "trailer_e": d.params.e,
-            "trailer_h": d.params.h,
-            "trailer_I2": d.params.I2,
-            "gust": tuple(self.gust[i].tolist()) if d.gust_on else v1draw.NO_EVENT,
-            "brake": d.brake if d.brake_on else V0_NO_BRAKE,
-        }
-        for key, arr in self.episode_arrays.items():
-            val = self.episode[i][key]
-            arr[i] = np.nan if val is None else val
+        else:
+            reset_v0(self, i, opts)
         self._draw_noise(i)
         self.arrays.prev_art[i] = kernels.observe(self.arrays, i, self.use_numba)
 
     def reset_many(self, idx: np.ndarray) -> None:
         """:meth:`reset_one` without options for the envs ``idx`` (int64, ascending): the
-        compiled v1 reset of :mod:`trailer_env.envs._reset` where it applies (same bits, same
-        generator states), else one :meth:`reset_one` each."""
+        compiled v1 reset (:func:`~trailer_env.envs.reset.reset_compiled`) where it applies (same
+        bits, same generator states), else one :meth:`reset_one` each."""
         gens = self._compiled_gens() if self._compiled_reset else None
         if gens is None:
             for i in idx.tolist():
                 self.reset_one(i)
         else:
-            self._reset_compiled(idx, gens)
-
-    def _reset_compiled(self, idx: np.ndarray, gens: Any) -> None:
-        """The compiled v1 reset of envs ``idx`` (:mod:`trailer_env.envs._reset`)."""
-        assert self.truck is not None
-        rec, probs = self._rec, self._probs
-        if _reset.draws(gens, idx, self._kc, probs[0], probs[1], probs[2], rec, self._seeds, self._noise_buf):
-            for i in idx[rec[idx, _reset.Rec.INVALID] != 0.0].tolist():
-                trk.loaded_vehicle(self.truck, _reset.payload(self, i))  # raises the check's error
-            raise AssertionError("a load the compiled check rejects passed loaded_vehicle")
-        threaded = self._threaded_reset and idx.size > 1
-        args = (self._kc, rec, self._seeds, self._crit_speeds, self._bad_load, _OBSERVED, *self._args)
-        status = _reset.finish(threaded, idx, *args)
-        bad_load = status >= 1000
-        if status % 1000:  # rear loads whose critical-speed search needs the Python path
-            left = idx[rec[idx, _reset.Rec.CRIT_GIVEN] < 0.0]
-            for i in left.tolist():
-                cs = v1draw.critical_speed(self._vehicle(i), u_max=self._u_max)
-                rec[i, _reset.Rec.CRIT] = np.nan if cs.speed is None else cs.speed
-                rec[i, _reset.Rec.MODE] = _reset.MODES.index(cs.mode)
-                rec[i, _reset.Rec.CRIT_GIVEN] = 1.0
-            bad_load = _reset.finish(False, left, *args) >= 1000 or bad_load
-        if bad_load:
-            for i in np.nonzero(self._bad_load)[0].tolist():
-                self._bad_load[i] = False
-                plant_vector(self._vehicle(i), self.plant_cfg, float(rec[i, _reset.Rec.MU]))  # raises
-            raise AssertionError("a vehicle the compiled check rejects passed plant_vector")
-        ids = idx.tolist()
-        self.episode.defer(ids)
-        self.params.defer(ids)
-        arrays = self.episode_arrays
-        if len(ids) > 8:
-            for key, col in _reset.EPISODE_ARRAYS.items():
-                arrays[key][idx] = rec[idx, col]
-        else:  # a few resets: element by element costs less than fancy indexing
-            for i in ids:
-                row = rec[i]
-                for key, col in _reset.EPISODE_ARRAYS.items():
-                    arrays[key][i] = row[col]
+            reset_compiled(self, idx, gens)
 
     def _compiled_gens(self) -> Any:
         """The generators as the compiled reset takes them (a numba typed list), or ``None``
         where it does not apply (a generator that is not a ``numpy.random.Generator``, or a
-        numba whose primitives differ from numpy's here: :func:`trailer_env.envs._reset.agrees`)."""
+        numba whose primitives differ from numpy's here: :func:`trailer_env.envs._reset_kernels.agrees`)."""
         gens = self._typed_rngs
         if gens is _UNBUILT:
             gens = None
-            if all(type(g) is np.random.Generator for g in self._rngs) and _reset.agrees():
+            if all(type(g) is np.random.Generator for g in self._rngs) and _reset_kernels.agrees():
                 gens = _noise.typed_list(self._rngs)
             self._typed_rngs = gens
         return gens
@@ -413,294 +306,15 @@ class BatchCore:
     def _vehicle(self, i: int) -> VehicleParams:
         return _reset.vehicle(self, i)
 
-    def draw(self, rng: np.random.Generator) -> EpisodeDraw:
-        """Every random quantity of an episode, in the order of :meth:`reset_one` (steps 1-8)."""
-        cfg, full = self.cfg, self.full
-        L = full.trailer_length
-        rand = rng.random
-
-        def uniform(lo_hi: tuple[float, float]) -> float:
-            # the draw of rng.uniform(lo, hi), bit for bit (lo + (hi - lo) * next_double), cheaper
-            return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * rand()
-
-        speed = uniform(cfg.speed_range)
-        mmax = max_payload(full)
-        for _ in range(100):  # loads that would put the cg too near the axle are redrawn
-            mass = uniform(cfg.payload_fraction_range) * mmax
-            length = uniform(cfg.payload_length_fraction_range) * L
-            front = rand() * (L - length)
-            p = trailer_with_payload(full, Payload(mass, front, length))
-            if p.h >= cfg.min_cg_ahead_of_axle:
-                break
-        mu = uniform(cfg.mu_range)
-        road_seed = int(rng.integers(2**63 - 1))
-        ey0, epsi0, psi0 = uniform(cfg.ey0_range), uniform(cfg.epsi0_range), uniform(cfg.psi0_range)
-        gust_on = rand() < cfg.gust_probability
-        gust = (
-            uniform(cfg.event_window),
-            uniform(cfg.gust_duration_range),
-            (-1.0 + 2.0 * rand()) * cfg.gust_force_max,
-        )
-        brake_on = (not self.linear) and rand() < cfg.brake_probability
-        brake_axle = "trailer" if rand() < cfg.brake_trailer_share else "drive"
-        brake = (
-            uniform(cfg.event_window),
-            uniform(cfg.brake_duration_range),
-            brake_axle,
-            uniform(cfg.brake_demand_range),
-        )
-        return EpisodeDraw(
-            speed, mass, length, front, p, mu, road_seed, ey0, epsi0, psi0, gust_on, gust, brake_on, brake
-        )
-
-    def _check_options(self, options: Any) -> dict[str, Any]:
-        """The reset options as a dict (checked: a mapping of known names, no two that
-        contradict each other, none that cannot apply to this model)."""
-        if options is None:
-            return {}
-        if not isinstance(options, Mapping):
-            raise InputTypeError(
-                f"reset options must be a dict of option names to values, not {type(options).__name__}: "
-                f"{options!r}; valid options: {list(OPTION_KEYS)}"
-            )
-        opts = dict(options)
-        unknown = sorted(set(opts) - _OPTION_SET, key=str)
-        if unknown:
-            raise InputTypeError(f"unknown reset option(s) {unknown}; valid options: {list(OPTION_KEYS)}")
-        roads = [k for k in _ROAD_OPTIONS if k in opts]
-        if len(roads) > 1:
-            a, b = roads[:2]
-            raise ValueError(
-                f"options {a} and {b} contradict each other ({a}={_short(opts[a])}, {b}={_short(opts[b])}): "
-                "road and curvature each replace the random road, kappa_max bounds the random road; "
-                f"give at most one of {list(_ROAD_OPTIONS)}"
-            )
-        if self.linear and "mu" in opts:
-            raise ValueError(
-                f"option mu={opts['mu']!r} cannot apply to the linear model (linear tyres have no friction "
-                "limit): it is an option of the nonlinear ids only (mu in [0.05, 1.5])"
-            )
-        return opts
-
     def _horizon(self) -> float:
         """[s] the episode's length (its time limit, the registered 300 steps by default):
         events must start before it."""
         return (self.max_steps or 300) * self.cfg.dt
 
-    def _override(self, d: EpisodeDraw, opts: dict[str, Any]) -> EpisodeDraw:
-        """``d`` with the scripted reset options applied (and checked as the v1 ones are)."""
-        if not opts:
-            return d
-        cfg = self.cfg
-        d.speed = _opt_float(opts, "speed", d.speed, 1.0, 45.0, "m/s")
-        payload = [k for k in ("payload_mass", "payload_front", "payload_length") if k in opts]
-        if payload:
-            d.mass = _opt_float(opts, "payload_mass", d.mass, -math.inf, math.inf, "kg")
-            d.length = _opt_float(opts, "payload_length", d.length, -math.inf, math.inf, "m")
-            d.front = _opt_float(opts, "payload_front", d.front, -math.inf, math.inf, "m")
-            try:
-                d.params = trailer_with_payload(self.full, Payload(d.mass, d.front, d.length))
-            except ValueError as exc:
-                given = ", ".join(f"{k}={opts[k]!r}" for k in payload)
-                raise ValueError(f"option(s) {given}: {exc}") from None
-        d.mu = _opt_float(opts, "mu", d.mu, 0.05, 1.5, "-")
-        d.ey0 = _opt_ey0(opts, d.ey0, cfg.lane_limit)
-        d.epsi0 = _opt_float(opts, "epsi0", d.epsi0, -0.5, 0.5, "rad")
-        d.psi0 = _opt_float(opts, "psi0", d.psi0, -0.5, 0.5, "rad")
-        horizon = self._horizon()
-        if "gust" in opts:
-            gust = _gust_option(opts["gust"], horizon)
-            d.gust_on, d.gust = gust is not None, gust or (0.0, 1.0, 0.0)
-        if "brake" in opts:
-            b = opts["brake"]
-            if b is not None and self.linear:
-                raise ValueError(
-                    f"option brake={b!r} cannot apply to the linear model (constant speed, no braking): "
-                    "give None, or use the nonlinear id"
-                )
-            brake = _v0_brake_option(b, horizon)
-            d.brake_on, d.brake = brake is not None, brake or (0.0, 1.0, "drive", 0.0)
-        return d
-
-    def _road(self, d: EpisodeDraw, opts: dict[str, Any]) -> np.ndarray:
-        """The curvature grid of the episode: option ``road`` or ``curvature``, else random."""
-        cfg = self.cfg
-        if "road" in opts:
-            road = _road_samples(opts["road"])
-            K = np.full(self.n_grid, road[-1])
-            K[: min(road.size, self.n_grid)] = road[: self.n_grid]
-        elif "curvature" in opts:
-            kappa = _opt_float(opts, "curvature", 0.0, -0.05, 0.05, "1/m")
-            K = constant_curvature(self.n_grid * cfg.road_ds, cfg.road_ds, kappa, 30.0)
-        else:
-            kmax = _opt_float(
-                opts,
-                "kappa_max",
-                min(cfg.kappa_max, cfg.lateral_accel_fraction * d.mu * G / d.speed**2),
-                0.0,
-                0.05,
-                "1/m",
-            )
-            K = random_curvature(
-                np.random.default_rng(d.road_seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax
-            )
-        return K[: self.n_grid]
-
-    def _init_state(self, i: int, d: EpisodeDraw) -> None:
-        """Env ``i``'s model (plant vector, ZOH matrices), disturbances and initial state."""
-        a = self.arrays
-        a.gust[i] = d.gust if d.gust_on else (0.0, 1.0, 0.0)
-        b = d.brake
-        a.brake[i] = (b[0], b[1], _BRAKE_AXLES[b[2]], b[3]) if d.brake_on else (0, 0, 0, 0)
-        self._init_plant(i, d.params, d.speed, d.mu, d.ey0, d.epsi0, d.psi0)
-
-    def _init_plant(
-        self, i: int, p: VehicleParams, speed: float, mu: float, ey0: float, epsi0: float, psi0: float
-    ) -> None:
-        """Env ``i``'s plant (vector, ZOH matrices) for vehicle ``p``, and its initial state."""
-        cfg, a = self.cfg, self.arrays
-        self.z[i] = 0.0
-        if self.linear:
-            A, B = lane_model(p, speed, cfg.steer_tau, yaw_moment=a.Bd.shape[2] > 3)
-            a.Ad[i], a.Bd[i] = discretize(A, B, cfg.dt)
-            a.Arow[i], a.Brow[i] = A[Lin.V1], B[Lin.V1]
-            self.lin[i, [Lin.EY, Lin.EPSI, Lin.PSI]] = (ey0, epsi0, psi0)
-            a.P[i] = plant_vector(p, self.plant_cfg.replace(tyre="linear"), mu)
-        else:
-            a.P[i] = plant_vector(p, self.plant_cfg, mu)
-            z = self.nl[i]
-            z[Nl.Y], z[Nl.THETA1], z[Nl.PSI], z[Nl.U] = ey0, epsi0, psi0, speed
-            z[Nl.EY], z[Nl.EPSI] = ey0, epsi0
-        a.speed0[i] = speed
-        a.t[i] = 0
-        a.prev_a[i] = 0.0
-        a.ay[i] = 0.0
-        a.ax[i] = 0.0
-        a.brk[i] = 0.0
-        res = a.res[i]  # the first observation reads no result of an earlier episode
-        for slot in _OBSERVED_SLOTS:
-            res[slot] = 0.0
-        a.hist_len[i] = 0
-
-    # ------------------------------------------------------------------------------ v1 reset
     def _reset_v1(self, i: int, opts: dict[str, Any]) -> None:
-        """Draw env ``i``'s v1 episode (:func:`trailer_env.envs.episode.draw_episode`), apply the
-        reset options and set the arrays."""
-        cfg, a = self.cfg, self.arrays
-        assert self.truck is not None
-        horizon = (self.max_steps or 300) * cfg.dt
-        d = v1draw.draw_episode(self.rngs[i], cfg, self.truck, self.n_grid * cfg.road_ds, horizon)
-        info = d.info()
-        speed = _opt_float(opts, "speed", d.speed, 1.0, 45.0, "m/s")
-        mu = _opt_float(opts, "mu", d.mu, 0.05, 1.5, "-")
-        vehicle, load = d.vehicle, d.payload
-        if opts and any(k in opts for k in ("payload_mass", "payload_cg", "payload_length", "payload_front")):
-            if "payload_front" in opts:
-                raise InputTypeError(
-                    f"option payload_front={opts['payload_front']!r} is v0's; draws='stratified' "
-                    "(the v1 ids) takes payload_cg (m behind the kingpin), payload_length and payload_mass"
-                )
-            load = trk.Payload(
-                _opt_float(opts, "payload_mass", load.mass, 0.0, self.truck.trailer.max_payload, "kg"),
-                _opt_float(opts, "payload_cg", load.cg, -5.0, 30.0, "m"),
-                _opt_float(opts, "payload_length", load.length, 1e-3, self.truck.trailer.deck_length, "m"),
-            )
-            vehicle = trk.loaded_vehicle(self.truck, load)
-            info.update(
-                payload_mass=load.mass, payload_cg=load.cg, payload_length=load.length,
-                trailer_mass=vehicle.m2, trailer_e=vehicle.e, trailer_h=vehicle.h, trailer_I2=vehicle.I2,
-            )  # fmt: skip
-        road = d.road
-        if opts and ("road" in opts or "curvature" in opts or "kappa_max" in opts):
-            road = self._road_option(opts, d.road_seed, speed, mu)
-        ey0 = _opt_ey0(opts, d.ey0, cfg.lane_limit)
-        epsi0 = _opt_float(opts, "epsi0", d.epsi0, -0.5, 0.5, "rad")
-        psi0 = _opt_float(opts, "psi0", d.psi0, -0.5, 0.5, "rad")
-        horizon = self._horizon()
-        gust = _gust_option(opts["gust"], horizon) if "gust" in opts else d.gust
-        brake = d.brake
-        drv = (0.0, 0.0, 0.0, 0.0, 0.0) if brake is None else (brake.start, brake.duration, *brake.pressure)
-        if "brake" in opts:
-            drv = _brake_option(opts["brake"], horizon)
-            scripted = None if drv[1] == 0.0 else v1draw.BrakeEvent(drv[0], drv[1], drv[2:], None, False)
-            info.update(v1draw.brake_info(scripted))
-            if scripted is not None:  # a scripted panic application: the group beyond lock-up
-                locked = [g for g, x in zip(v1draw.AXLE_GROUPS, drv[2:], strict=True) if x >= 1.0]
-                info.update(lock_axle=locked[0] if locked else v1draw.NONE, brake_in_bend=False)
-        info.update(speed=speed, mu=mu, gust=v1draw.NO_EVENT if gust is None else gust)
-        if opts:
-            self._record_options(info, d, opts, vehicle, speed, mu, road[: self.n_grid], gust)
-        self.K[i] = road[: self.n_grid]
-        self.params[i] = vehicle
-        a.gust[i] = gust if gust is not None else (0.0, 1.0, 0.0)
-        a.brake[i] = 0.0
-        a.drv[i] = drv
-        a.bias[i] = d.articulation_bias
-        a.psi_q[i] = steady_articulation_coefficient(
-            vehicle, self.l_eff, d.reference_articulation if vehicle is d.vehicle else None
-        )
-        self._init_plant(i, vehicle, speed, mu, ey0, epsi0, psi0)
-        self.episode[i] = info
-        for key, arr in self.episode_arrays.items():
-            val = info[key]
-            arr[i] = np.nan if val is None else val
-
-    def _record_options(
-        self,
-        info: dict[str, Any],
-        d: v1draw.EpisodeDraw,
-        opts: dict[str, Any],
-        vehicle: VehicleParams,
-        speed: float,
-        mu: float,
-        road: np.ndarray,
-        gust: tuple[float, float, float] | None,
-    ) -> None:
-        """The v1 record of an episode with reset options: what is driven, not the draw the
-        options replaced (classes ``custom`` where an option set them; the critical speed of a
-        scripted load; the sharpest bend, its steady offtracking and the bend-entry braking of
-        the road, speed, vehicle and friction driven)."""
-        payload = any(k in opts for k in ("payload_mass", "payload_cg", "payload_length"))
-        if payload:
-            cs = v1draw.critical_speed(vehicle, u_max=45.0)
-            info.update(
-                load_class="custom",
-                critical_speed=math.inf if cs.speed is None else cs.speed,
-                critical_mode=v1draw.NONE if cs.mode is None else cs.mode,
-            )
-        if "mu" in opts:
-            info["mu_class"] = "custom"
-        crit = info["critical_speed"]
-        info["above_critical_speed"] = speed > crit  # False without one (inf)
-        info["gust_per_trailer_mass"] = 0.0 if gust is None else gust[2] / vehicle.m2
-        new_road = any(k in opts for k in _ROAD_OPTIONS)
-        if new_road or payload or "speed" in opts or "mu" in opts:
-            sharpest = float(np.abs(road).max()) if road.size else 0.0
-            offtrack = 0.0
-            if sharpest > 0.0:
-                turn = steady.steady_turn(vehicle, speed, sharpest, mu=mu)
-                offtrack = abs(turn.trailer_offset) if turn.feasible else math.inf
-            info.update(sharpest_bend=sharpest, steady_offtracking=offtrack)
-            if new_road:
-                info["bends_flattened"] = 0
-            if "brake" not in opts and d.brake is not None and d.brake.in_bend:
-                entry = v1draw._bend_entry_time(road, self.cfg.road_ds, speed)
-                lo, hi = self.cfg.event_window
-                info["brake_in_bend"] = entry is not None and d.brake.start == min(max(entry, lo), hi)
-
-    def _road_option(self, opts: dict[str, Any], seed: int, speed: float, mu: float) -> np.ndarray:
-        """The road of the options ``road``, ``curvature`` or ``kappa_max`` (checked)."""
-        cfg = self.cfg
-        if "road" in opts:
-            road = _road_samples(opts["road"])
-            K = np.full(self.n_grid, road[-1])
-            K[: min(road.size, self.n_grid)] = road[: self.n_grid]
-            return K
-        if "curvature" in opts:
-            kappa = _opt_float(opts, "curvature", 0.0, -0.05, 0.05, "1/m")
-            return constant_curvature(self.n_grid * cfg.road_ds, cfg.road_ds, kappa, 30.0)[: self.n_grid]
-        kmax = _opt_float(opts, "kappa_max", 0.0, 0.0, 0.05, "1/m")
-        return random_curvature(np.random.default_rng(seed), self.n_grid * cfg.road_ds, cfg.road_ds, kmax)
+        """Env ``i``'s v1 episode on the Python path, options applied
+        (:func:`trailer_env.envs.reset.reset_v1`; ``benchmarks/profile_env.py`` times it here)."""
+        reset_v1(self, i, opts)
 
     # ------------------------------------------------------------------------------ copies
     def __getstate__(self) -> dict[str, Any]:
@@ -862,179 +476,6 @@ class BatchCore:
 
 
 _TERMINATION, _BRAKING, _REWARD = int(R.TERMINATION), int(R.BRAKING), int(R.REWARD)
-#: result slots the observation reads (the brake entries of v1)
-_OBSERVED_SLOTS = (int(R.BRAKING), int(R.BRAKE_USE_FRONT), int(R.BRAKE_USE_DRIVE), int(R.BRAKE_USE_TRAILER))
-_OBSERVED = np.array(_OBSERVED_SLOTS, dtype=np.int64)
-_OPTION_SET = frozenset(OPTION_KEYS)
-
-
-_ROAD_OPTIONS = ("road", "curvature", "kappa_max")
-
-
-def _short(v: Any) -> str:
-    """A short repr of an option's value (arrays by their shape)."""
-    if isinstance(v, np.ndarray):
-        return f"array of shape {v.shape}"
-    text = repr(v)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _road_samples(v: Any) -> np.ndarray:
-    """Option ``road``: a 1-D finite array of at least 2 curvature samples [1/m], ``|kappa| <= 0.05``."""
-    try:
-        road = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise InputTypeError(
-            f"option road={_short(v)} must be an array of curvature samples [1/m] (numbers)"
-        ) from None
-    if road.ndim != 1 or road.size < 2:
-        raise ValueError(
-            f"option road has shape {road.shape}; it must be a 1-D array of at least 2 curvature "
-            "samples [1/m]"
-        )
-    bad = road[~np.isfinite(road)]
-    if bad.size:
-        raise ValueError(f"option road has a non-finite sample {bad[0]!r}; every sample must be finite [1/m]")
-    if np.abs(road).max() > 0.05:
-        raise ValueError(
-            f"option road has |curvature| {np.abs(road).max():g} 1/m; allowed: samples in [-0.05, 0.05] 1/m"
-        )
-    return road
-
-
-def _opt_ey0(opts: dict[str, Any], default: float, lane_limit: float) -> float:
-    """Option ``ey0``: an initial offset inside the lane, ``|ey0| < lane_limit`` (and ``<= 2`` m)."""
-    x = _opt_float(opts, "ey0", default, -2.0, 2.0, "m")
-    if "ey0" in opts and abs(x) >= lane_limit:
-        raise ValueError(
-            f"option ey0={opts['ey0']!r} m starts outside the lane: the initial offset must lie inside "
-            f"(-{lane_limit:g}, {lane_limit:g}) m (|ey0| below lane_limit={lane_limit:g} m)"
-        )
-    return x
-
-
-def _number(v: Any, what: str, allowed: str) -> float:
-    """``v`` as a float; a ``TypeError`` naming ``what`` and ``allowed`` if it is not a real number."""
-    if not is_real(v):
-        raise InputTypeError(f"{what}: {v!r} is not a number; {allowed}")
-    return float(v)
-
-
-def _opt_float(opts: dict[str, Any], key: str, default: float, lo: float, hi: float, unit: str) -> float:
-    """Reset option ``key`` as a float in ``[lo, hi]`` (``default`` when absent)."""
-    if key not in opts:
-        return float(default)
-    v = opts[key]
-    if not is_real(v) and not (isinstance(v, np.ndarray) and v.ndim == 0 and is_real(v.item())):
-        raise InputTypeError(
-            f"option {key}={v!r} ({type(v).__name__}) must be a number in [{lo:g}, {hi:g}] {unit}".rstrip()
-        )
-    x = float(v)
-    if not (math.isfinite(x) and lo <= x <= hi):
-        raise ValueError(f"option {key}={v!r} must be a finite number in [{lo:g}, {hi:g}] {unit}")
-    return x
-
-
-def _event_head(
-    v: Any, name: str, form: str, lengths: tuple[int, ...], horizon: float
-) -> tuple[float, float]:
-    """The ``(start, duration)`` of option ``name`` (a tuple of ``lengths`` entries, ``form``),
-    checked: the start within the episode, ``[0, horizon)``, a positive duration."""
-    if not isinstance(v, (tuple, list)):
-        raise InputTypeError(f"option {name}={v!r} must be None or {form}")
-    if len(v) not in lengths:
-        raise ValueError(f"option {name}={v!r} has {len(v)} entries; it must be None or {form}")
-    start = _number(v[0], f"option {name}={v!r}", f"the start must be a number in [0, {horizon:g}) s")
-    dur = _number(v[1], f"option {name}={v!r}", "the duration must be a number > 0 s")
-    if not (math.isfinite(start) and 0.0 <= start < horizon):
-        raise ValueError(
-            f"option {name}={v!r}: start {start!r} s cannot apply, the episode ends at {horizon:g} s; "
-            f"the start must be in [0, {horizon:g}) s"
-        )
-    if not (math.isfinite(dur) and 0.0 < dur <= 600.0):
-        raise ValueError(f"option {name}={v!r}: duration {dur!r} s must be in (0, 600] s")
-    return start, dur
-
-
-def _gust_option(g: Any, horizon: float) -> tuple[float, float, float] | None:
-    """``gust`` option: ``None`` or ``(start [s], duration [s], peak force [N])``."""
-    if g is None:
-        return None
-    form = "(start [s], duration [s], peak force [N])"
-    start, dur = _event_head(g, "gust", form, (3,), horizon)
-    force = _number(g[2], f"option gust={g!r}", "the peak force must be a number in [-2e5, 2e5] N")
-    if not (math.isfinite(force) and abs(force) <= 2e5):
-        raise ValueError(f"option gust={g!r}: peak force {force!r} N must be in [-2e5, 2e5] N")
-    return start, dur, force
-
-
-def _axle_demand(b: Any, axles: tuple[str, ...]) -> tuple[str, float]:
-    """The ``(axle, demand)`` entries of a ``brake`` option ``(start, duration, axle, demand)``."""
-    axle = b[2]
-    if axle not in axles:
-        raise ValueError(f"option brake={b!r}: axle {axle!r}; choose one of {list(axles)}")
-    demand = _number(b[3], f"option brake={b!r}", "the demand must be a number in [0, 1] (1 = lock)")
-    if not (math.isfinite(demand) and 0.0 <= demand <= 1.0):
-        raise ValueError(f"option brake={b!r}: demand {demand!r} must be in [0, 1] (1 = lock)")
-    return axle, demand
-
-
-def _missing_demand(b: Any, form: str) -> None:
-    if len(b) == 3 and isinstance(b[2], str):
-        raise ValueError(f"option brake={b!r}: axle {b[2]!r} needs a demand in [0, 1]: {form}")
-
-
-def _v0_brake_option(b: Any, horizon: float) -> tuple[float, float, str, float] | None:
-    """``brake`` option of v0's instant brakes: ``None`` or ``(start, duration, axle, demand)``."""
-    if b is None:
-        return None
-    form = "(start [s], duration [s], axle, demand)"
-    if isinstance(b, (tuple, list)):
-        _missing_demand(b, form)
-    start, dur = _event_head(b, "brake", form, (4,), horizon)
-    axle, demand = _axle_demand(b, tuple(_BRAKE_AXLES))
-    return start, dur, axle, demand
-
-
-def _brake_option(b: Any, horizon: float) -> tuple[float, float, float, float, float]:
-    """``brake`` option of the pneumatic model: ``None``, ``(start, duration, axle, demand)``
-    (the named axle group braked with ``demand``, 1 = a panic application beyond lock-up) or
-    ``(start, duration, (p_front, p_drive, p_trailer))`` (target pressures, 1 = lock-up)."""
-    if b is None:
-        return (0.0, 0.0, 0.0, 0.0, 0.0)
-    form = "(start [s], duration [s], axle, demand) or (start [s], duration [s], (pf, pd, pt))"
-    if isinstance(b, (tuple, list)):
-        _missing_demand(b, form)
-    start, dur = _event_head(b, "brake", form, (3, 4), horizon)
-    if len(b) == 4:
-        axle, demand = _axle_demand(b, v1draw.AXLE_GROUPS)
-        p = [0.0, 0.0, 0.0]
-        p[v1draw.AXLE_GROUPS.index(axle)] = LOCK_PRESSURE if demand >= 1.0 else demand
-        return (start, dur, p[0], p[1], p[2])
-    raw = b[2]
-    if not isinstance(raw, (tuple, list, np.ndarray)) or len(raw) != 3:
-        raise ValueError(
-            f"option brake={b!r}: pressures {raw!r} must be three numbers in [0, 2] (1 = lock-up)"
-        )
-    pressures = tuple(_number(x, f"option brake={b!r}", "pressures must be numbers in [0, 2]") for x in raw)
-    if not all(math.isfinite(x) and 0.0 <= x <= 2.0 for x in pressures):
-        raise ValueError(
-            f"option brake={b!r}: pressures {raw!r} must be three numbers in [0, 2] (1 = lock-up)"
-        )
-    return (start, dur, pressures[0], pressures[1], pressures[2])
-
-
-def steady_articulation_coefficient(
-    p: VehicleParams, l_eff: float, articulation: float | None = None
-) -> float:
-    """``q`` of the linear model's steady articulation ``psi_ss = (-l_eff + q U^2) kappa``
-    (exactly quadratic in the speed: the slip angles grow with ``U^2 kappa``), from the steady
-    turn of ``p`` at :data:`~trailer_env.envs.episode.REFERENCE_TURN`; ``articulation``: that
-    turn's articulation [rad] when already computed (the v1 draw's ``reference_articulation``)."""
-    speed, kappa = v1draw.REFERENCE_TURN
-    if articulation is None:
-        articulation = steady.steady_turn(p, speed, kappa).articulation
-    return (articulation / kappa + l_eff) / (speed * speed)
 
 
 def _fresh(d: dict[str, Any]) -> dict[str, Any]:
