@@ -375,10 +375,11 @@ def markdown(
     if present:
         order = [g for g in STRATA if g in present] + sorted(present - set(STRATA))
         lines += _success_table(result, "strata", "stratum", order)
-        lines += [f"- **saturated** {v}" for v in saturated(result)] or [
-            "", f"In every stratum `abs_only` fails in more than {1 - SATURATION:.0%} of the episodes "
-            "(none is saturated)."
-        ]  # fmt: skip
+        if "abs_only" in result:
+            lines += [f"- **saturated** {v}" for v in saturated(result)] or [
+                "", f"In every stratum `abs_only` fails in more than {1 - SATURATION:.0%} of the episodes "
+                "(none is saturated)."
+            ]  # fmt: skip
         lines += headroom_lines(room or {})
         scen = sorted({s for e in result.values() for s in e.get("scenarios", {})})
         lines += _success_table(result, "scenarios", "scenario", scen)

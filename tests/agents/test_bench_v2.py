@@ -154,6 +154,12 @@ def test_strata_merge_scenarios_and_headroom_is_paired_on_the_oracles_seeds():
     assert room["all"]["oracle_minus_best_learned"] == {"success": 0.5, "return": 1.75}
     assert room["exit_ramp"]["oracle_minus_esc"]["success"] == 1.0
     assert "### Headroom per stratum" in "\n".join(bench_v2.headroom_lines(room))
+    # without the abs_only row nothing is said about saturation
+    md = bench_v2.markdown({"esc": base | agg}, NL)
+    assert "### Success per stratum" in md and "saturated" not in md
+    assert "- **saturated** stratum 'lateral'" in bench_v2.markdown(
+        {"esc": base | agg, "abs_only": base | agg}, NL
+    )
 
 
 def test_markdown_says_n_a_where_a_figure_is_undefined():
