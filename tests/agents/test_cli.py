@@ -12,6 +12,7 @@ import pytest
 
 from agents import cli
 from trailer_env import cli as physics_cli
+from trailer_env import cli_simulate
 from trailer_env.physics import linear
 from trailer_env.physics.inertia import scale_tractor_inertia, scale_trailer_inertia
 from trailer_env.physics.presets import get_preset
@@ -237,8 +238,8 @@ def test_register_subcommand(monkeypatch, capsys):
 
 def test_simulate_model_dispatch(monkeypatch, tmp_path):
     calls = []
-    real = physics_cli.SIMULATORS["linear"]
-    monkeypatch.setitem(physics_cli.SIMULATORS, "linear", lambda p, a: calls.append(a.model) or real(p, a))
+    real = cli_simulate.SIMULATORS["linear"]
+    monkeypatch.setitem(cli_simulate.SIMULATORS, "linear", lambda p, a: calls.append(a.model) or real(p, a))
     assert (
         cli.main(
             [

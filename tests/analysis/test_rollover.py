@@ -138,7 +138,7 @@ def test_simulate_runs_the_regulatory_manoeuvres(argv, in_lane, rolled, tmp_path
 
 
 def test_the_cli_names_the_manoeuvres_and_loads_of_the_analysis():
-    from trailer_env import cli
+    from trailer_env import cli_simulate
     from trailer_env.analysis import built_manoeuvres as bm
 
-    assert cli.BUILT_MANOEUVRES == bm.MANOEUVRES and cli.BUILT_LOADS == tuple(bm.LOADS)
+    assert cli_simulate.BUILT_MANOEUVRES == bm.MANOEUVRES and cli_simulate.BUILT_LOADS == tuple(bm.LOADS)
