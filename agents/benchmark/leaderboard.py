@@ -113,8 +113,17 @@ def render(aggregate: dict[str, Any], checks: dict[str, Any]) -> str:
             + (
                 "**" + "; ".join(bound) + "**"
                 if bound
-                else "no row beats it in return or success, overall or in any scenario (paired CIs)."
+                else "no row beats it in return or success, overall or in any scenario or stratum "
+                "(paired CIs)."
             )  # fmt: skip
+        )
+    if checks.get("headroom"):
+        h = checks["headroom"]["all"]
+        lines.append(
+            f"- Headroom: the oracle is {100 * h['oracle_minus_esc']['success']:+.1f} points of success "
+            f"above `esc` and {100 * h['oracle_minus_best_learned']['success']:+.1f} above the best "
+            f"learned row (`{h['best_learned_name']}`) on its seeds; per stratum in "
+            "[aggregate.md](benchmark/TractorTrailerNonlinear-v2/aggregate.md)."
         )
     return "\n".join(lines) + "\n\n" + SUBMIT
 

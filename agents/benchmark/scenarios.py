@@ -41,6 +41,9 @@ from trailer_env.tasks import TASKS, counterpart, task
 
 TEST_SEED_BASE = 20_000_000  #: the test seeds of every id: ``TEST_SEED_BASE + k``
 EVAL_SEED_BASE = 10_000_000  #: the validation seeds (``train.py``'s ``eval.json``): ``EVAL_SEED_BASE + k``
+TUNING_SEED_BASE = (
+    1_000_000  #: the seeds the classical controllers' gains were chosen on: ``TUNING_SEED_BASE + k``
+)
 MAX_TEST_EPISODES = 1_000_000
 #: every other controller is also compared with this one episode by episode (``vs_lqr``)
 PAIRED_REFERENCE = "lqr"
