@@ -200,3 +200,26 @@ def test_training_evaluation_counts_a_stop_in_lane_as_success_on_v2():
     rows = [bench_v2.episode_metrics(run_episode(gym.make(NL), _ctrl("esc"), s)) for s in seeds]
     assert res["success_rate"] == sum(r["success"] for r in rows) / len(rows)
     assert "stopped" in res["terminations"]  # the case that differs from v0/v1's definition
+
+
+def test_esc_ablation_script_switches_each_function_off(tmp_path):
+    """benchmarks/esc_ablation_v2.py: a row per variant, each paired with esc; the variant
+    without any function acts as the abs_only probe."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "esc_ablation_v2.py"
+    spec = importlib.util.spec_from_file_location("esc_ablation_v2", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--episodes", "3", "--jobs", "1", "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "esc_ablation.json").read_text())
+    assert list(res) == list(mod.VARIANTS) and all(e["episodes"] == 3 for e in res.values())
+    assert "vs_esc" not in res["esc"] and all("vs_esc" in e for n, e in res.items() if n != "esc")
+    env = gym.make(NL)
+    cfg = env.unwrapped.config
+    none = mod.StabilityV2(cfg, **mod.VARIANTS["none (abs_only)"])
+    obs, _ = env.reset(seed=mod.TUNING_SEED_BASE)
+    a_none, _ = none.predict(obs)
+    a_abs, _ = _ctrl("abs_only").predict(obs)
+    assert np.array_equal(a_none, a_abs)
