@@ -376,7 +376,7 @@ def markdown(
         order = [g for g in STRATA if g in present] + sorted(present - set(STRATA))
         lines += _success_table(result, "strata", "stratum", order)
         if "abs_only" in result:
-            lines += [f"- **saturated** {v}" for v in saturated(result)] or [
+            lines += ["", *(f"- **saturated** {v}" for v in saturated(result))] if saturated(result) else [
                 "", f"In every stratum `abs_only` fails in more than {1 - SATURATION:.0%} of the episodes "
                 "(none is saturated)."
             ]  # fmt: skip

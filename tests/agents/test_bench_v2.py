@@ -223,3 +223,21 @@ def test_esc_ablation_script_switches_each_function_off(tmp_path):
     a_none, _ = none.predict(obs)
     a_abs, _ = _ctrl("abs_only").predict(obs)
     assert np.array_equal(a_none, a_abs)
+
+
+def test_published_linear_v2_probe_run_is_current():
+    """docs/benchmark/TractorTrailer-v2: aggregate.md is what markdown() makes of aggregate.json,
+    and checks.json holds the probe check of that aggregate (on the linear id fullbrake beats esc
+    in success: docs/benchmark.md says so)."""
+    from pathlib import Path
+
+    d = Path(__file__).resolve().parents[2] / "docs" / "benchmark" / "TractorTrailer-v2"
+    agg = json.loads((d / "aggregate.json").read_text())
+    checks = json.loads((d / "checks.json").read_text())
+    assert checks["probe_violations"] == bench_v2.probe_violations(agg)
+    lin = trailer_env.ids(2, "linear")[0]
+    md = bench_v2.markdown(agg, lin, checks["probe_violations"], "test", checks.get("headroom"))
+    assert (d / "aggregate.md").read_text() == md
+    doc = (d.parents[1] / "benchmark.md").read_text()
+    for v in checks["probe_violations"]:
+        assert v in doc
