@@ -133,7 +133,7 @@ def _groups(rows: Sequence[dict[str, Any]], key: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, sub in sorted(groups.items()):
         succ, succ_ci = _rate(sub, "success")
-        dd = np.array([r["decel_delivered"] for r in sub], dtype=np.float64)
+        dd = np.array([r.get("decel_delivered", math.nan) for r in sub], dtype=np.float64)
         out[name] = {
             "episodes": len(sub),
             "return_mean": float(np.mean([r["return"] for r in sub])),
@@ -174,16 +174,10 @@ def headroom(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> dict
     seeds = {int(r["seed"]) for r in per[oracle]}
 
     def figures(name: str) -> dict[str, dict[str, float]]:
-        groups: dict[str, list[dict[str, Any]]] = {}
-        for r in per[name]:
-            if int(r["seed"]) in seeds:
-                groups.setdefault("all", []).append(r)
-                groups.setdefault(stratum(str(r["scenario"])), []).append(r)
-        return {
-            g: {"success": float(np.mean([bool(r["success"]) for r in rs])),
-                "return": float(np.mean([r["return"] for r in rs])), "episodes": len(rs)}
-            for g, rs in groups.items()
-        }  # fmt: skip
+        rows = [r for r in per[name] if int(r["seed"]) in seeds]
+        groups = _groups(rows, lambda r: stratum(str(r["scenario"]))) | _groups(rows, lambda r: "all")
+        return {g: {"success": e["success_rate"], "return": e["return_mean"], "episodes": e["episodes"]}
+                for g, e in groups.items()}  # fmt: skip
 
     fig = {name: figures(name) for name in [oracle, REFERENCE, *learned(list(per))]}
     out: dict[str, Any] = {}

@@ -69,6 +69,7 @@ import numpy as np
 
 from agents.benchmark.evaluation import run_episode
 from trailer_env._io import atomic_write, json_ready, json_text
+from trailer_env.physics.params import G
 
 __all__ = ["Test", "TESTS", "JACKKNIFE", "feasible", "run_test", "run_suite", "markdown", "suite_gap", "main"]
 
@@ -135,7 +136,7 @@ JK_PLAN = 3.3  #: [m/s^2] the driver's planned deceleration (a panic: above 0.3 
 
 def _jk_hazard(speed: float, mu: float) -> tuple[str, float, float, float, float, float]:
     """A stopped obstacle appearing 5 s in: planned at :data:`JK_PLAN`, room for 0.6 mu g."""
-    margin = max(speed**2 / (2.0 * 0.6 * mu * 9.81) - speed**2 / (2.0 * JK_PLAN), 0.0) + 10.0
+    margin = max(speed**2 / (2.0 * 0.6 * mu * G) - speed**2 / (2.0 * JK_PLAN), 0.0) + 10.0
     return ("stopped", 5.0, 0.3 * speed + speed**2 / (2.0 * JK_PLAN) + margin, 0.0, 0.3, margin)
 
 
@@ -192,7 +193,7 @@ JACKKNIFE: tuple[Test, ...] = _jk_tests()
 def feasible(opts: dict[str, Any]) -> bool:
     """A run can be passed at all: its bend's steady lateral acceleration is within ``mu g``."""
     kappa, speed, mu = opts.get("curvature"), opts.get("speed"), opts.get("mu")
-    return kappa is None or speed is None or mu is None or speed**2 * abs(kappa) <= mu * 9.81
+    return kappa is None or speed is None or mu is None or speed**2 * abs(kappa) <= mu * G
 
 
 def judge(test: Test, rec: dict[str, Any]) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 
 from agents.controllers.registry import make_base
 from agents.controllers.residual import DEFAULT_BRAKE_SCALE, DEFAULT_SCALE, ResidualPolicy
@@ -74,6 +75,8 @@ class NormalizedPolicy:
         policy = getattr(model, "policy", None)
         if policy is not None and hasattr(policy, "set_training_mode"):
             policy.set_training_mode(False)  # an evaluation object: once, not per call
+        #: the SB3 policy whose ``BasePolicy.predict`` body :meth:`predict` runs (None: ask the model)
+        self._plain = policy if _plain_predict(policy) else None
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
@@ -82,13 +85,12 @@ class NormalizedPolicy:
         obs = np.asarray(observation, dtype=np.float32)
         if self.vecnormalize is not None:
             obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
-        policy = getattr(self.model, "policy", None)
-        if policy is None or policy.training or not _plain_predict(policy):
+        policy = self._plain
+        if policy is None or policy.training:
             return self.model.predict(
                 obs, state=state, episode_start=episode_start, deterministic=deterministic
             )
-        import torch as th
-        from gymnasium import spaces
+        import torch as th  # already loaded: the policy is a torch module
 
         obs_tensor, vectorized = policy.obs_to_tensor(obs)
         with th.no_grad():
@@ -106,6 +108,8 @@ class NormalizedPolicy:
 
 def _plain_predict(policy: Any) -> bool:
     """``policy`` uses SB3's own ``BasePolicy.predict`` (whose body :class:`NormalizedPolicy` runs)."""
+    if policy is None:
+        return False
     from stable_baselines3.common.policies import BasePolicy
 
     return isinstance(policy, BasePolicy) and type(policy).predict is BasePolicy.predict
