@@ -109,9 +109,11 @@ def _instrument() -> None:
                 CALLS["reset (all)"] += len(idx)
 
         core_mod.BatchCore.reset_many = reset_many
-        reset_mod = sys.modules["trailer_env.envs._reset"]
-        # the compiled calls (in _reset itself in older checkouts)
-        kernels_mod = sys.modules.get("trailer_env.envs._reset_kernels", reset_mod)
+        reset_mod = sys.modules.get("trailer_env.envs.compiled.reset")
+        kernels_mod = reset_mod
+        if reset_mod is None:  # older checkouts: the record in _reset, the calls in _reset_kernels
+            reset_mod = sys.modules["trailer_env.envs._reset"]
+            kernels_mod = sys.modules.get("trailer_env.envs._reset_kernels", reset_mod)
         kernels_mod.draws = _timed("reset: compiled draws (generators, load, vehicle)", kernels_mod.draws)
         kernels_mod.finish = _timed(
             "reset: compiled finish (road stage, plant, first observation)", kernels_mod.finish

@@ -1,4 +1,4 @@
-"""The compiled v1 reset (:mod:`trailer_env.envs._reset_kernels`) gives the bits of the Python reset.
+"""The compiled v1 reset (:mod:`trailer_env.envs.compiled.reset`) gives the bits of the Python reset.
 
 Oracle: ``BatchCore._reset_v1`` (the Python draw, the loaded vehicle, the plant vector, the
 first observation), selected with ``core._compiled_reset = False``.  Compared: observations,
@@ -18,11 +18,13 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import trailer_env
-from trailer_env.envs import _reset, _reset_kernels
+from trailer_env.envs import episode, record
+from trailer_env.envs.compiled import constants as compiled_constants
+from trailer_env.envs.compiled import reset as compiled_reset
 from trailer_env.physics import truck as trk
 
 V1 = trailer_env.V1_IDS[1]
-pytestmark = pytest.mark.skipif(not _reset_kernels.HAVE_NUMBA, reason="the compiled reset needs numba")
+pytestmark = pytest.mark.skipif(not compiled_reset.HAVE_NUMBA, reason="the compiled reset needs numba")
 
 
 def _episodes(compiled: bool, n: int, steps: int, **kwargs):
@@ -137,11 +139,47 @@ def test_deferred_vehicle_is_loaded_vehicle():
     env.close()
 
 
-def test_platform_primitives_agree():
-    """numba's generator draws, run-time ``pow`` and tyre law give numpy's and Python's bits
-    here (else every reset would take the Python path, and the tests above would compare the
-    Python path with itself)."""
-    assert _reset_kernels.agrees()
+def test_the_compiled_reset_runs_wherever_numba_does(monkeypatch):
+    """No check of the machine decides the path: every v1 nonlinear id resets compiled, single
+    env and vector env (the reset's functions are the Python reset's, compiled)."""
+    assert compiled_reset.available()
+    calls = []
+    real = compiled_reset.reset_compiled
+
+    def counted(core, idx, gens):
+        calls.append(idx.size)
+        return real(core, idx, gens)
+
+    monkeypatch.setattr(compiled_reset, "reset_compiled", counted)
+    for env_id in trailer_env.V1_IDS:
+        for env in (gym.make(env_id), gym.make_vec(env_id, 3, vectorization_mode="vector_entry_point")):
+            core = env.unwrapped.core
+            assert core._compiled_reset == (not core.linear)
+            before = len(calls)
+            env.reset(seed=0)
+            assert len(calls) == before + (not core.linear)
+            env.close()
+    assert calls == [1, 3]
+
+
+def test_the_record_has_one_schema():
+    """The Python draw's record, the compiled record of one sub-env and the vector env's columns
+    have the keys of ``record.SCHEMA``, in its order, with its types."""
+    cfg = gym.make(V1).unwrapped.core.cfg
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        info = episode.draw_episode(rng, cfg, trk.US_5AXLE_53FT_VAN, 2000.0).info()
+        assert list(info) == list(record.SCHEMA)
+        assert all(type(info[k]) is t for k, t in record.SCHEMA.items()), info
+    env = gym.make_vec(V1, 8, vectorization_mode="vector_entry_point")
+    env.reset(seed=2)
+    core = env.unwrapped.core
+    for i in range(core.n):
+        rec = core.episode[i]
+        assert list(rec) == list(record.SCHEMA)
+        assert all(type(rec[k]) is t for k, t in record.SCHEMA.items()), rec
+    assert list(compiled_reset.columns(core, np.arange(core.n))) == list(record.SCHEMA)
+    env.close()
 
 
 @pytest.mark.parametrize("compiled", [True, False])
@@ -158,21 +196,21 @@ def test_invalid_load_raises_the_python_error(compiled):
 def test_critical_speed_left_to_python(monkeypatch):
     """A rear load whose compiled search ends in its ``FALLBACK`` is finished after the
     Python search: emulated by holding every rear load back from the first finish call."""
-    real = _reset_kernels.finish
+    real = compiled_reset.finish
     given = []
 
     def finish(threaded, idx, c, rec, *rest):
-        rear = (rec[idx, _reset.Rec.CLS] == _reset.REAR) & (rec[idx, _reset.Rec.CRIT_GIVEN] == 0.0)
+        rear = (rec[idx, record.Rec.CLS] == record.REAR) & (rec[idx, record.Rec.CRIT_GIVEN] == 0.0)
         if rear.any():  # left to Python, as the compiled search's FALLBACK leaves them
-            rec[idx[rear], _reset.Rec.CRIT_GIVEN] = -1.0
+            rec[idx[rear], record.Rec.CRIT_GIVEN] = -1.0
             return real(threaded, idx[~rear], c, rec, *rest) + int(rear.sum())
-        given.append(int(np.sum(rec[idx, _reset.Rec.CRIT_GIVEN] == 1.0)))
+        given.append(int(np.sum(rec[idx, record.Rec.CRIT_GIVEN] == 1.0)))
         return real(threaded, idx, c, rec, *rest)
 
-    monkeypatch.setattr(_reset_kernels, "finish", finish)
+    monkeypatch.setattr(compiled_reset, "finish", finish)
     kwargs = {"load_class_probs": (0.0, 0.0, 0.5, 0.5)}
     fast = _episodes(True, 16, 60, **kwargs)
-    monkeypatch.setattr(_reset_kernels, "finish", real)
+    monkeypatch.setattr(compiled_reset, "finish", real)
     _same(fast, _episodes(False, 16, 60, **kwargs))
     assert sum(given) > 20  # rear loads finished with the critical speed of the Python search
 
@@ -188,20 +226,10 @@ def test_bad_axle_load_raises_the_python_error(compiled):
     core = env.unwrapped.core
     tractor = dataclasses.replace(core.truck.tractor, front_load_share=0.01, fifth_wheel_lead=-2.0)
     core.truck = dataclasses.replace(core.truck, tractor=tractor)
-    core._kc = _reset.constants(core)
+    core._kc = compiled_constants.constants(core)
     core._compiled_reset = compiled
     with pytest.raises(ValueError, match=r"static front axle load -\d+\.\d N must be > 0"):
         env.reset(seed=0)
-
-
-def test_a_platform_that_disagrees_is_said_not_silent(monkeypatch):
-    """Where numba's primitives differ from numpy's, the compiled reset is off and a
-    RuntimeWarning says so (a fast path that switches itself off silently is a defect)."""
-    monkeypatch.setattr(_reset_kernels, "_CHECKED", [])
-    monkeypatch.setattr(_reset_kernels, "_check", lambda: False)
-    with pytest.warns(RuntimeWarning, match="the compiled reset is off on this machine"):
-        assert _reset_kernels.agrees() is False
-    assert _reset_kernels.agrees() is False  # said once per process
 
 
 def test_the_tyre_law_of_both_resets_is_the_c_librarys():

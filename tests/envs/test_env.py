@@ -767,3 +767,20 @@ def test_actions_past_the_bounds_are_clipped_as_gymnasiums_envs_do(env_id):
     venv.reset(seed=3)
     with pytest.warns(RuntimeWarning, match="clipped"):
         venv.step(np.tile(wide, (2, 1)))
+
+
+def test_backend_numpy_is_the_python_paths_old_name():
+    """``backend="numpy"`` (the old name of the Python path) still works, says its new name, and
+    steps as ``backend="python"``."""
+    with pytest.warns(DeprecationWarning, match="backend='python'"):
+        old = gym.make("trailer_env/TractorTrailerNonlinear-v1", backend="numpy")
+    new = gym.make("trailer_env/TractorTrailerNonlinear-v1", backend="python")
+    assert old.unwrapped.core.cfg.backend == "python" and not old.unwrapped.core.use_numba
+    a, _ = old.reset(seed=4)
+    b, _ = new.reset(seed=4)
+    for _ in range(5):
+        assert np.array_equal(a, b)
+        a = old.step(np.zeros(old.action_space.shape, np.float32))[0]
+        b = new.step(np.zeros(new.action_space.shape, np.float32))[0]
+    with pytest.raises(ValueError, match="backend='cuda'; choose 'auto', 'numba' or 'python'"):
+        gym.make("trailer_env/TractorTrailerNonlinear-v1", backend="cuda")

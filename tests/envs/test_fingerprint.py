@@ -9,9 +9,9 @@ import gymnasium as gym
 import pytest
 
 import trailer_env
-from trailer_env.envs import _reset_kernels
 from trailer_env.envs import fingerprint as fp
 from trailer_env.envs import reset as reset_mod
+from trailer_env.envs.compiled import reset as compiled_reset
 
 V1 = trailer_env.V1_IDS[1]
 
@@ -33,7 +33,7 @@ def test_numpy_and_numba_paths_give_the_same_digest():
     cfg = _cfg()
     small = {"rows": 4, "steps": 40}
     numba_d = fp.battery_digest(dataclasses.replace(cfg, backend="numba"), 300, **small)
-    assert fp.battery_digest(dataclasses.replace(cfg, backend="numpy"), 300, **small) == numba_d
+    assert fp.battery_digest(dataclasses.replace(cfg, backend="python"), 300, **small) == numba_d
 
 
 @pytest.mark.parametrize("change", [{"n_substeps": 4}, {"mu_jitter": 0.11}, {"w_lane": 1.01}])
@@ -48,7 +48,7 @@ def test_one_ulp_of_behaviour_changes_the_digest(monkeypatch):
     the Python reset, which the compiled reset reproduces bit for bit: the same digest."""
     cfg = _cfg()
     before = fp.dynamics_digest(cfg)
-    monkeypatch.setattr(_reset_kernels, "agrees", lambda: False)  # every reset on the Python path
+    monkeypatch.setattr(compiled_reset, "available", lambda: False)  # every reset on the Python path
     fp.battery_digest.cache_clear()
     assert fp.dynamics_digest(cfg) == before
     real = reset_mod.steady_articulation_coefficient

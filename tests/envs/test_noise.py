@@ -1,4 +1,4 @@
-"""The compiled sensor-noise draw of a batch (trailer_env.envs._noise) against numpy's own calls:
+"""The compiled sensor-noise draw of a batch (trailer_env.envs.compiled.noise) against numpy's own calls:
 the same numbers and the same generator states, and the same episodes through the vector env."""
 
 import gymnasium as gym
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import trailer_env  # noqa: F401
-from trailer_env.envs import _noise
+from trailer_env.envs.compiled import noise as _noise
 from trailer_env.physics._jitable import HAVE_NUMBA
 
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="the compiled draw needs numba")

@@ -70,7 +70,7 @@ def test_env_numba_equals_python_path_bitwise(env_id):
         opts = (
             {"gust": (1.0, 2.0, 15000.0), "brake": (2.0, 1.0, "drive", 1.0)} if "Nonlinear" in env_id else {}
         )
-    envs = [gym.make(env_id, backend=b, articulation_noise=0.01) for b in ("numba", "numpy")]
+    envs = [gym.make(env_id, backend=b, articulation_noise=0.01) for b in ("numba", "python")]
     obs = [e.reset(seed=3, options=opts)[0] for e in envs]
     assert np.array_equal(obs[0], obs[1])
     rng = np.random.default_rng(1)
@@ -92,7 +92,7 @@ def test_rewards_of_both_paths_are_bitwise_equal_over_many_steps(env_id):
     thousand steps every reward and observation of the two paths is the same."""
     steps = 0
     for seed in range(8):
-        envs = [gym.make(env_id, backend=b) for b in ("numba", "numpy")]
+        envs = [gym.make(env_id, backend=b) for b in ("numba", "python")]
         for e in envs:
             e.reset(seed=seed)
         rng = np.random.default_rng(seed)

@@ -187,7 +187,11 @@ class TrailerEnvConfig:
     lock_probability: float = _f(0.5, "-", 0.0, 1.0, "chance a braking event locks an axle group")
     articulation_bias_max: float = _f(0.0, "rad", 0.0, 0.2, "sensor bias drawn in +- this per episode")
     steady_margin: float = _f(0.2, "m", 0.0, 5.0, "bends keep steady offtracking within lane_limit - this")
-    backend: str = _choice("auto", ("auto", "numba", "numpy"), "step kernels: compiled, or the Python path")
+    backend: str = _choice(
+        "auto",
+        ("auto", "numba", "python"),
+        "step kernels: compiled, or the Python path ('numpy': its old name)",
+    )
     # --- the v2 task (defaults unused by v0 and v1; docs/env_v2.md) ----------------------------
     plant: str = _choice(
         "planar",
@@ -224,8 +228,17 @@ class TrailerEnvConfig:
             raise ValueError(f"model={self.model!r}; choose 'linear' or 'nonlinear'")
         if self.tyre not in ("linear", "fiala", "magic"):
             raise ValueError(f"tyre={self.tyre!r}; choose 'linear', 'fiala' or 'magic'")
-        if self.backend not in ("auto", "numba", "numpy"):
-            raise ValueError(f"backend={self.backend!r}; choose 'auto', 'numba' or 'numpy'")
+        if self.backend == "numpy":  # the Python path's old name (it never was numpy's)
+            import warnings
+
+            warnings.warn(
+                "backend='numpy' is now called backend='python' (the step's Python path)",
+                DeprecationWarning,
+                stacklevel=4,
+            )
+            object.__setattr__(self, "backend", "python")
+        if self.backend not in ("auto", "numba", "python"):
+            raise ValueError(f"backend={self.backend!r}; choose 'auto', 'numba' or 'python'")
         from trailer_env.physics.presets import PRESETS
         from trailer_env.physics.truck import TRUCKS
 

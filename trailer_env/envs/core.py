@@ -7,7 +7,7 @@ discretisation of :func:`trailer_env.physics.linear.lane_model` (linear).
 
 The core holds the arrays, the step and the infos, and chooses each reset's path; the resets
 themselves are functions of the core in :mod:`trailer_env.envs.reset` (the reset options in
-:mod:`trailer_env.envs.options`, the compiled v1 reset in :mod:`trailer_env.envs._reset_kernels`).
+:mod:`trailer_env.envs.options`, the compiled v1 reset in :mod:`trailer_env.envs.compiled.reset`).
 """
 
 from __future__ import annotations
@@ -17,8 +17,11 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from trailer_env.envs import _noise, _reset, _reset_kernels, kernels
+from trailer_env.envs import kernels, record
 from trailer_env.envs._batch import pack_constants
+from trailer_env.envs.compiled import constants as compiled_constants
+from trailer_env.envs.compiled import noise as _noise
+from trailer_env.envs.compiled import reset as compiled_reset
 from trailer_env.envs.config import TrailerEnvConfig
 from trailer_env.envs.layout import (
     HISTORY,
@@ -39,7 +42,7 @@ from trailer_env.envs.layout import (
     obs_offsets,
 )
 from trailer_env.envs.options import check_options
-from trailer_env.envs.reset import reset_compiled, reset_v0, reset_v1
+from trailer_env.envs.reset import reset_v0, reset_v1
 from trailer_env.physics import jackknife as jk
 from trailer_env.physics import truck as trk
 from trailer_env.physics._jitable import HAVE_NUMBA
@@ -194,14 +197,17 @@ class BatchCore:
         self._typed_rngs: Any = _UNBUILT
         self.rngs = tuple(np.random.default_rng() for _ in range(n))
         self._kern = kernels.batch_kernel(n, self.use_numba, threaded)
-        #: the compiled v1 reset (:mod:`trailer_env.envs._reset_kernels`): nonlinear v1 with numba;
+        #: the compiled v1 reset (:mod:`trailer_env.envs.compiled.reset`): nonlinear v1 with numba;
         #: ``_compiled_reset = False`` makes every reset take the Python path (the tests' oracle)
-        self._compiled_reset = self.v1 and not self.linear and self.truck is not None and HAVE_NUMBA
+        self._compiled_reset = (
+            self.v1 and not self.linear and self.truck is not None and compiled_reset.available()
+        )
         if self._compiled_reset:
-            self._rec = np.zeros((n, _reset.N_REC))
+            self._rec = np.zeros((n, record.N_REC))
             self._seeds = np.zeros(n, dtype=np.int64)
             self._bad_load = np.zeros(n, dtype=np.bool_)
-            self._kc = _reset.constants(self)
+            self._observed_slots = kernels.OBSERVED_RESULTS
+            self._kc = compiled_constants.constants(self)
             self._probs = tuple(
                 np.asarray(x, dtype=np.float64)
                 for x in (cfg.load_class_probs, cfg.mu_class_probs, cfg.mu_classes)
@@ -255,14 +261,14 @@ class BatchCore:
         (step 9: its sensor noise, if noisy).  The published numbers of v0 depend on the exact
         draws from ``self.rngs[i]``, in the order :func:`~trailer_env.envs.reset.draw_v0` lists.
         v1: :func:`~trailer_env.envs.reset.reset_v1` and the first observation, or without
-        options the compiled reset (:func:`~trailer_env.envs.reset.reset_compiled`, which makes
+        options the compiled reset (:func:`~trailer_env.envs.compiled.reset.reset_compiled`, which makes
         the first observation too).
         """
         opts = check_options(options, self.linear)
         if self.v1:
             gens = self._compiled_gens() if not opts and self._compiled_reset else None
             if gens is not None:
-                reset_compiled(self, np.array([i], dtype=np.int64), gens)
+                compiled_reset.reset_compiled(self, np.array([i], dtype=np.int64), gens)
                 return
             self._reset_v1(i, opts)
         else:
@@ -272,39 +278,39 @@ class BatchCore:
 
     def reset_many(self, idx: np.ndarray) -> None:
         """:meth:`reset_one` without options for the envs ``idx`` (int64, ascending): the
-        compiled v1 reset (:func:`~trailer_env.envs.reset.reset_compiled`) where it applies (same
+        compiled v1 reset (:func:`~trailer_env.envs.compiled.reset.reset_compiled`) where it applies (same
         bits, same generator states), else one :meth:`reset_one` each."""
         gens = self._compiled_gens() if self._compiled_reset else None
         if gens is None:
             for i in idx.tolist():
                 self.reset_one(i)
         else:
-            reset_compiled(self, idx, gens)
+            compiled_reset.reset_compiled(self, idx, gens)
 
     def _compiled_gens(self) -> Any:
         """The generators as the compiled reset takes them (a numba typed list), or ``None``
         where it does not apply (a generator that is not a ``numpy.random.Generator``, or a
-        numba whose primitives differ from numpy's here: :func:`trailer_env.envs._reset_kernels.agrees`)."""
+        numba missing)."""
         gens = self._typed_rngs
         if gens is _UNBUILT:
             gens = None
-            if all(type(g) is np.random.Generator for g in self._rngs) and _reset_kernels.agrees():
+            if HAVE_NUMBA and all(type(g) is np.random.Generator for g in self._rngs):
                 gens = _noise.typed_list(self._rngs)
             self._typed_rngs = gens
         return gens
 
     def record_columns(self, idx: list[int]) -> dict[str, Any] | None:
-        """The episode records of envs ``idx`` key by key (:func:`trailer_env.envs._reset.columns`)
+        """The episode records of envs ``idx`` key by key (:func:`trailer_env.envs.record.columns`)
         when all of them are still to be built from the compiled reset's rows, else ``None``."""
         if not self.episode.all_deferred(idx):
             return None
-        return _reset.columns(self, np.asarray(idx, dtype=np.int64))
+        return compiled_reset.columns(self, np.asarray(idx, dtype=np.int64))
 
     def _record(self, i: int) -> dict[str, Any]:
-        return _reset.record(self, i)
+        return compiled_reset.record(self, i)
 
     def _vehicle(self, i: int) -> VehicleParams:
-        return _reset.vehicle(self, i)
+        return compiled_reset.vehicle(self, i)
 
     def _horizon(self) -> float:
         """[s] the episode's length (its time limit, the registered 300 steps by default):
@@ -365,7 +371,7 @@ class BatchCore:
     def _draw_noise_all(self, skip: np.ndarray | None) -> None:
         """:meth:`_draw_noise` of every env in env order; envs in ``skip`` draw nothing (zeros).
 
-        Batches draw in one compiled call (:mod:`trailer_env.envs._noise`, numpy's draws bit
+        Batches draw in one compiled call (:mod:`trailer_env.envs.compiled.noise`, numpy's draws bit
         for bit), else one ``standard_normal`` call per env."""
         gens = self._noise_gens
         if gens is _UNBUILT:

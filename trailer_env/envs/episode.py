@@ -38,6 +38,21 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.envs.record import (  # noqa: F401 - the record's names, re-exported
+    AXLE_GROUPS,
+    LOAD_CLASSES,
+    LOCKS,
+    MODES,
+    MU_CLASS_NAMES,
+    N_AFTER_ROAD,
+    N_BEFORE_ROAD,
+    N_REC,
+    NO_BRAKE,
+    NO_EVENT,
+    NONE,
+    Rec,
+)
+from trailer_env.envs.record import record as _record
 from trailer_env.physics import road as road_mod
 from trailer_env.physics import steady
 from trailer_env.physics import truck as trk
@@ -45,31 +60,16 @@ from trailer_env.physics._jitable import HAVE_NUMBA, jitable
 from trailer_env.physics._linjit import coefficients, lazy_njit
 from trailer_env.physics.brakes import LOCK_PRESSURE
 from trailer_env.physics.linear import critical_speed
+from trailer_env.physics.mathfn import pow2
 from trailer_env.physics.params import G, VehicleParams
 from trailer_env.physics.road import random_curvature
 
-LOAD_CLASSES = ("empty", "light", "normal", "rear")
-MU_CLASS_NAMES = ("dry", "wet", "snow", "ice")
-AXLE_GROUPS = ("front", "drive", "trailer")
 MIN_PAYLOAD_LENGTH = 0.5  #: [m] shortest payload slab (a concentrated load)
 BRAKE_KEYS = ("brake_start", "brake_duration", "brake_pressure", "lock_axle", "brake_in_bend")
-NONE = "none"  #: the value of a name key (``lock_axle``, ``critical_mode``) where there is none
-#: ``gust`` without one: it never starts, lasts 0 s, pushes 0 N.  "None" is a value that
-#: compares equal to itself (never NaN: Gymnasium's checker compares infos with ``==``)
-NO_EVENT = (math.inf, 0.0, 0.0)
-#: the braking keys of an episode without braking (every episode's keys have one type)
-NO_BRAKE: dict[str, Any] = {
-    "brake_start": math.inf,
-    "brake_duration": 0.0,
-    "brake_pressure": (0.0, 0.0, 0.0),
-    "lock_axle": NONE,
-    "brake_in_bend": False,
-}
 BEND_FLATTEN = 0.8  #: bends that fail the offtracking check are scaled by this until they pass
 #: at most this many flattenings (0.8**200 = 4e-20: the road is straight to every bit that matters);
 #: then the road is made straight.  A valid configuration needs a few (tests/envs/test_env.py)
 MAX_FLATTEN = 200
-_N_BEFORE_ROAD, _N_AFTER_ROAD = 8, 15  #: uniforms drawn before and after the road seed
 #: (speed [m/s], curvature [1/m]) of the steady turn with linear tyres whose articulation gives
 #: the env's steady-articulation coefficient (``reset.steady_articulation_coefficient``)
 REFERENCE_TURN = (20.0, 1e-3)
@@ -114,34 +114,35 @@ class EpisodeDraw:
     #: when the compiled road stage computed it on the way (``None``: not computed)
     reference_articulation: float | None = None
 
+    def row(self) -> np.ndarray:
+        """The draw as a record row (:class:`~trailer_env.envs.record.Rec`), the row the
+        compiled reset fills."""
+        r = np.zeros(N_REC)
+        p, v, g, b = self.payload, self.vehicle, self.gust, self.brake
+        r[Rec.CLS] = LOAD_CLASSES.index(self.load_class)
+        r[Rec.MASS], r[Rec.CG], r[Rec.LEN] = p.mass, p.cg, p.length
+        r[Rec.M2], r[Rec.E], r[Rec.I2], r[Rec.H] = v.m2, v.e, v.I2, v.h
+        r[Rec.CF], r[Rec.CR], r[Rec.CT] = v.C_f, v.C_r, v.C_t
+        r[Rec.MU_K], r[Rec.MU], r[Rec.SPEED] = MU_CLASS_NAMES.index(self.mu_class), self.mu, self.speed
+        r[Rec.CRIT] = math.nan if self.critical_speed is None else self.critical_speed
+        r[Rec.MODE] = MODES.index(self.critical_mode)
+        r[Rec.SHARPEST], r[Rec.OFFTRACK] = self.sharpest_bend, self.steady_offtracking
+        r[Rec.FLATTENED] = self.bends_flattened
+        r[Rec.EY0], r[Rec.EPSI0], r[Rec.PSI0] = self.ey0, self.epsi0, self.psi0
+        if g is not None:
+            r[Rec.GUST_ON], r[Rec.GUST_START], r[Rec.GUST_DUR], r[Rec.GUST_FORCE] = 1.0, *g
+        if b is not None:
+            r[Rec.BRAKE_ON], r[Rec.BRAKE_START], r[Rec.BRAKE_DUR] = 1.0, b.start, b.duration
+            r[Rec.P_FRONT], r[Rec.P_DRIVE], r[Rec.P_TRAILER] = b.pressure
+            r[Rec.LOCK], r[Rec.IN_BEND] = LOCKS.index(b.lock_axle), b.in_bend
+        r[Rec.BIAS] = self.articulation_bias
+        return r
+
     def info(self) -> dict[str, Any]:
-        """The draw as plain numbers (``info["episode_draw"]``): every key with one type in
-        every episode (inf, 0, ``"none"`` or ``False`` where there is no such quantity)."""
-        b = self.brake
-        crit = math.inf if self.critical_speed is None else self.critical_speed
-        return {
-            "load_class": self.load_class,
-            "payload_mass": self.payload.mass,
-            "payload_cg": self.payload.cg,
-            "payload_length": self.payload.length,
-            "trailer_mass": self.vehicle.m2,
-            "trailer_e": self.vehicle.e,
-            "trailer_h": self.vehicle.h,
-            "trailer_I2": self.vehicle.I2,
-            "mu_class": self.mu_class,
-            "mu": self.mu,
-            "speed": self.speed,
-            "gust": NO_EVENT if self.gust is None else self.gust,
-            "gust_per_trailer_mass": 0.0 if self.gust is None else self.gust[2] / self.vehicle.m2,
-            **brake_info(b),
-            "articulation_bias": self.articulation_bias,
-            "critical_speed": crit,
-            "critical_mode": NONE if self.critical_mode is None else self.critical_mode,
-            "above_critical_speed": self.speed > crit,  # False without one (inf)
-            "sharpest_bend": self.sharpest_bend,
-            "steady_offtracking": self.steady_offtracking,
-            "bends_flattened": self.bends_flattened,
-        }
+        """The draw as plain numbers (``info["episode_draw"]``): the record of :meth:`row`
+        (:func:`trailer_env.envs.record.record`), every key with one type in every episode
+        (inf, 0, ``"none"`` or ``False`` where there is no such quantity)."""
+        return _record(self.row())
 
 
 def brake_info(b: BrakeEvent | None) -> dict[str, Any]:
@@ -176,38 +177,130 @@ def brake_event(draw: dict[str, Any]) -> dict[str, Any] | None:
     }
 
 
-def _choice(u: float, probs: tuple[float, ...]) -> int:
+@jitable
+def choice(u, probs):
     """Index drawn with probabilities ``probs`` from the uniform ``u`` (one ``rng.random()``)."""
     acc = 0.0
-    for k, p in enumerate(probs):
-        acc += p
+    for k in range(len(probs)):
+        acc += probs[k]
         if u < acc:
             return k
     return len(probs) - 1
 
 
+_choice = choice
+
+
 def _uniform(u: float, lo_hi: tuple[float, float]) -> float:
     """``lo + (hi - lo) u``: with ``u = rng.random()`` the bits of ``rng.uniform(lo, hi)``."""
-    return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * u
+    return uniform(u, lo_hi[0], lo_hi[1])
+
+
+# The draw's stages as scalar functions, called by :func:`draw_episode` and by the compiled
+# reset (:mod:`trailer_env.envs.compiled.reset`) alike.
+@jitable
+def uniform(u, lo, hi):
+    """``lo + (hi - lo) u``: with ``u = rng.random()`` the bits of ``rng.uniform(lo, hi)``."""
+    return lo + (hi - lo) * u
+
+
+@jitable
+def payload_draw(
+    cls, mass_u, cg_u, len_u, light_max, max_payload, normal_lo, normal_hi, rear_lo, rear_hi,
+    rear_cg_lo, rear_cg_hi, deck_front, deck_rear, deck_length,
+):  # fmt: skip
+    """Step 1: ``(mass, cg, length)`` of the payload of load class ``cls`` (index of
+    ``LOAD_CLASSES``) from three uniforms: the mass in the class's range, the cg in its range
+    (``normal_cg_range`` or ``rear_cg_range``), the extent from the shortest slab to what fits
+    on the deck about that cg; the empty trailer's is a zero-mass slab over the whole deck."""
+    if cls == 0:
+        return 0.0, 0.5 * (deck_front + deck_rear), deck_length
+    if cls == 1:
+        mass, lo, hi = mass_u * light_max, normal_lo, normal_hi
+    elif cls == 2:
+        mass, lo, hi = mass_u * max_payload, normal_lo, normal_hi
+    else:
+        mass, lo, hi = rear_lo + (rear_hi - rear_lo) * mass_u, rear_cg_lo, rear_cg_hi
+    cg = lo + (hi - lo) * cg_u
+    r1, r2 = cg - deck_front, deck_rear - cg
+    room = 2.0 * (r2 if r2 < r1 else r1)  # min(r1, r2)
+    return mass, cg, MIN_PAYLOAD_LENGTH + (room - MIN_PAYLOAD_LENGTH) * len_u
+
+
+@jitable
+def friction(base, jitter, u):
+    """Step 2: the class's friction ``base`` times ``1 +- jitter``."""
+    return base * (1.0 + jitter * (2.0 * u - 1.0))
+
+
+@jitable
+def sway_speed(critical, factor, speed_max):
+    """Step 3 for a rear load with a sway speed: ``factor`` times it, at most ``speed_max``."""
+    x = critical * factor
+    return speed_max if speed_max < x else x  # min(x, speed_max)
+
+
+@jitable
+def bend_limit(kappa_max, lateral_accel_fraction, mu, speed):
+    """Step 4: the sharpest bend [1/m] the road may have: ``lateral_accel_fraction`` of
+    ``mu g`` at ``speed``, at most ``kappa_max``."""
+    x = lateral_accel_fraction * mu * G / pow2(speed)
+    return x if x < kappa_max else kappa_max  # min(kappa_max, x)
+
+
+@jitable
+def events(
+    w, ey0_range_lo, ey0_range_hi, epsi0_lo, epsi0_hi, psi0_lo, psi0_hi, gust_probability,
+    window_lo, window_hi, gust_dur_lo, gust_dur_hi, gust_force_max, brake_probability,
+    in_bend_probability, brake_dur_lo, brake_dur_hi, demand_lo, demand_hi, lock_probability,
+    trailer_share, bias0, bias_max, entry,
+):  # fmt: skip
+    """Steps 5-8 from the uniforms ``w`` drawn after the road seed and the time ``entry`` [s]
+    at which the sharpest bend is reached (negative: the road has none).  Returns ``(ey0, epsi0,
+    psi0, gust_on, gust_start, gust_duration, gust_force, brake_on, in_bend, brake_start,
+    brake_duration, p_front, p_drive, p_trailer, lock, bias)``, ``lock`` the code of ``LOCKS``
+    of the group given a panic application beyond lock-up (0: none)."""
+    ey0 = uniform(w[0], ey0_range_lo, ey0_range_hi)
+    epsi0 = uniform(w[1], epsi0_lo, epsi0_hi)
+    psi0 = uniform(w[2], psi0_lo, psi0_hi)
+    gust_on = w[3] < gust_probability
+    g_start = uniform(w[4], window_lo, window_hi)
+    g_dur = uniform(w[5], gust_dur_lo, gust_dur_hi)
+    g_force = (2.0 * w[6] - 1.0) * gust_force_max
+    brake_on = w[7] < brake_probability
+    in_bend = w[8] < in_bend_probability
+    start = uniform(w[9], window_lo, window_hi)
+    duration = uniform(w[10], brake_dur_lo, brake_dur_hi)
+    base = uniform(w[11], demand_lo, demand_hi)
+    lock = w[12] < lock_probability
+    lock_k = 2 if w[13] < trailer_share else 1  # LOCKS: trailer, else drive
+    if in_bend and entry >= 0.0:
+        x = window_lo if window_lo > entry else entry  # min(max(entry, lo), hi)
+        start = window_hi if window_hi < x else x
+    else:
+        in_bend = False
+    pf, pd, pt = base, base, base
+    if lock:
+        if lock_k == 1:
+            pd = LOCK_PRESSURE
+        else:
+            pt = LOCK_PRESSURE
+    bias = bias0 + bias_max * (2.0 * w[14] - 1.0)
+    return (
+        ey0, epsi0, psi0, gust_on, g_start, g_dur, g_force, brake_on, in_bend, start, duration,
+        pf, pd, pt, lock_k if lock else 0, bias,
+    )  # fmt: skip
 
 
 def _payload(mass_u: float, cg_u: float, len_u: float, cfg: Any, truck: trk.Truck, cls: str) -> trk.Payload:
     t = truck.trailer
-    if cls == "empty":
-        return trk.empty(truck)
-    if cls == "light":
-        mass = mass_u * cfg.light_payload_max
-        cg_range = cfg.normal_cg_range
-    elif cls == "normal":
-        mass = mass_u * t.max_payload
-        cg_range = cfg.normal_cg_range
-    else:
-        lo, hi = cfg.rear_payload_range
-        mass = lo + (hi - lo) * mass_u
-        cg_range = cfg.rear_cg_range
-    cg = cg_range[0] + (cg_range[1] - cg_range[0]) * cg_u
-    room = 2.0 * min(cg - t.deck_front, t.deck_rear - cg)
-    length = MIN_PAYLOAD_LENGTH + (room - MIN_PAYLOAD_LENGTH) * len_u
+    (ncg_lo, ncg_hi), (rear_lo, rear_hi), (rcg_lo, rcg_hi) = (
+        cfg.normal_cg_range, cfg.rear_payload_range, cfg.rear_cg_range,
+    )  # fmt: skip
+    mass, cg, length = payload_draw(
+        LOAD_CLASSES.index(cls), mass_u, cg_u, len_u, cfg.light_payload_max, t.max_payload, ncg_lo,
+        ncg_hi, rear_lo, rear_hi, rcg_lo, rcg_hi, t.deck_front, t.deck_rear, t.deck_length,
+    )  # fmt: skip
     return trk.Payload(mass, cg, length)
 
 
@@ -287,14 +380,14 @@ def draw_episode(
     """
     # the uniforms of steps 1-3, then the road seed, then those of steps 5-8: the bits of one
     # rng.random() call per quantity in this order (rng.random(n) is n such calls)
-    u = rng.random(_N_BEFORE_ROAD).tolist()
+    u = rng.random(N_BEFORE_ROAD).tolist()
     # 1. load
     cls = LOAD_CLASSES[_choice(u[0], cfg.load_class_probs)]
     load = _payload(u[1], u[2], u[3], cfg, truck, cls)
     vehicle = trk.loaded_vehicle(truck, load)
     # 2. friction
     mu_k = _choice(u[4], cfg.mu_class_probs)
-    mu = cfg.mu_classes[mu_k] * (1.0 + cfg.mu_jitter * (2.0 * u[5] - 1.0))
+    mu = friction(cfg.mu_classes[mu_k], cfg.mu_jitter, u[5])
     # 3. speed
     speed = _uniform(u[6], cfg.speed_range)
     factor = _uniform(u[7], cfg.sway_speed_factor_range)
@@ -303,25 +396,17 @@ def draw_episode(
         cs = critical_speed(vehicle, u_max=cfg.speed_range[1] / cfg.sway_speed_factor_range[0])
         crit, mode = cs.speed, cs.mode
         if crit is not None and cs.mode == "oscillatory":
-            speed = min(crit * factor, cfg.speed_range[1])
+            speed = sway_speed(crit, factor, cfg.speed_range[1])
     # 4. road
     road_seed = int(rng.integers(2**63 - 1))
-    kmax = min(cfg.kappa_max, cfg.lateral_accel_fraction * mu * G / speed**2)
+    kmax = bend_limit(cfg.kappa_max, cfg.lateral_accel_fraction, mu, speed)
     limit = cfg.lane_limit - cfg.steady_margin
     if HAVE_NUMBA:
         l_rear = vehicle.d + vehicle.e + vehicle.h
         road, sharpest, offtrack, flattened, entry_or, psi_ref = _road_stage(
-            road_seed,
-            road_length,
-            cfg.road_ds,
-            kmax,
-            coefficients(vehicle),
-            l_rear,
-            l_rear**2,
-            speed,
-            mu,
-            limit,
-        )
+            road_seed, road_length, cfg.road_ds, kmax, coefficients(vehicle), l_rear, pow2(l_rear),
+            speed, mu, limit,
+        )  # fmt: skip
         entry = None if entry_or < 0.0 else entry_or
         reference_articulation: float | None = psi_ref
     else:
@@ -329,34 +414,20 @@ def draw_episode(
         road, sharpest, offtrack, flattened = feasible_road(road, vehicle, speed, mu, limit)
         entry = _bend_entry_time(road, cfg.road_ds, speed)
         reference_articulation = None
-    w = rng.random(_N_AFTER_ROAD).tolist()
-    # 5. initial state
-    ey0, epsi0 = _uniform(w[0], cfg.ey0_range), _uniform(w[1], cfg.epsi0_range)
-    psi0 = _uniform(w[2], cfg.psi0_range)
-    # 6. gust
-    gust_on = w[3] < cfg.gust_probability
-    gust = (_uniform(w[4], cfg.event_window), _uniform(w[5], cfg.gust_duration_range),
-            (2.0 * w[6] - 1.0) * cfg.gust_force_max)  # fmt: skip
-    # 7. braking
-    brake_on = w[7] < cfg.brake_probability
-    in_bend = w[8] < cfg.brake_in_bend_probability
-    start = _uniform(w[9], cfg.event_window)
-    duration = _uniform(w[10], cfg.brake_duration_range)
-    base = _uniform(w[11], cfg.brake_demand_range)
-    lock = w[12] < cfg.lock_probability
-    lock_axle = "trailer" if w[13] < cfg.brake_trailer_share else "drive"
-    if in_bend and entry is not None:
-        start = min(max(entry, cfg.event_window[0]), cfg.event_window[1])
-    else:
-        in_bend = False
-    pressure = [base, base, base]
-    if lock:
-        pressure[AXLE_GROUPS.index(lock_axle)] = LOCK_PRESSURE
-    brake = BrakeEvent(
-        start, duration, (pressure[0], pressure[1], pressure[2]), lock_axle if lock else None, in_bend
-    )
-    # 8. sensor bias
-    bias = cfg.articulation_bias + cfg.articulation_bias_max * (2.0 * w[14] - 1.0)
+    w = rng.random(N_AFTER_ROAD).tolist()
+    # 5.-8. initial state, gust, braking, sensor bias
+    (ey_lo, ey_hi), (ep_lo, ep_hi), (ps_lo, ps_hi) = cfg.ey0_range, cfg.epsi0_range, cfg.psi0_range
+    (ew_lo, ew_hi), (gd_lo, gd_hi) = cfg.event_window, cfg.gust_duration_range
+    (bd_lo, bd_hi), (dm_lo, dm_hi) = cfg.brake_duration_range, cfg.brake_demand_range
+    (ey0, epsi0, psi0, gust_on, g_start, g_dur, g_force, brake_on, in_bend, start, duration,
+     pf, pd, pt, lock, bias) = events(
+        w, ey_lo, ey_hi, ep_lo, ep_hi, ps_lo, ps_hi, cfg.gust_probability, ew_lo, ew_hi, gd_lo, gd_hi,
+        cfg.gust_force_max, cfg.brake_probability, cfg.brake_in_bend_probability, bd_lo, bd_hi, dm_lo,
+        dm_hi, cfg.lock_probability, cfg.brake_trailer_share, cfg.articulation_bias,
+        cfg.articulation_bias_max, -1.0 if entry is None else entry,
+    )  # fmt: skip
+    gust = (g_start, g_dur, g_force)
+    brake = BrakeEvent(start, duration, (pf, pd, pt), LOCKS[lock], in_bend)
     return EpisodeDraw(
         load_class=cls,
         payload=load,

@@ -383,6 +383,38 @@ def work_buffer(n_obs):
     return np.empty((7, max(N_NL, n_obs)))
 
 
+#: the result slots the observation reads (the brake entries of v1): cleared at an episode's start
+OBSERVED_RESULTS = np.array(
+    [R.BRAKING, R.BRAKE_USE_FRONT, R.BRAKE_USE_DRIVE, R.BRAKE_USE_TRAILER], dtype=np.int64
+)
+
+
+@jitable
+def start_state(z, ey0, epsi0, psi0, speed):
+    """The nonlinear state row ``z`` (:class:`~trailer_env.envs.layout.Nl`) at the start of an
+    episode: offset, heading error and articulation, at ``speed``, all else zero (the Python
+    and the compiled reset)."""
+    z[:] = 0.0
+    z[Nl.Y], z[Nl.THETA1], z[Nl.PSI], z[Nl.U] = ey0, epsi0, psi0, speed
+    z[Nl.EY], z[Nl.EPSI] = ey0, epsi0
+
+
+@jitable
+def start_row(k, r, speed, slots):
+    """Env ``r``'s per-episode arrays at the start of an episode (the Python and the compiled
+    reset): its speed, the step counter, the previous actions, accelerations, brake pressures
+    and history cleared, and the result ``slots`` the first observation reads."""
+    k.speed0[r] = speed
+    k.t[r] = 0
+    k.prev_a[r, :] = 0.0
+    k.ay[r] = 0.0
+    k.ax[r] = 0.0
+    k.brk[r, :] = 0.0
+    for q in range(slots.size):
+        k.res[r, slots[q]] = 0.0
+    k.hist_len[r] = 0
+
+
 _KERNELS = BatchKernels(Arrays, step_row, observe_row, work_buffer)  # the compiled ones on first use
 
 

@@ -3,10 +3,9 @@
 The Python reset: v0's (:func:`reset_v0`: the draw of :func:`draw_v0`, the reset options of
 :mod:`trailer_env.envs.options`, the road, :func:`init_state`) and v1's (:func:`reset_v1`: the
 draw of :func:`trailer_env.envs.episode.draw_episode`, its options, the loaded vehicle), both
-setting the plant and the initial state with :func:`init_plant`; and the batch of compiled v1
-resets without options (:func:`reset_compiled`, the kernels of
-:mod:`trailer_env.envs._reset_kernels`), which gives the Python reset's bits.
-:meth:`~trailer_env.envs.core.BatchCore.reset_one` and
+setting the plant and the initial state with :func:`init_plant`.  The compiled v1 reset of many
+sub-envs without options (:func:`trailer_env.envs.compiled.reset.reset_compiled`) calls the same
+stage functions.  :meth:`~trailer_env.envs.core.BatchCore.reset_one` and
 :meth:`~trailer_env.envs.core.BatchCore.reset_many` choose the path and make the first
 observation.
 """
@@ -19,10 +18,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from trailer_env.envs import _reset, _reset_kernels
 from trailer_env.envs import episode as v1draw
 from trailer_env.envs.config import InputTypeError
-from trailer_env.envs.layout import Lin, Nl, R
+from trailer_env.envs.kernels import OBSERVED_RESULTS, start_row, start_state
+from trailer_env.envs.layout import Lin
 from trailer_env.envs.options import (
     BRAKE_AXLES,
     brake_option,
@@ -48,9 +47,6 @@ if TYPE_CHECKING:
 #: v0's ``brake`` record of an episode without braking (the shape of one with: start [s],
 #: duration [s], axle, demand)
 V0_NO_BRAKE = (math.inf, 0.0, "none", 0.0)
-#: result slots the observation reads (the brake entries of v1)
-_OBSERVED_SLOTS = (int(R.BRAKING), int(R.BRAKE_USE_FRONT), int(R.BRAKE_USE_DRIVE), int(R.BRAKE_USE_TRAILER))
-_OBSERVED = np.array(_OBSERVED_SLOTS, dtype=np.int64)
 
 
 @dataclass
@@ -194,19 +190,8 @@ def init_plant(
         a.P[i] = plant_vector(p, core.plant_cfg.replace(tyre="linear"), mu)
     else:
         a.P[i] = plant_vector(p, core.plant_cfg, mu)
-        z = core.nl[i]
-        z[Nl.Y], z[Nl.THETA1], z[Nl.PSI], z[Nl.U] = ey0, epsi0, psi0, speed
-        z[Nl.EY], z[Nl.EPSI] = ey0, epsi0
-    a.speed0[i] = speed
-    a.t[i] = 0
-    a.prev_a[i] = 0.0
-    a.ay[i] = 0.0
-    a.ax[i] = 0.0
-    a.brk[i] = 0.0
-    res = a.res[i]  # the first observation reads no result of an earlier episode
-    for slot in _OBSERVED_SLOTS:
-        res[slot] = 0.0
-    a.hist_len[i] = 0
+        start_state(core.nl[i], ey0, epsi0, psi0, speed)
+    start_row(a, i, speed, OBSERVED_RESULTS)  # the first observation reads no earlier result
 
 
 def reset_v1(core: BatchCore, i: int, opts: dict[str, Any]) -> None:
@@ -272,47 +257,6 @@ def reset_v1(core: BatchCore, i: int, opts: dict[str, Any]) -> None:
         arr[i] = np.nan if val is None else val
 
 
-def reset_compiled(core: BatchCore, idx: np.ndarray, gens: Any) -> None:
-    """The compiled v1 reset of envs ``idx`` (:mod:`trailer_env.envs._reset_kernels`)."""
-    assert core.truck is not None
-    rec, probs = core._rec, core._probs
-    if _reset_kernels.draws(
-        gens, idx, core._kc, probs[0], probs[1], probs[2], rec, core._seeds, core._noise_buf
-    ):
-        for i in idx[rec[idx, _reset.Rec.INVALID] != 0.0].tolist():
-            trk.loaded_vehicle(core.truck, _reset.payload(core, i))  # raises the check's error
-        raise AssertionError("a load the compiled check rejects passed loaded_vehicle")
-    threaded = core._threaded_reset and idx.size > 1
-    args = (core._kc, rec, core._seeds, core._crit_speeds, core._bad_load, _OBSERVED, *core._args)
-    status = _reset_kernels.finish(threaded, idx, *args)
-    bad_load = status >= 1000
-    if status % 1000:  # rear loads whose critical-speed search needs the Python path
-        left = idx[rec[idx, _reset.Rec.CRIT_GIVEN] < 0.0]
-        for i in left.tolist():
-            cs = v1draw.critical_speed(core._vehicle(i), u_max=core._u_max)
-            rec[i, _reset.Rec.CRIT] = np.nan if cs.speed is None else cs.speed
-            rec[i, _reset.Rec.MODE] = _reset.MODES.index(cs.mode)
-            rec[i, _reset.Rec.CRIT_GIVEN] = 1.0
-        bad_load = _reset_kernels.finish(False, left, *args) >= 1000 or bad_load
-    if bad_load:
-        for i in np.nonzero(core._bad_load)[0].tolist():
-            core._bad_load[i] = False
-            plant_vector(core._vehicle(i), core.plant_cfg, float(rec[i, _reset.Rec.MU]))  # raises
-        raise AssertionError("a vehicle the compiled check rejects passed plant_vector")
-    ids = idx.tolist()
-    core.episode.defer(ids)
-    core.params.defer(ids)
-    arrays = core.episode_arrays
-    if len(ids) > 8:
-        for key, col in _reset.EPISODE_ARRAYS.items():
-            arrays[key][idx] = rec[idx, col]
-    else:  # a few resets: element by element costs less than fancy indexing
-        for i in ids:
-            row = rec[i]
-            for key, col in _reset.EPISODE_ARRAYS.items():
-                arrays[key][i] = row[col]
-
-
 def steady_articulation_coefficient(
     p: VehicleParams, l_eff: float, articulation: float | None = None
 ) -> float:
@@ -323,4 +267,4 @@ def steady_articulation_coefficient(
     speed, kappa = v1draw.REFERENCE_TURN
     if articulation is None:
         articulation = steady.steady_turn(p, speed, kappa).articulation
-    return (articulation / kappa + l_eff) / (speed * speed)
+    return steady.articulation_coefficient(articulation, speed, kappa, l_eff)

@@ -17,8 +17,17 @@ from trailer_env.physics._jitable import jitable
 
 def coefficients(p: Any) -> np.ndarray:
     """``(a, b, d, l2, cf, cr, ct, m1, m2, e, I1, I2)`` of ``p`` (a
-    :class:`~trailer_env.physics.params.VehicleParams`; ``l2 = e + h``)."""
-    return np.array([p.a, p.b, p.d, p.e + p.h, p.C_f, p.C_r, p.C_t, p.m1, p.m2, p.e, p.I1, p.I2])
+    :class:`~trailer_env.physics.params.VehicleParams`; ``l2 = e + h``): :func:`fill_coefficients`."""
+    out = np.empty(12)
+    fill_coefficients(out, p.a, p.b, p.d, p.e, p.h, p.C_f, p.C_r, p.C_t, p.m1, p.m2, p.I1, p.I2)
+    return out
+
+
+@jitable
+def fill_coefficients(out, a, b, d, e, h, cf, cr, ct, m1, m2, I1, I2):
+    """The coefficient vector of :func:`coefficients` into ``out`` (Python and compiled code)."""
+    out[0], out[1], out[2], out[3], out[4], out[5] = a, b, d, e + h, cf, cr
+    out[6], out[7], out[8], out[9], out[10], out[11] = ct, m1, m2, e, I1, I2
 
 
 @jitable

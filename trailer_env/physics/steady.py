@@ -146,6 +146,14 @@ _compiled_steady = lazy_njit(_steady_state_py)
 
 
 @jitable
+def articulation_coefficient(articulation, speed, curvature, l_eff):
+    """``q`` of the linear model's steady articulation ``psi_ss = (-l_eff + q U^2) kappa`` from
+    the ``articulation`` [rad] of one steady turn at ``speed`` [m/s] and ``curvature`` [1/m]
+    (exactly quadratic in the speed: the slip angles grow with ``U^2 kappa``)."""
+    return (articulation / curvature + l_eff) / (speed * speed)
+
+
+@jitable
 def steady_turn_compiled(coef, l_rear, l_rear_sq, speed, curvature, mu):  # pragma: no cover - numba
     """:func:`steady_turn` inside compiled code, for checked arguments: ``coef`` of
     :func:`~trailer_env.physics._linjit.coefficients`, ``l_rear = (d + e) + h``, ``l_rear_sq =

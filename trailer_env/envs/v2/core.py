@@ -113,7 +113,7 @@ class V2Core:
         self.z, self.t, self.res, self.last_obs, self.K = a.z, a.t, a.res, a.obs, a.K
         #: each env's yaw-plane vehicle (the renderer draws it)
         self.params: list[Any] = [None] * n
-        self.use_numba = cfg.backend != "python" and cfg.backend != "numpy" and HAVE_NUMBA
+        self.use_numba = cfg.backend != "python" and HAVE_NUMBA
         self._kern = kernel.batch_kernel(n, self.use_numba, threaded)
         self._args = tuple(a)
         self._noise_scale = np.array([cfg.articulation_noise, cfg.articulation_rate_noise])

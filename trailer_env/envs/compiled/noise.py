@@ -6,9 +6,9 @@ of Python each, about a fifth of a step at N = 4096.  numba compiles ``Generator
 the generator's own bit generator (through its ``ctypes`` interface, the state numpy's
 methods advance), and its ``standard_normal`` is numpy's ziggurat with numpy's tables.  So
 :func:`fill` gives numpy's draws, bit for bit, and leaves every generator in the state numpy's
-calls would have left it in; ``tests/envs/test_noise.py`` checks both, on the ziggurat's rare
-branches too.  :func:`generators` also checks them once per process, on two scratch
-generators, and returns ``None`` (the caller's Python loop) if they ever differ.
+calls would have left it in (the ziggurat's rare branches call libm's ``exp`` and ``log``, as
+numpy's C code does); ``tests/envs/test_noise.py`` checks both, on those branches too.  It is
+used wherever numba is: nothing here depends on the CPU.
 """
 
 from __future__ import annotations
@@ -19,8 +19,6 @@ import numpy as np
 
 from trailer_env.physics._jitable import HAVE_NUMBA
 from trailer_env.physics._linjit import lazy_njit
-
-_CHECKED: list[bool] = []  #: the once-per-process check's verdict
 
 
 def _fill_py(gens, skip, out):  # pragma: no cover - compiled by numba
@@ -66,36 +64,10 @@ def typed_list(items: Any) -> Any:
     return out
 
 
-def _agrees() -> bool:
-    """Whether :func:`fill` gives numpy's draws and states here (two generators, 4096 draws
-    each: every ziggurat branch is taken)."""
-    ours = [np.random.default_rng(s) for s in (0, 2**63)]
-    ref = [np.random.default_rng(s) for s in (0, 2**63)]
-    out = np.empty((2, 4096))
-    fill(typed_list(ours), np.zeros(2, dtype=np.bool_), out)
-    want = np.stack([g.standard_normal(4096) for g in ref])
-    same_state = all(a.bit_generator.state == b.bit_generator.state for a, b in zip(ours, ref, strict=True))
-    return bool(np.array_equal(out, want) and same_state)
-
-
 def generators(rngs: tuple[Any, ...]) -> Any | None:
     """The argument of :func:`fill` for ``rngs`` (a numba typed list holding them), or ``None``
-    where the compiled draw does not apply: numba missing, a generator that is not a
-    ``numpy.random.Generator``, or a numba whose draws differ from numpy's."""
+    where the compiled draw does not apply: numba missing, or a generator that is not a
+    ``numpy.random.Generator``."""
     if not HAVE_NUMBA or not all(type(g) is np.random.Generator for g in rngs):
-        return None
-    if not _CHECKED:
-        _CHECKED.append(_agrees())
-        if not _CHECKED[0]:
-            import warnings
-
-            warnings.warn(
-                "the compiled sensor-noise draw is off on this machine: numba's normal draws "
-                "differ from numpy's here; batches draw their noise in Python (the same numbers, "
-                "slower)",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-    if not _CHECKED[0]:
         return None
     return typed_list(rngs)
