@@ -31,6 +31,14 @@ depart from the published procedure (``docs/sources.md``, "Regulatory tests"):
 ``pbs_brake_in_turn``  Swedish PBS proposal (OpenPBS): brake to rest from 80 km/h entering a
     200 m curve on mu 0.35, laden; pass: 3 of 4 stops in the lane.  The driver's plan brakes
     at the road's capacity for a stopped obstacle 110 m ahead.
+``iso14791_lane_change``  ISO 14791 single lane change (the PBS rearward-amplification test):
+    88 km/h, dry (peak friction 0.9), laden; the lane centre moves 1.46 m sideways over 61.1 m
+    from 100 m (one period of a 0.4 Hz sine of lateral acceleration, peak 1.47 m/s^2: the SAE
+    J2179 displacement), twice to each side; pass: every run ends in the lane with a rearward
+    amplification (peak trailer yaw rate over peak tractor yaw rate during the manoeuvre and 3 s
+    after it, OpenPBS's yaw-rate form) at most 2.4 (the Swedish HCT proposal).  The standard
+    measures lateral acceleration at the units' cgs and drives a steer input, not a lane: here
+    the controller steers along the lane, so the figure is the closed loop's.
 ``mu_split_stop``  a straight stop from 80 km/h on a split road (peak friction 0.8, the left
     wheels 0.2), panic application for an obstacle 80 m ahead; pass: 3 of 4 stops in the lane
     (ECE R13 annex 13's split-road test asks the same of an ABS: no wheel leaves the lane).
@@ -57,6 +65,7 @@ on the v2 truck, whose ABS now prevents the lock-up the v1 cases forced:
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing as mp
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -71,7 +80,10 @@ from agents.benchmark.evaluation import run_episode
 from trailer_env._io import atomic_write, json_ready, json_text
 from trailer_env.physics.params import G
 
-__all__ = ["Test", "TESTS", "JACKKNIFE", "feasible", "run_test", "run_suite", "markdown", "suite_gap", "main"]
+__all__ = [
+    "Test", "TESTS", "JACKKNIFE", "feasible", "rearward_amplification", "run_test", "run_suite", "markdown",
+    "suite_gap", "main",
+]  # fmt: skip
 
 ENV_ID = "trailer_env/TractorTrailerNonlinear-v2"
 SEED_BASE = 50_000_000
@@ -120,6 +132,12 @@ TESTS: tuple[Test, ...] = (
          "3 of 4 stops in the lane",
          ({"curvature": 1.0 / 200.0, "mu": 0.35, "speed": 80 / 3.6, "abs_state": "ok", "gust": None,
            "hazard": ("stopped", 1.0, 110.0, 0.0, 0.3, 8.0), **LADEN},) * 4, 3),
+    Test("iso14791_lane_change", "ISO 14791 single lane change, 88 km/h, 0.4 Hz, 1.46 m: rearward "
+         "amplification <= 2.4 and in the lane, every run",
+         tuple({"scenario": "cruise", "lane_shift": (100.0, sign * 1.46, 61.1), "mu": 0.9, "speed": 88 / 3.6,
+                "abs_state": "ok", "gust": None, "hazard": None, "retarder": None, **LADEN}
+               for sign in (1.0, -1.0, 1.0, -1.0)), 4, "ra",
+         {"from": 100.0, "to": 100.0 + 61.1 + 3.0 * 88 / 3.6, "limit": 2.4}),
     Test("mu_split_stop", "split road 0.8 / 0.2 (left), panic stop from 80 km/h: 3 of 4 stops in the lane",
          ({"curvature": 0.0, "mu": 0.8, "left_friction_share": 0.25, "speed": 80 / 3.6, "abs_state": "ok",
            "gust": None, "hazard": ("stopped", 1.0, 80.0, 0.0, 0.3, 5.0), **LADEN},) * 4, 3),
@@ -204,6 +222,8 @@ def judge(test: Test, rec: dict[str, Any]) -> dict[str, Any]:
     if test.kind in ("stop", "run"):
         out["pass"] = term == "stopped" if test.kind == "stop" else term in ("none", "stopped")
         return out
+    if test.kind == "ra":
+        return out | rearward_amplification(infos, test.extra, term)
     s = np.array([float(f["state"]["s"]) for f in infos])
     u = np.array([float(f["state"]["u"]) for f in infos])
     t = np.array([float(f["t"]) for f in infos])
@@ -220,6 +240,19 @@ def judge(test: Test, rec: dict[str, Any]) -> dict[str, Any]:
     out |= {"speed_3s": u3, "speed_4s": u4, "reached_120deg": reached}
     out["pass"] = bool(u3 <= test.extra["v3"] and u4 <= test.extra["v4"] and (reached or not failed))
     return out
+
+
+def rearward_amplification(infos: list[dict[str, Any]], extra: dict[str, float], term: str) -> dict[str, Any]:
+    """The yaw-rate rearward amplification of a run: peak ``|r2|`` over peak ``|r1|`` while the
+    tractor's arc length is in ``[extra["from"], extra["to"]]``; the run passes in the lane
+    with it at most ``extra["limit"]`` (inf where the tractor never yawed or never got there)."""
+    s = np.array([float(f["state"]["s"]) for f in infos])
+    win = (s >= extra["from"]) & (s <= extra["to"])
+    r1 = np.abs([float(f["state"]["r1"]) for f, w in zip(infos, win, strict=True) if w])
+    r2 = np.abs([float(f["state"]["r2"]) for f, w in zip(infos, win, strict=True) if w])
+    ra = float(r2.max() / r1.max()) if r1.size and r1.max() > 0.0 else float("inf")
+    ok = term in ("none", "stopped") and bool(s[-1] >= extra["to"])
+    return {"rearward_amplification": ra, "pass": bool(ok and ra <= extra["limit"])}
 
 
 def run_test(test: Test, controller: Any, max_steps: int = 300) -> dict[str, Any]:
@@ -270,13 +303,22 @@ def markdown(result: dict[str, dict[str, Any]], oracle: str | None = None) -> st
     for t in TESTS:
         cells = []
         for n in names:
-            r = result[n][t.name]
-            cells.append(f"{'**PASS**' if r['pass'] else 'fail'} {r['passed']}/{r['of']}")
+            r = result[n].get(t.name)
+            if r is None:  # a row run before the test existed
+                cells.append("-")
+                continue
+            cell = f"{'**PASS**' if r['pass'] else 'fail'} {r['passed']}/{r['of']}"
+            # inf (a run that never got through the manoeuvre) is null in the JSON
+            ras = [math.inf if x["rearward_amplification"] is None else x["rearward_amplification"]
+                   for x in r["runs"] if "rearward_amplification" in x]  # fmt: skip
+            if ras:
+                cell += f" (RA {max(ras):.2f})"
+            cells.append(cell)
         label = t.name
-        if oracle is not None and oracle in result and not result[oracle][t.name]["pass"]:
+        if oracle is not None and oracle in result and not result[oracle].get(t.name, {"pass": True})["pass"]:
             label += " (infeasible?)"
         lines.append(f"| {label} | {t.criterion} | " + " | ".join(cells) + " |")
-    totals = [sum(result[n][t.name]["pass"] for t in TESTS) for n in names]
+    totals = [sum(result[n][t.name]["pass"] for t in TESTS if t.name in result[n]) for n in names]
     lines.append(f"| **tests passed** | of {len(TESTS)} | " + " | ".join(f"**{k}**" for k in totals) + " |")
     jk = [t for t in JACKKNIFE if all(t.name in result[n] for n in names)]
     if jk:
@@ -345,9 +387,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--oracle", action="store_true", help="also the rollout oracle (a few minutes)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--tests", default=None, help="comma-separated test names (default: every test)")
+    ap.add_argument(
+        "--merge", action="store_true",
+        help="update the results of --out's regulatory.json with these runs (the other tests' are kept)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs {args.jobs} must be >= 1")
+    every = {t.name: t for t in (*TESTS, *JACKKNIFE)}
+    tests = None
+    if args.tests is not None:
+        unknown = [n for n in args.tests.split(",") if n not in every]
+        if unknown:
+            ap.error(f"unknown test(s) {unknown}; the tests: {list(every)}")
+        tests = tuple(every[n] for n in args.tests.split(","))
+    old: dict[str, dict[str, Any]] = {}
+    if args.merge:
+        path = args.out / "regulatory.json"
+        if not path.is_file():
+            ap.error(f"--merge needs an earlier {path}")
+        import json
+
+        old = json.loads(path.read_text())
     from agents.loading import load_controller
 
     controllers: dict[str, Any] = {}
@@ -360,7 +422,13 @@ def main(argv: list[str] | None = None) -> int:
 
         oracle = "oracle_clairvoyant"
         controllers[oracle] = build(ENV_ID)
-    result = run_suite(controllers, args.jobs)
+    result = run_suite(controllers, args.jobs, tests)
+    if args.merge:
+        missing = [n for n in result if n not in old]
+        if missing:
+            ap.error(f"--merge: {missing} have no earlier results in {args.out / 'regulatory.json'}")
+        result = {n: {**old[n], **result.get(n, {})} for n in old}
+        result = {n: {t: r[t] for t in every if t in r} for n, r in result.items()}  # the suite's order
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write(args.out / "regulatory.json", json_text(json_ready(result)))
     md = markdown(result, oracle)

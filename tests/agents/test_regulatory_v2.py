@@ -127,3 +127,78 @@ def test_published_suites_are_current_and_the_oracle_bounds_every_run():
             beaten = [c for c in res if c != oracle and res[c][t]["runs"][k]["pass"] and not run["pass"]]
             assert not beaten, (t, k, beaten)
     assert reg.suite_gap(res, oracle)["gap"] >= 0.15
+
+
+def _yaw_rec(s, r1, r2, term="none"):
+    rows = zip(s, r1, r2, strict=True)
+    infos = [{"state": {"s": a, "r1": b, "r2": c}, "t": 0.1 * k} for k, (a, b, c) in enumerate(rows)]
+    infos[-1]["termination"] = term
+    return {"infos": infos, "rewards": np.ones(len(s) - 1)}
+
+
+def test_rearward_amplification_is_the_peak_yaw_rate_ratio_in_the_window():
+    (iso,) = [t for t in reg.TESTS if t.kind == "ra"]
+    assert iso.name == "iso14791_lane_change" and iso.need == len(iso.runs) == 4
+    s = np.linspace(0.0, 400.0, 201)
+    inside = (s >= iso.extra["from"]) & (s <= iso.extra["to"])
+    r1 = np.where(inside, 0.05 * np.sin(s / 10.0), 0.0)
+    r2 = 1.5 * np.roll(r1, 3)
+    r2[~inside] = 0.0
+    r2[0] = 5.0  # a yaw before the window does not count
+    v = reg.judge(iso, _yaw_rec(s, r1, r2))
+    assert (
+        abs(v["rearward_amplification"] - 1.5 * np.abs(np.roll(r1, 3)[inside]).max() / np.abs(r1).max())
+        < 1e-12
+    )
+    assert v["pass"]
+    assert not reg.judge(iso, _yaw_rec(s, r1, 2.5 * r1))["pass"]  # above the 2.4 limit
+    assert not reg.judge(iso, _yaw_rec(s, r1, r2, "lane_departure"))["pass"]
+    short = s < 150.0  # ended before the window's end
+    assert not reg.judge(iso, _yaw_rec(s[short], r1[short], r2[short]))["pass"]
+
+
+def test_lane_change_runs_drive_the_single_sine_lane():
+    """The ISO runs' road is the single-sine lane shift: 1.46 m to each side, its peak lateral
+    acceleration 1.47 m/s^2 at 88 km/h."""
+    import gymnasium as gym
+
+    from trailer_env.physics.road import centreline
+
+    (iso,) = [t for t in reg.TESTS if t.kind == "ra"]
+    env = gym.make(reg.ENV_ID)
+    for k, opts in enumerate(iso.runs):
+        env.reset(seed=iso.seed_base + k, options=opts)
+        road = env.unwrapped.core.K[0]
+        speed = opts["speed"]
+        assert abs(np.abs(road).max() * speed**2 - 1.468) < 0.01
+        ds = env.unwrapped.config.road_ds
+        _, y, heading = centreline(road, ds)
+        start, shift, span = opts["lane_shift"]
+        end = int(np.ceil((start + span) / ds))
+        assert abs(y[end] - shift) < 0.01 and abs(heading[end]) < 3e-3 * 2 * abs(shift) / span
+    env.close()
+
+
+def test_merge_updates_one_test_and_keeps_the_others(tmp_path):
+    """``--tests NAME --merge``: the named test's runs replace the stored ones, the others stay."""
+    import json
+    from pathlib import Path
+
+    published = Path(__file__).resolve().parents[2] / "docs/benchmark/TractorTrailerNonlinear-v2/regulatory"
+    old = json.loads((published / "regulatory.json").read_text())
+    stored = {
+        "zero": {**old["zero"], "mu_split_stop": {"runs": [], "passed": 9, "of": 9, "need": 1, "pass": True}}
+    }
+    (tmp_path / "regulatory.json").write_text(json.dumps(stored))
+    assert (
+        reg.main(["--controllers", "zero", "--tests", "mu_split_stop", "--merge", "--out", str(tmp_path)])
+        == 0
+    )
+    new = json.loads((tmp_path / "regulatory.json").read_text())
+    assert list(new["zero"]) == [t.name for t in (*reg.TESTS, *reg.JACKKNIFE) if t.name in new["zero"]]
+    assert new["zero"]["mu_split_stop"]["of"] == 4  # run again
+    for name in old["zero"]:
+        if name != "mu_split_stop":
+            assert new["zero"][name] == old["zero"][name]
+    md = (tmp_path / "regulatory.md").read_text()
+    assert md == reg.markdown(new)

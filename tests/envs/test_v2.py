@@ -207,3 +207,27 @@ def test_observation_entries_are_what_their_names_say(env_id):
     assert obs[lay["psi_rate"]] == np.float32(st["r2"] - st["r1"])
     assert obs[lay["kappa_0"]] == pytest.approx(0.002, rel=1e-6)
     assert obs[lay["driver_pedal"]] == 0.0  # cruise: no hazard, the driver does not brake
+
+
+def test_lane_shift_option_replaces_the_road_and_checks_its_values():
+    import pytest
+
+    from trailer_env.physics.road import single_sine_lane_change
+
+    env = gym.make("trailer_env/TractorTrailerNonlinear-v2")
+    opts = {"lane_shift": (50.0, -2.0, 80.0), "speed": 20.0}
+    _, info = env.reset(seed=1, options=opts)
+    core = env.unwrapped.core
+    ds, n = env.unwrapped.config.road_ds, core.K.shape[1]
+    want = single_sine_lane_change(n * ds, ds, 50.0, -2.0, 80.0)[:n]
+    assert np.array_equal(core.K[0], want)
+    d = info["episode_draw"]
+    assert d["bend_distance"] == 50.0 and d["bend_radius"] == pytest.approx(80.0**2 / (2 * np.pi * 2.0))
+    with pytest.raises(ValueError, match="curvature and lane_shift"):
+        env.reset(seed=1, options={"lane_shift": (50.0, 1.0, 80.0), "curvature": 0.01})
+    for bad in ((50.0, 0.0, 80.0), (50.0, 1.0, 5.0), (-1.0, 1.0, 80.0), (50.0, 9.0, 80.0), (1.0, 2.0)):
+        with pytest.raises(ValueError, match="lane_shift"):
+            env.reset(seed=1, options={"lane_shift": bad})
+    with pytest.raises(TypeError, match="lane_shift"):
+        env.reset(seed=1, options={"lane_shift": 3.0})
+    env.close()

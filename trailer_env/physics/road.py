@@ -105,6 +105,22 @@ def constant_curvature(length: float, ds: float, kappa: float, start: float = 0.
     return np.where(grid < start, 0.0, kappa)
 
 
+def single_sine_lane_change(length: float, ds: float, start: float, shift: float, span: float) -> np.ndarray:
+    """A straight road whose lane centre moves sideways by ``shift`` [m] (+ left) over ``span``
+    [m] from ``start`` [m], with the curvature of one sine period: at a constant speed ``U`` the
+    lateral acceleration of a vehicle on it is one period of a sine (ISO 14791's single lane
+    change) of peak ``2 pi shift U^2 / span^2``, and heading and lateral speed are zero again at
+    the end.  The lateral position is ``shift / (2 pi) (2 pi x - sin 2 pi x)``, ``x = (s - start)
+    / span``; its second derivative is the curvature ``2 pi shift / span^2 sin(2 pi x)``.  Sampled
+    on a grid whose spacing does not divide ``span``, the sine leaves a small net heading (1.3e-4
+    rad for 1.46 m over 61.1 m on a 2 m grid, 0.3 % of the peak heading): the lane then runs on
+    at that angle, which the vehicle follows like any other lane."""
+    n = int(np.ceil(length / ds)) + 2
+    x = (np.arange(n) * ds - start) / span
+    inside = (x >= 0.0) & (x <= 1.0)
+    return np.where(inside, 2.0 * np.pi * shift / span**2 * np.sin(2.0 * np.pi * x), 0.0)
+
+
 def centreline(kappa: np.ndarray, ds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Global ``(x, y, heading)`` of the lane centre at the grid points (start at the origin, +x)."""
     heading = np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])

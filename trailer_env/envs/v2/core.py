@@ -54,7 +54,7 @@ _EVENT_NAMES = {int(e): name for e, name in jk.EVENT_NAMES.items()}
 STATE_NAMES = {m.name.lower(): int(m) for m in YS}
 OPTION_KEYS = (
     "scenario", "speed", "mu", "abs_state", "payload_mass", "payload_cg", "payload_length",
-    "freight_density", "left_friction_share", "curvature", "hazard", "gust", "retarder",
+    "freight_density", "left_friction_share", "curvature", "lane_shift", "hazard", "gust", "retarder",
     "ey0", "epsi0", "psi0",
 )  # fmt: skip
 

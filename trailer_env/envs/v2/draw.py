@@ -49,7 +49,7 @@ from trailer_env.physics.built import (
     sliding_friction,
 )
 from trailer_env.physics.params import G
-from trailer_env.physics.road import constant_curvature, random_curvature
+from trailer_env.physics.road import constant_curvature, random_curvature, single_sine_lane_change
 from trailer_env.physics.srt import rollover_threshold
 from trailer_env.physics.truck import Payload
 from trailer_env.physics.yawroll_params import YawRollVehicle, yawroll_vehicle
@@ -307,6 +307,12 @@ def draw_episode(
                 crit * _uniform(u[13], cfg.sway_speed_factor_range[0], cfg.sway_speed_factor_range[1]), 33.0
             )
         rec_extra.update(critical_speed=math.inf if crit is None else crit)
+    if "lane_shift" in fx:
+        if "curvature" in fx:
+            raise ValueError("options curvature and lane_shift both replace the road; give one")
+        start, shift, span = _lane_shift_option(fx["lane_shift"])
+        road = single_sine_lane_change(length, ds, start, shift, span)[:n_grid]
+        rec_extra.update(bend_radius=span**2 / (2.0 * math.pi * abs(shift)), bend_distance=start)
     if "curvature" in fx:
         kappa = _opt_float(fx, "curvature", 0.0, -0.05, 0.05, "1/m")
         road = constant_curvature(length, ds, kappa, 30.0)[:n_grid]
@@ -426,6 +432,25 @@ def _event_option(v: Any, name: str, force_max: float) -> tuple[float, float, fl
     if not (math.isfinite(force) and abs(force) <= force_max):
         raise ValueError(f"option {name}={v!r}: |force| must be at most {force_max:g} N")
     return start, dur, force
+
+
+def _lane_shift_option(v: Any) -> tuple[float, float, float]:
+    """``lane_shift`` option: ``(start [m], shift [m], span [m])`` of
+    :func:`~trailer_env.physics.road.single_sine_lane_change`."""
+    if not isinstance(v, (tuple, list)) or len(v) != 3:
+        raise (ValueError if isinstance(v, (tuple, list)) else InputTypeError)(
+            f"option lane_shift={v!r} must be (start [m], shift [m], span [m])"
+        )
+    bad = [x for x in v if not is_real(x)]
+    if bad:
+        raise InputTypeError(f"option lane_shift={v!r}: {bad[0]!r} is not a number")
+    start, shift, span = (float(x) for x in v)
+    if not (0.0 <= start <= 2000.0 and 0.0 < abs(shift) <= 7.3 and 10.0 <= span <= 1000.0):
+        raise ValueError(
+            f"option lane_shift={v!r}: start in [0, 2000] m, |shift| in (0, 7.3] m (two lanes), "
+            "span in [10, 1000] m"
+        )
+    return start, shift, span
 
 
 def _hazard_option(v: Any, speed: float, a_cap: float) -> tuple[float, float, float, float, float, float]:
