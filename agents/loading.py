@@ -45,6 +45,20 @@ def load_checkpoint(run_dir: str | Path, steps: int, env_id: str) -> Any:
     zp, vn = checkpoint_paths(run / "checkpoints", int(steps))
     if not zp.exists():
         raise ValueError(f"run {run} has no checkpoint of {steps} steps ({zp.name})")
+    if not vn.exists():
+        normalized = True  # train.py's default; a run without args.json is taken to have normalized
+        args = run / "args.json"
+        if args.is_file():
+            try:
+                data = json.loads(args.read_text())
+                normalized = bool(data.get("args", data).get("vec_normalize", True))
+            except (json.JSONDecodeError, AttributeError) as exc:
+                raise ValueError(f"{args} is not a train.py args file: {exc}") from None
+        if normalized:
+            raise ValueError(
+                f"run {run} trained under VecNormalize but its checkpoint of {steps} steps has no "
+                f"statistics ({vn.name} is missing): its policy would see raw observations"
+            )
     return load_ppo(zp, vn if vn.exists() else None, env_id, run / "args.json")
 
 

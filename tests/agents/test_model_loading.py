@@ -61,6 +61,24 @@ def test_a_train_run_without_vec_normalize_says_so_in_its_args(tiny_models, tmp_
         load_controller(str(run), ENV_ID)
 
 
+def test_a_checkpoint_without_its_statistics_is_refused(tiny_models, tmp_path):
+    """``load_checkpoint`` of a run trained under VecNormalize whose checkpoint lost its
+    statistics: an error naming the missing file, not a policy on raw observations."""
+    from agents.loading import load_checkpoint
+
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    shutil.copy(tiny_models["nostats"], run / "checkpoints" / "rl_model_500_steps.zip")
+    (run / "args.json").write_text(json.dumps({"args": {"vec_normalize": True, "residual": "none"}}))
+    with pytest.raises(ValueError, match=r"rl_model_vecnormalize_500_steps.pkl is missing"):
+        load_checkpoint(run, 500, ENV_ID)
+    shutil.copy(tiny_models["vecnorm"], run / "checkpoints" / "rl_model_vecnormalize_500_steps.pkl")
+    assert load_checkpoint(run, 500, ENV_ID).vecnormalize is not None
+    (run / "checkpoints" / "rl_model_vecnormalize_500_steps.pkl").unlink()
+    (run / "args.json").write_text(json.dumps({"args": {"vec_normalize": False, "residual": "none"}}))
+    assert load_checkpoint(run, 500, ENV_ID).vecnormalize is None  # trained on raw observations
+
+
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_off_policy_models_load_by_their_own_class(algo, tiny_models):
     from stable_baselines3 import SAC, TD3
