@@ -16,7 +16,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from _tasks import api
-from _throughput_env import TARGET_ID
+from _throughput_env import TARGET_ID, note_reset_path
 
 #: the shipped model of the main v1 run (``train.py`` defaults, seed 1) and its eval record
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
@@ -44,6 +44,7 @@ def ppo_env_share(steps: int) -> dict[str, float]:
         trailer_offset_weight=args.trailer_offset_weight,
         **training_env_kwargs(args.env_kwargs),
     )
+    note_reset_path(args.env_id, getattr(venv, "venv", venv))  # the batched env inside the adapter
     clock = {"env": 0.0, "base": 0.0, "update": 0.0}  #: seconds inside each timed call
 
     def timed(key: str, fn: Any) -> Any:
@@ -144,6 +145,7 @@ def oracle_cpu_per_episode(episodes: int, env_id: str = TARGET_ID) -> dict:
         numba.set_num_threads(1)
     try:
         env = gym.make(env_id)
+        note_reset_path(env_id, env)
         oracle = OracleController(env.unwrapped.config)
         seeds = [TEST_SEED_BASE + k for k in range(episodes)]
         obs, _ = env.reset(seed=seeds[0])  # warm-up, not timed

@@ -3,6 +3,10 @@ env's and the native vector env's rates (with random actions, and with settings 
 episode ends), one compiled right-hand side of the plant, the vector env's peak memory, the
 integrator of the v1 id, the import time of the package and the machine's effective cores.
 
+Every measurement of the v1 nonlinear id notes which reset its env ran (the core's
+``_compiled_reset``: the compiled reset, or the Python path it falls back to), so that a figure
+is never read as the compiled reset's when it is not; :func:`take_reset_paths` hands them over.
+
 Import this after the script has put the measured checkout on ``sys.path`` (``--package=DIR``).
 """
 
@@ -23,6 +27,31 @@ from _tasks import ids, task_version
 #: the id every target is stated for (at its defaults)
 TARGET_ID = ids(1, "nonlinear")[0]
 
+#: the reset paths of the envs of :data:`TARGET_ID` built since the last :func:`take_reset_paths`
+_RESET_PATHS: set[str] = set()
+
+
+def reset_path(env: Any) -> str:
+    """The reset an env's core runs: ``"compiled"`` (``core._compiled_reset`` is true),
+    ``"python"``, or ``"unknown"`` for a checkout (``--package``) whose core has no such flag."""
+    core = getattr(getattr(env, "unwrapped", env), "core", None)
+    flag = getattr(core, "_compiled_reset", None)
+    return "unknown" if flag is None else "compiled" if flag else "python"
+
+
+def note_reset_path(env_id: str, env: Any) -> None:
+    """Note the reset path of ``env`` if it is of :data:`TARGET_ID`, the v1 nonlinear id."""
+    if env_id == TARGET_ID:
+        _RESET_PATHS.add(reset_path(env))
+
+
+def take_reset_paths() -> frozenset[str]:
+    """The reset paths noted since the last call (empty: no env of the v1 nonlinear id), and
+    forget them."""
+    paths = frozenset(_RESET_PATHS)
+    _RESET_PATHS.clear()
+    return paths
+
 
 def single_env_rate(env_id: str, steps: int) -> float:
     """env.step calls per second through gym.make, random actions drawn beforehand."""
@@ -40,6 +69,7 @@ def single_env_rate(env_id: str, steps: int) -> float:
         if te or tr:
             env.reset()
     rate = steps / (time.perf_counter() - t0)
+    note_reset_path(env_id, env)
     env.close()
     return rate
 
@@ -48,6 +78,7 @@ def vector_rate(env_id: str, n: int, env_steps: int) -> float:
     """Env-steps per second of the native vector env with N sub-envs (random actions)."""
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
+    note_reset_path(env_id, venv)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (8, *venv.action_space.shape)).astype(np.float32)
     venv.step(acts[0])
@@ -83,6 +114,7 @@ def vector_step_rate(env_id: str, n: int, env_steps: int, **settings) -> float:
     steady = {**STEADY, **STEADY_BY_VERSION.get(task_version(env_id), {})}
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **{**steady, **settings})
     venv.reset(seed=0)
+    note_reset_path(env_id, venv)
     a = np.zeros(venv.action_space.shape, np.float32)
     venv.step(a)
     reps = min(250, max(3, env_steps // n))
@@ -135,6 +167,7 @@ def vector_peak_memory(env_id: str, n: int) -> float:
         venv.step(a)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
+    note_reset_path(env_id, venv)
     del venv
     return peak / 2**20
 

@@ -1,6 +1,6 @@
 """The report of :mod:`throughput`: its targets (measured against goal, met or not), the speed
-table of ``docs/perf.md`` rendered from a run's results, and the lines it prints for the machine's
-effective cores and the PPO run.
+table of ``docs/perf.md`` rendered from a run's results, the lines it prints for the machine's
+effective cores and the PPO run, and the note of the reset path a v1 nonlinear measurement ran.
 """
 
 from __future__ import annotations
@@ -199,6 +199,19 @@ def speed_table(res: dict) -> str:
     return "\n".join(lines)
 
 
+def _reset_note(paths: frozenset[str], label: str = "reset") -> str:
+    """``reset: compiled`` (or ``python``, ``unknown``, several joined by ``/``): the reset paths
+    of a figure's v1 nonlinear measurements (:func:`_throughput_env.take_reset_paths`); ``""``
+    for a figure without any."""
+    return f"{label}: {'/'.join(sorted(paths))}" if paths else ""
+
+
+def _reset_suffix(paths: frozenset[str], label: str = "reset") -> str:
+    """:func:`_reset_note` as the last column of a printed line (``""`` without a note)."""
+    note = _reset_note(paths, label)
+    return f"  {note}" if note else ""
+
+
 def _print_capacity(c: dict, when: str = "") -> None:
     """The line of :func:`parallel_capacity`'s figures."""
     print(
@@ -208,13 +221,13 @@ def _print_capacity(c: dict, when: str = "") -> None:
     )
 
 
-def _print_ppo(p: dict) -> None:
-    """The line of :func:`ppo_env_share`'s figures."""
+def _print_ppo(p: dict, reset: frozenset[str] = frozenset()) -> None:
+    """The line of :func:`ppo_env_share`'s figures (and its reset path, on the v1 nonlinear id)."""
     print(
         f"PPO default config ({p['num_envs']} envs, residual {p['residual']}, {p['steps']} steps): "
         f"{p['env_steps_per_s']:.0f} env-steps/s, env share {100 * p['env_share']:.1f} % "
         f"(+ base controller {100 * p['base_controller_share']:.1f} %) of {p['wall_s']:.1f} s; "
         f"with an env that cost nothing: {p['learner_cap_env_steps_per_s']:.0f} env-steps/s (learner's cap); "
         f"updates ({p['update_threads']} torch threads) {p['update_s']:.2f} s, rollouts without the env "
-        f"{p['wall_s'] - p['update_s'] - p['env_s'] - p['base_controller_s']:.2f} s"
+        f"{p['wall_s'] - p['update_s'] - p['env_s'] - p['base_controller_s']:.2f} s" + _reset_suffix(reset)
     )

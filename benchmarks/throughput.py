@@ -63,11 +63,20 @@ from _throughput_env import (
     parallel_capacity,
     rhs_cost_ns,
     single_env_rate,
+    take_reset_paths,
     vector_peak_memory,
     vector_rate,
     vector_step_rate,
 )
-from _throughput_report import _fmt, _print_capacity, _print_ppo, speed_table, targets
+from _throughput_report import (
+    _fmt,
+    _print_capacity,
+    _print_ppo,
+    _reset_note,
+    _reset_suffix,
+    speed_table,
+    targets,
+)
 
 import trailer_env
 
@@ -132,16 +141,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.ppo_only:
         print(f"trailer_env from {os.path.dirname(os.path.dirname(trailer_env.__file__))}")
-        _print_ppo(ppo_env_share(ppo_steps))
+        ppo = ppo_env_share(ppo_steps)
+        _print_ppo(ppo, take_reset_paths())
         return 0
     if args.v2_ratio:
         v1, v2 = TARGET_ID, ids(2, "nonlinear")[0]
-        pairs = [
-            (vector_step_rate(v1, 4096, steps * 20), vector_step_rate(v2, 4096, steps * 20))
-            for _ in range(rep)
-        ]
-        for a, b in pairs:
-            print(f"N=4096 step only: v1 {a:.0f}, v2 {b:.0f} env-steps/s, v2 / v1 cost {a / b:.2f}")
+        pairs, pair_resets = [], []
+        for _ in range(rep):
+            pairs.append((vector_step_rate(v1, 4096, steps * 20), vector_step_rate(v2, 4096, steps * 20)))
+            pair_resets.append(take_reset_paths())
+        for (a, b), reset in zip(pairs, pair_resets, strict=True):
+            print(
+                f"N=4096 step only: v1 {a:.0f}, v2 {b:.0f} env-steps/s, v2 / v1 cost {a / b:.2f}"
+                + _reset_suffix(reset, "v1 reset")
+            )
         ratio = statistics.median(a / b for a, b in pairs)
         print(f"median v2 / v1 cost of a batched step at N = 4096: {ratio:.2f}")
         return 0
@@ -152,8 +165,9 @@ def main(argv: list[str] | None = None) -> int:
             budget = steps * (20 if n >= 1024 else 2)
             rand = statistics.median(vector_rate(v1, n, budget) for _ in range(rep))
             only = statistics.median(vector_step_rate(v1, n, budget) for _ in range(rep))
+            reset = _reset_suffix(take_reset_paths())
             print(f"v1 nonlinear N={n}: random actions {rand:.0f}, step only {only:.0f} env-steps/s "
-                  f"(random / step only {rand / only:.2f}), median of {rep}")  # fmt: skip
+                  f"(random / step only {rand / only:.2f}), median of {rep}{reset}")  # fmt: skip
         return 0
     from trailer_env._platform import numerics_platform
 
@@ -168,12 +182,16 @@ def main(argv: list[str] | None = None) -> int:
         "vector": {},
         "vector_step_only": {},
     }
+    #: the reset paths of each figure's v1 nonlinear measurements (printed, not stored)
+    resets: dict[object, frozenset[str]] = {}
     for eid in BASELINES + trailer_env.ENV_IDS:
         res["single"][eid] = statistics.median(single_env_rate(eid, steps) for _ in range(rep))
+        resets["single", eid] = take_reset_paths()
     cart = res["single"]["CartPole-v1"]
     # the target ratio from back-to-back pairs: the machine's speed drifts between the blocks above
     pairs = [(single_env_rate("CartPole-v1", steps), single_env_rate(TARGET_ID, steps)) for _ in range(rep)]
     res["single_pairs"] = {"pairs": pairs, "ratio": statistics.median(v / c for c, v in pairs)}
+    resets["pairs"] = take_reset_paths()
     vector_ids = (*ids(0), TARGET_ID)
     for eid in vector_ids:
         res["vector"][eid] = {}
@@ -181,12 +199,14 @@ def main(argv: list[str] | None = None) -> int:
             res["vector"][eid][n] = statistics.median(
                 vector_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep)
             )
+        resets["vector", eid] = take_reset_paths()
         res["vector_step_only"][eid] = {
             n: statistics.median(
                 vector_step_rate(eid, n, steps * (20 if n >= 1024 else 2)) for _ in range(rep)
             )
             for n in (1, 64, 1024, 4096)
         }
+        resets["step only", eid] = take_reset_paths()
     (nl,) = ids(0, "nonlinear")
     res["vector_step_only_nsub2"] = {
         4096: statistics.median(vector_step_rate(nl, 4096, steps * 20, n_substeps=2) for _ in range(rep))
@@ -195,26 +215,34 @@ def main(argv: list[str] | None = None) -> int:
     res["v1_step_only_nsub2_4096"] = statistics.median(
         vector_step_rate(v1, 4096, steps * 20, n_substeps=2) for _ in range(rep)
     )
+    resets["nsub2"] = take_reset_paths()
     res["rhs_ns"] = statistics.median(rhs_cost_ns(200_000 if args.quick else 2_000_000) for _ in range(rep))
-    res["peak_memory_mib_4096"] = {eid: vector_peak_memory(eid, 4096) for eid in trailer_env.ENV_IDS}
+    res["peak_memory_mib_4096"] = {}
+    for eid in trailer_env.ENV_IDS:
+        res["peak_memory_mib_4096"][eid] = vector_peak_memory(eid, 4096)
+        resets["memory", eid] = take_reset_paths()
     res["ppo"] = ppo_env_share(ppo_steps)
+    resets["ppo"] = take_reset_paths()
     res["shipped_run"] = shipped_run()
     res["oracle"] = oracle_cpu_per_episode(oracle_episodes)
+    resets["oracle"] = take_reset_paths()
     res["import_s"] = import_time()
     res["targets"] = targets(res)
     res["machine"]["capacity_end"] = parallel_capacity()  # the host's capacity drifts over a run
     print(f"{'single env (gym.make)':42s} {'steps/s':>12s} {'x CartPole':>10s}")
     for eid, v in res["single"].items():
-        print(f"{eid:42s} {v:12.0f} {v / cart:10.2f}")
+        print(f"{eid:42s} {v:12.0f} {v / cart:10.2f}" + _reset_suffix(resets["single", eid]))
     print(
         f"\n{'vector env (env-steps/s)':42s} "
         + " ".join(f"{'N=' + str(n):>11s}" for n in (1, 64, 1024, 4096))
     )
     for eid, d in res["vector"].items():
-        print(f"{eid:42s} " + " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096)))
+        row = " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096))
+        print(f"{eid:42s} {row}" + _reset_suffix(resets["vector", eid]))
     print("step only (no resets in the window):")
     for eid, d in res["vector_step_only"].items():
-        print(f"{eid:42s} " + " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096)))
+        row = " ".join(f"{d[n]:11.0f}" for n in (1, 64, 1024, 4096))
+        print(f"{eid:42s} {row}" + _reset_suffix(resets["step only", eid]))
     lin = trailer_env.ENV_IDS[0]
     so = res["vector_step_only"]
     v1 = TARGET_ID
@@ -222,6 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         f"v1 nonlinear N=4096: random actions {res['vector'][v1][4096]:.0f}, step only {so[v1][4096]:.0f} "
         f"env-steps/s (random / step only {res['vector'][v1][4096] / so[v1][4096]:.2f}; target 0.7); "
         f"single env {res['single_pairs']['ratio']:.2f} x CartPole-v1 back to back (target 0.8)"
+        + _reset_suffix(resets["vector", v1] | resets["step only", v1] | resets["pairs"])
     )
     print(
         f"step only, linear / nonlinear at N=4096: {so[lin][4096] / so[nl][4096]:.1f}x; "
@@ -234,14 +263,19 @@ def main(argv: list[str] | None = None) -> int:
         f"{res['vector_step_only_nsub2'][4096]:.0f} env-steps/s"
     )
     print(
+        f"v1 nonlinear N=4096 step only with n_substeps=2 (h = 0.05 s): "
+        f"{res['v1_step_only_nsub2_4096']:.0f} env-steps/s" + _reset_suffix(resets["nsub2"])
+    )
+    print(
         f"one right-hand side: {res['rhs_ns']:.0f} ns; 21 per control step at n_substeps=5 -> "
         f"ceiling {ceiling:.0f} env-steps/s on {os.cpu_count()} cores (physics alone)"
     )
-    print(
-        "peak memory at N=4096 [MiB]: "
-        + ", ".join(f"{k}: {v:.1f}" for k, v in res["peak_memory_mib_4096"].items())
-    )
-    _print_ppo(res["ppo"])
+    memory = []
+    for k, v in res["peak_memory_mib_4096"].items():
+        note = _reset_note(resets["memory", k])
+        memory.append(f"{k}: {v:.1f}" + (f" ({note})" if note else ""))
+    print("peak memory at N=4096 [MiB]: " + ", ".join(memory))
+    _print_ppo(res["ppo"], resets["ppo"])
     if res["shipped_run"] is not None:
         s = res["shipped_run"]
         print(
@@ -254,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         f"oracle (horizon {o['horizon']}, samples {o['samples']}) on one core: "
         f"{o['cpu_s_per_episode']:.2f} CPU s per episode over {o['episodes']} episode(s) "
         f"(seeds {o['seeds'][0]}..{o['seeds'][-1]}, lengths {', '.join(map(str, o['lengths']))})"
+        + _reset_suffix(resets["oracle"])
     )
     print(f"import trailer_env: {res['import_s']:.2f} s")
     ig = res["integrator"]
