@@ -4,9 +4,10 @@ check.
 
 Metrics of one episode (:func:`episode_metrics`):
 
-- ``success``: the episode ran to the time limit, or the truck stopped in its lane after the
-  driver's braking (``termination`` ``none`` or ``stopped``); a collision, jackknife, spin-out,
-  rollover or lane departure is a failure;
+- ``success``: the episode ran to the time limit, or the truck stopped in its lane in an episode
+  whose driver brakes for a hazard (:func:`trailer_env.envs.v2.layout.is_success`: the env ends
+  every stop as ``stopped``, and a stop on a clear road is no success); a collision, jackknife,
+  spin-out, rollover or lane departure is a failure;
 - ``collision``, ``rollover``, ``jackknife`` (spin-outs included), ``lane_departure``;
 - ``decel_delivered``: the share of the driver's requested deceleration the truck delivered,
   within what the road allows, ``1 - sum(deficit) / sum(request)`` over the steps with a

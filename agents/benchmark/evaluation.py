@@ -114,8 +114,8 @@ def evaluate(
     """Run one episode per seed with ``controller.predict``; summary statistics as a dict.
 
     Returns ``episodes``, ``mean_return``, ``std_return``, ``mean_length``, ``success_rate``
-    (no termination: the episode ran to the time limit; on v2 also a stop in lane after the
-    driver's braking), ``jackknife_rate``,
+    (no termination: the episode ran to the time limit; on v2 also a stop in lane where the
+    driver brakes for a hazard), ``jackknife_rate``,
     ``spin_out_rate``, ``lane_departure_rate`` and per-episode ``returns``, ``lengths``,
     ``terminations`` and ``seeds``.
     """
@@ -134,8 +134,9 @@ def evaluate(
     finally:
         env.close()
     k = max(len(seeds), 1)
-    # v2: a stop in lane after the driver's braking is a success too (agents.benchmark.bench_v2)
-    ok = ("none", "stopped") if trailer_env.task_version(env_id) == 2 else ("none",)
+    # v2: a stop in lane in an episode whose driver brakes for a hazard is a success too
+    # (trailer_env.envs.v2.layout.is_success)
+    n_ok = sum(r["success"] for r in v2_rows) if v2 else sum(t == "none" for t in terms)
     r = np.asarray(returns, dtype=np.float64)
     return {
         "env_id": env_id,
@@ -143,7 +144,7 @@ def evaluate(
         "mean_return": float(r.mean()) if r.size else float("nan"),
         "std_return": float(r.std()) if r.size else float("nan"),
         "mean_length": float(np.mean(lengths)) if lengths else float("nan"),
-        "success_rate": sum(t in ok for t in terms) / k,
+        "success_rate": n_ok / k,
         "jackknife_rate": sum(t == "jackknife" for t in terms) / k,
         "spin_out_rate": sum(t == "spin_out" for t in terms) / k,
         "lane_departure_rate": sum(t == "lane_departure" for t in terms) / k,

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PUBLISHED = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v2"
 PAGE = ROOT / "docs" / "leaderboard.md"
 KIND = {
-    "oracle_clairvoyant": "oracle (clairvoyant rollout over every row below)",
+    "oracle_clairvoyant": "oracle (clairvoyant rollout over every row below and `slowdown`)",
     "esc": "classical: the truck makers' stability system",
     "lqr": "classical", "pd": "classical",
     "abs_only": "probe", "nobrake": "probe", "fullbrake": "probe", "zero": "probe",

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.envs.v2.layout import is_success
+
 __all__ = ["episode_metrics"]
 
 
@@ -27,7 +29,7 @@ def episode_metrics(record: dict[str, Any]) -> dict[str, Any]:
         "return": float(np.sum(record["rewards"])),
         "length": len(steps),
         "termination": term,
-        "success": term in ("none", "stopped"),
+        "success": is_success(term, infos[0]["episode_draw"]["hazard_kind"] != "none"),
         "collision": term == "collision",
         "rollover": term == "rollover",
         "jackknife": term in ("jackknife", "spin_out"),

@@ -10,7 +10,8 @@ skips the seeds it already holds, so an interrupted run loses at most the episod
 
 The key (:func:`behaviour_key`) hashes what the results depend on, not the source text: the
 actions of every policy of the portfolio and the env's observations and rewards on a fixed
-battery of short episodes, the portfolio's names and the decision interval.  Results whose
+battery of short episodes, the portfolio's names, the decision interval and the planner's
+success rule (its verdict on every termination, with and without a hazard).  Results whose
 key differs are stale; ``bench`` says so and names this command.
 """
 
@@ -33,6 +34,7 @@ from agents.benchmark.metrics_v2 import episode_metrics
 from agents.benchmark.scenarios import test_seeds
 from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, RolloutOracle
 from trailer_env._io import atomic_write, json_ready, json_text
+from trailer_env.envs.v2.layout import TERMINATION_NAMES, is_success
 
 __all__ = ["MODE", "behaviour_key", "stored_path", "load_rows", "run", "main"]
 
@@ -51,7 +53,11 @@ def build(env_id: str, every: int = 20) -> RolloutOracle:
 
 def behaviour_key(oracle: RolloutOracle, env_id: str) -> str:
     """16 hex digits of the SHA-256 of what the stored results depend on (module docstring)."""
-    h = hashlib.sha256(json.dumps({"portfolio": oracle.names, "every": oracle.every}).encode())
+    # the planner's success rule, as the table of its verdicts
+    rule = [[t, hazard, is_success(t, hazard)] for t in TERMINATION_NAMES for hazard in (False, True)]
+    h = hashlib.sha256(
+        json.dumps({"portfolio": oracle.names, "every": oracle.every, "success": rule}).encode()
+    )
     env = gym.make(env_id)
     try:
         for name, policy in oracle.policies.items():

@@ -7,7 +7,11 @@ A task whose reward a probe beats rewards a hack (``docs/benchmark.md``, "Probes
   brakes: as much of refusing the driver's braking as the action space allows;
 * ``fullbrake``: the LQR's steering and braking flat out (automatic deceleration, trailer brakes,
   torque cut) whenever the driver brakes, a bend is ahead or a side force acts;
-* ``zero`` (:class:`agents.controllers.ZeroController`): nothing at all.
+* ``zero`` (:class:`agents.controllers.ZeroController`): nothing at all;
+* ``slowdown``: ``esc`` with the automatic deceleration and the torque cut at full all the time
+  (it brings the truck to rest on a clear road, which is no success): a base policy of the
+  v2 oracle (:mod:`agents.controllers.rollout_oracle`), which follows it for the first seconds
+  of an episode whose lane or bend ahead asks for less speed, then leaves it.
 """
 
 from __future__ import annotations
@@ -68,4 +72,23 @@ class FullBrake(_Steered):
         on = (obs[:, i["driver_pedal"]] > 0.0) | bend | side
         for name in ("decel_request", "trailer_brake", "torque_cut"):
             a[:, j[name]] = np.where(on, 1.0, 0.0)
+        return a
+
+
+class SlowDown(Controller):
+    """``esc`` (:class:`~agents.controllers.esc_v2.StabilityV2`) with the automatic deceleration
+    and the torque cut at full: slowing the truck now."""
+
+    def __init__(self, env_config: TrailerEnvConfig | None = None):
+        from agents.controllers.esc_v2 import StabilityV2
+
+        super().__init__(env_config)
+        if "decel_request" not in self.action_index:
+            raise ValueError("SlowDown needs the v2 channels (a trailer_env/...-v2 id)")
+        self.esc = StabilityV2(self.config)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        a = np.array(self.esc.act(obs), dtype=np.float64, copy=True)
+        a[:, self.action_index["decel_request"]] = 1.0
+        a[:, self.action_index["torque_cut"]] = 1.0
         return a

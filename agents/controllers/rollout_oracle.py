@@ -7,7 +7,8 @@ state, the episode's whole future draw and the sensors' generators, so a copy re
 original step for step: ``tests/envs/test_copies.py``), drives each copy to the end of the
 episode with one policy of the portfolio, and follows for the next ``every`` steps the policy
 whose continuation ends best.  "Best" is lexicographic: first a success (the episode runs to
-its time limit, or stops in lane after the driver's braking), then the return from now on.
+its time limit, or stops in lane where the driver brakes for a hazard:
+:func:`trailer_env.envs.v2.layout.is_success`), then the return from now on.
 
 Why it bounds.  The continuation of the policy chosen at one decision is again a candidate at
 the next, and it replays exactly (the policies are deterministic and memoryless, the copies
@@ -31,12 +32,17 @@ from typing import Any
 
 import numpy as np
 
+from trailer_env.envs.v2.layout import is_success
+
 __all__ = ["RolloutOracle", "DEFAULT_PORTFOLIO", "SUCCESS"]
 
-#: the policies of the v2 oracle: every shipped controller and probe of the v2 table
+#: the policies of the v2 oracle: every shipped controller and probe of the v2 table, and
+#: ``slowdown`` (``esc`` braking at full automatic deceleration: slowing the truck now, which
+#: the planner follows for the first seconds of an episode whose lane or bend ahead asks it)
 DEFAULT_PORTFOLIO = ("esc", "ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear",
-                     "abs_only", "fullbrake", "nobrake", "zero")  # fmt: skip
-#: terminations that count as a success on the v2 ids (``agents.benchmark.bench_v2``)
+                     "abs_only", "fullbrake", "nobrake", "zero", "slowdown")  # fmt: skip
+#: terminations that can be a success on the v2 ids (``stopped`` only where the driver brakes
+#: for a hazard: :func:`trailer_env.envs.v2.layout.is_success`)
 SUCCESS = ("none", "stopped")
 
 
@@ -88,7 +94,7 @@ class RolloutOracle:
             if terminated or truncated:
                 term = str(info.get("termination", "none"))
                 break
-        return term in SUCCESS, np.asarray(rewards)
+        return is_success(term, info["episode_draw"]["hazard_kind"] != "none"), np.asarray(rewards)
 
     def _decide(self, obs: np.ndarray) -> None:
         best_name, best, best_score = None, None, None

@@ -241,3 +241,61 @@ def test_published_linear_v2_probe_run_is_current():
     doc = (d.parents[1] / "benchmark.md").read_text()
     for v in checks["probe_violations"]:
         assert v in doc
+
+
+def _survivability():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "survivability_v2.py"
+    spec = importlib.util.spec_from_file_location("survivability_v2", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_lane_demand_is_the_closed_form_on_a_single_sine_lane():
+    """The lane demand of benchmarks/survivability_v2.py on a lane whose peak lateral
+    acceleration is known: 2 pi shift U^2 / span^2 at speed, and at the sharpest point after
+    braking at capacity from the start, U^2 - 2 a s."""
+    from trailer_env.physics.params import G
+
+    mod = _survivability()
+    env = gym.make(NL)
+    opts = {"scenario": "cruise", "lane_shift": (20.0, 3.0, 100.0), "speed": 25.0, "mu": 0.3}
+
+    class Fixed:  # reset with options through the script's function
+        unwrapped = env.unwrapped
+
+        def reset(self, seed):
+            return env.reset(seed=seed, options=opts)
+
+    r = mod.lane_demand(Fixed(), 7)
+    d = env.unwrapped.core.episode[0]
+    ds = env.unwrapped.config.road_ds
+    kappa = np.abs(env.unwrapped.core.K[0])
+    k = int(np.argmax(kappa))
+    assert kappa[k] == pytest.approx(2 * np.pi * 3.0 / 100.0**2, rel=2e-3)
+    assert r["at_speed"] == pytest.approx(kappa[k] * 25.0**2 / (0.3 * G), rel=1e-12)
+    u2 = 25.0**2 - 2 * d["decel_capacity"] * k * ds
+    assert r["braked"] == pytest.approx(kappa[k] * u2 / (0.3 * G), rel=1e-12)
+    assert 0.0 < r["braked"] < r["at_speed"]
+
+
+def test_published_survivability_is_current():
+    """docs/benchmark/TractorTrailerNonlinear-v2/survivability.md is what markdown() makes of
+    its JSON; the demand of the first seeds recomputes; its success columns are the published
+    episodes'."""
+    from pathlib import Path
+
+    mod = _survivability()
+    d = Path(__file__).resolve().parents[2] / "docs" / "benchmark" / "TractorTrailerNonlinear-v2"
+    res = json.loads((d / "survivability.json").read_text())
+    assert (d / "survivability.md").read_text() == mod.markdown(res)
+    env = gym.make(NL)
+    success = mod.published_success(d / "episodes.csv")
+    for row in res["demand"][:15]:
+        again = mod.lane_demand(env, row["seed"])
+        assert again["at_speed"] == row["at_speed"] and again["braked"] == row["braked"]
+        assert row["success"] == {n: success[n][row["seed"]] for n in res["controllers"]}
+    assert len(res["demand"]) == 1000 and "oracle_clairvoyant" in res["controllers"]

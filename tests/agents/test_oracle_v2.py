@@ -86,3 +86,28 @@ def test_stored_results_are_keyed_by_behaviour_and_resumable(tmp_path, portfolio
     path.write_text("[1, 2")
     with pytest.raises(ValueError, match="not an oracle results file"):
         oracle_v2.load_rows(V2, [20_000_000], oracle, path)
+
+
+def test_a_stop_is_a_success_only_where_the_driver_brakes_for_a_hazard():
+    """``is_success`` and its users: ``slowdown`` brings the truck to rest on a clear road (the
+    env ends it as ``stopped``) and that is no success, for the benchmark's metrics and for the
+    planner's rollouts; a stop for a stopped vehicle ahead is one."""
+    from trailer_env.envs.v2.layout import TERMINATION_NAMES, is_success
+
+    assert [t for t in TERMINATION_NAMES if is_success(t, False)] == ["none"]
+    assert [t for t in TERMINATION_NAMES if is_success(t, True)] == ["none", "stopped"]
+    cfg = gym.make(V2).unwrapped.config
+    slow = make_controller("slowdown", cfg, V2)
+    env = gym.make(V2)
+    clear = {"scenario": "cruise", "speed": 15.0, "hazard": None, "gust": None, "curvature": 0.0}
+    rec = run_episode(env, slow, 5, options=clear)
+    m = episode_metrics(rec)
+    assert m["termination"] == "stopped" and not m["success"]
+    ahead = {**clear, "hazard": ("stopped", 1.0, 120.0)}
+    m = episode_metrics(run_episode(env, slow, 5, options=ahead))
+    assert m["termination"] == "stopped" and m["success"]
+    oracle = RolloutOracle({"slowdown": slow}, every=25)
+    obs, _ = env.reset(seed=5, options=clear)
+    oracle.bind(env)
+    ok, rewards = oracle._rollout("slowdown", obs)
+    assert not ok and rewards.size < 300  # it stopped, and that is no success

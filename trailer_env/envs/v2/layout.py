@@ -140,7 +140,7 @@ class Termination(IntEnum):
     JACKKNIFE = 1  #: articulation error beyond the limit, or a non-finite state
     SPIN_OUT = 2  #: tractor body slip beyond the limit
     LANE_DEPARTURE = 3  #: tractor cg or trailer axle beyond ``lane_limit``
-    STOPPED = 4  #: at rest in the lane after the driver's braking: a success
+    STOPPED = 4  #: at rest in the lane (a success where the driver brakes for a hazard: :func:`is_success`)
     COLLISION = 5  #: reached the hazard ahead faster than ``collision_speed`` above its own speed
     ROLLOVER = 6  #: every axle group has lifted its wheels on one side
 
@@ -149,6 +149,16 @@ TERMINATION_NAMES = tuple(t.name.lower() for t in Termination)
 #: terminations that are failures (the rest: none, stopped)
 FAILURES = frozenset({Termination.JACKKNIFE, Termination.SPIN_OUT, Termination.LANE_DEPARTURE,
                       Termination.COLLISION, Termination.ROLLOVER})  # fmt: skip
+
+
+def is_success(termination: str, hazard: bool) -> bool:
+    """Whether a v2 episode that ended with ``termination`` succeeded: it ran to its time limit
+    (``"none"``), or it stopped in the lane in an episode whose driver brakes for a hazard
+    (``hazard``: ``info["episode_draw"]["hazard_kind"] != "none"``).  The env ends every stop in
+    the lane as ``"stopped"``; one without a hazard (the truck brought to rest on a clear road,
+    which forfeits the rest of the episode at no penalty) is not a success: else stopping would
+    be a way out of every hard episode."""
+    return termination == "none" or (termination == "stopped" and hazard)
 
 
 class R(IntEnum):
