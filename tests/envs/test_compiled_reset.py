@@ -178,7 +178,23 @@ def test_the_record_has_one_schema():
         rec = core.episode[i]
         assert list(rec) == list(record.SCHEMA)
         assert all(type(rec[k]) is t for k, t in record.SCHEMA.items()), rec
-    assert list(compiled_reset.columns(core, np.arange(core.n))) == list(record.SCHEMA)
+    cols = compiled_reset.columns(core, np.arange(core.n))
+    assert list(cols) == list(record.SCHEMA)
+    env.close()
+    # one row's record is its column values, key by key, on rows of every branch
+    env = gym.make_vec(V1, 64, vectorization_mode="vector_entry_point", steady_margin=1.0,
+                       load_class_probs=(0.2, 0.2, 0.2, 0.4))  # fmt: skip
+    core = env.unwrapped.core
+    for seed in range(4):
+        env.reset(seed=seed)
+        cols = record.columns(core._rec)
+        for i in range(core.n):
+            one = record.record(core._rec[i])
+            for key, kind in record.SCHEMA.items():
+                col = cols[key]
+                want = col.item(i) if isinstance(col, np.ndarray) else col[i]
+                assert one[key] == want or (one[key] != one[key] and want != want), (key, one[key], want)
+                assert type(one[key]) is kind
     env.close()
 
 

@@ -7,8 +7,9 @@ NaN or an off flag).  The Python draw fills one from its
 :class:`~trailer_env.envs.episode.EpisodeDraw` (``EpisodeDraw.row``), the compiled reset
 (:mod:`trailer_env.envs.compiled.reset`) one per sub-env.  From rows, :func:`columns` builds the
 records of many sub-envs key by key (the vector env's infos) and :func:`record` the record of
-one, with the keys and value types of :data:`SCHEMA`: so the two resets and the vector env's
-infos cannot disagree on a key, its order or its type.
+one (the same values: ``tests/envs/test_compiled_reset.py``), with the keys and value types of
+:data:`SCHEMA`: so the two resets and the vector env's infos cannot disagree on a key, its
+order or its type.
 """
 
 from __future__ import annotations
@@ -167,10 +168,26 @@ def columns(r: np.ndarray) -> dict[str, Any]:
 
 
 def record(row: np.ndarray) -> dict[str, Any]:
-    """The record of one row: :func:`columns`' values as Python numbers of :data:`SCHEMA`'s types."""
-    cols = columns(row.reshape(1, -1))
-    return {key: _SCALAR[kind](_first(cols[key])) for key, kind in SCHEMA.items()}
-
-
-def _first(values: Any) -> Any:
-    return values.item(0) if isinstance(values, np.ndarray) else values[0]
+    """The record of one row: :func:`columns`' values for it, as Python numbers of
+    :data:`SCHEMA`'s types (read from the row's list: a single env builds one at every reset,
+    where :func:`columns`' array operations would cost several times more)."""
+    r = row.tolist()
+    gust_on, brake_on = r[Rec.GUST_ON] != 0.0, r[Rec.BRAKE_ON] != 0.0
+    crit, speed = r[Rec.CRIT], r[Rec.SPEED]
+    derived = {
+        "load_class": LOAD_CLASSES[int(r[Rec.CLS])],
+        "mu_class": MU_CLASS_NAMES[int(r[Rec.MU_K])],
+        "gust": (r[Rec.GUST_START], r[Rec.GUST_DUR], r[Rec.GUST_FORCE]) if gust_on else NO_EVENT,
+        "gust_per_trailer_mass": r[Rec.GUST_FORCE] / r[Rec.M2] if gust_on else 0.0,
+        "brake_start": r[Rec.BRAKE_START] if brake_on else math.inf,
+        "brake_duration": r[Rec.BRAKE_DUR] if brake_on else 0.0,
+        "brake_pressure": (r[Rec.P_FRONT], r[Rec.P_DRIVE], r[Rec.P_TRAILER]) if brake_on else (0.0, 0.0, 0.0),
+        "lock_axle": _LOCK_NAMES[int(r[Rec.LOCK])] if brake_on else NONE,
+        "brake_in_bend": bool(r[Rec.IN_BEND]) and brake_on,
+        "critical_speed": math.inf if crit != crit else crit,
+        "critical_mode": _MODE_NAMES[int(r[Rec.MODE])],
+        "above_critical_speed": speed > crit,  # False where there is none (NaN)
+    }
+    return {
+        key: _SCALAR[kind](r[_PLAIN[key]]) if key in _PLAIN else derived[key] for key, kind in SCHEMA.items()
+    }
