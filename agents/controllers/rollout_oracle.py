@@ -34,16 +34,13 @@ import numpy as np
 
 from trailer_env.envs.v2.layout import is_success
 
-__all__ = ["RolloutOracle", "DEFAULT_PORTFOLIO", "SUCCESS"]
+__all__ = ["RolloutOracle", "DEFAULT_PORTFOLIO"]
 
 #: the policies of the v2 oracle: every shipped controller and probe of the v2 table, and
 #: ``slowdown`` (``esc`` braking at full automatic deceleration: slowing the truck now, which
 #: the planner follows for the first seconds of an episode whose lane or bend ahead asks it)
 DEFAULT_PORTFOLIO = ("esc", "ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear",
                      "abs_only", "fullbrake", "nobrake", "zero", "slowdown")  # fmt: skip
-#: terminations that can be a success on the v2 ids (``stopped`` only where the driver brakes
-#: for a hazard: :func:`trailer_env.envs.v2.layout.is_success`)
-SUCCESS = ("none", "stopped")
 
 
 class RolloutOracle:

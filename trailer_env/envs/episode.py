@@ -188,9 +188,6 @@ def choice(u, probs):
     return len(probs) - 1
 
 
-_choice = choice
-
-
 def _uniform(u: float, lo_hi: tuple[float, float]) -> float:
     """``lo + (hi - lo) u``: with ``u = rng.random()`` the bits of ``rng.uniform(lo, hi)``."""
     return uniform(u, lo_hi[0], lo_hi[1])
@@ -382,11 +379,11 @@ def draw_episode(
     # rng.random() call per quantity in this order (rng.random(n) is n such calls)
     u = rng.random(N_BEFORE_ROAD).tolist()
     # 1. load
-    cls = LOAD_CLASSES[_choice(u[0], cfg.load_class_probs)]
+    cls = LOAD_CLASSES[choice(u[0], cfg.load_class_probs)]
     load = _payload(u[1], u[2], u[3], cfg, truck, cls)
     vehicle = trk.loaded_vehicle(truck, load)
     # 2. friction
-    mu_k = _choice(u[4], cfg.mu_class_probs)
+    mu_k = choice(u[4], cfg.mu_class_probs)
     mu = friction(cfg.mu_classes[mu_k], cfg.mu_jitter, u[5])
     # 3. speed
     speed = _uniform(u[6], cfg.speed_range)

@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 
 from trailer_env.envs.config import InputTypeError, is_real
+from trailer_env.envs.episode import choice as _choice
+from trailer_env.envs.episode import uniform as _uniform
 from trailer_env.physics.airbrakes import ABS_STATES
 from trailer_env.physics.built import (
     FRICTION_CLASSES,
@@ -102,19 +104,6 @@ LOAD_MIX = {
 #: over-sample faults against the roadside rates (docs/env_v2.md)
 ABS_MIX_BRAKING = (0.45, 0.25, 0.2, 0.1)
 ABS_MIX_OTHER = (0.8, 0.1, 0.05, 0.05)
-
-
-def _choice(u: float, probs: tuple[float, ...]) -> int:
-    acc = 0.0
-    for k, p in enumerate(probs):
-        acc += p
-        if u < acc:
-            return k
-    return len(probs) - 1
-
-
-def _uniform(u: float, lo: float, hi: float) -> float:
-    return lo + (hi - lo) * u
 
 
 @dataclass
