@@ -206,7 +206,6 @@ class BatchCore:
             self._rec = np.zeros((n, record.N_REC))
             self._seeds = np.zeros(n, dtype=np.int64)
             self._bad_load = np.zeros(n, dtype=np.bool_)
-            self._observed_slots = kernels.OBSERVED_RESULTS
             self._kc = compiled_constants.constants(self)
             self._probs = tuple(
                 np.asarray(x, dtype=np.float64)

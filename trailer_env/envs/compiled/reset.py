@@ -44,7 +44,14 @@ from trailer_env.envs import episode as v1draw
 from trailer_env.envs import record as records
 from trailer_env.envs.compiled.constants import K
 from trailer_env.envs.episode import bend_limit, choice, events, friction, payload_draw, sway_speed, uniform
-from trailer_env.envs.kernels import Arrays, observe_row, start_row, start_state, work_buffer
+from trailer_env.envs.kernels import (
+    OBSERVED_RESULTS,
+    Arrays,
+    observe_row,
+    start_row,
+    start_state,
+    work_buffer,
+)
 from trailer_env.envs.record import N_AFTER_ROAD, N_BEFORE_ROAD, REAR, Rec
 from trailer_env.physics import _eigscan, loading
 from trailer_env.physics import truck as trk
@@ -261,7 +268,7 @@ def reset_compiled(core: BatchCore, idx: np.ndarray, gens: Any) -> None:
             trk.loaded_vehicle(core.truck, payload(core, i))  # raises the check's error
         raise AssertionError("a load the compiled check rejects passed loaded_vehicle")
     threaded = core._threaded_reset and idx.size > 1
-    args = (core._kc, rec, core._seeds, core._crit_speeds, core._bad_load, core._observed_slots, *core._args)
+    args = (core._kc, rec, core._seeds, core._crit_speeds, core._bad_load, OBSERVED_RESULTS, *core._args)
     status = finish(threaded, idx, *args)
     bad_load = status >= 1000
     if status % 1000:  # rear loads whose critical-speed search needs the Python path
