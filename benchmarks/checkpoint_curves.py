@@ -100,13 +100,17 @@ def _oracle_level(path: str, seeds: list[int], ap: argparse.ArgumentParser) -> d
     if missing:
         ap.error(f"--oracle {path} misses {len(missing)} of the seeds (first {missing[0]})")
     eps = [by_seed[s] for s in seeds]
-    return {
-        data["mode"]: {
-            "mean_return": float(np.mean([e["return"] for e in eps])),
-            "success_rate": float(np.mean([bool(e["success"]) for e in eps])),
-            "jackknife_rate": float(np.mean([e["termination"] == "jackknife" for e in eps])),
-        }
+    level = {
+        "mean_return": float(np.mean([e["return"] for e in eps])),
+        "success_rate": float(np.mean([bool(e["success"]) for e in eps])),
+        "jackknife_rate": float(np.mean([e["termination"] == "jackknife" for e in eps])),
     }
+    # the v2 oracle's rows (agents.benchmark.oracle_v2) carry the v2 episode metrics too
+    if all("decel_delivered" in e and "cost" in e for e in eps):
+        dd = np.array([np.nan if e["decel_delivered"] is None else e["decel_delivered"] for e in eps], float)
+        level["decel_delivered"] = float(np.nanmean(dd)) if np.isfinite(dd).any() else float("nan")
+        level["mean_cost"] = float(np.mean([e["cost"] for e in eps]))
+    return {data["mode"]: level}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -116,7 +120,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--label", action="append", default=[])
     ap.add_argument("--levels", default="lqr,esc", help="comma-separated classical controllers")
     ap.add_argument(
-        "--oracle", default=None, help="oracle results JSON (python -m agents.benchmark.oracle_results)"
+        "--oracle",
+        default=None,
+        help="oracle results JSON (python -m agents.benchmark.oracle_results; on v2: "
+        "python -m agents.benchmark.oracle_v2 --split validation)",
     )
     ap.add_argument("--json", required=True, type=Path)
     ap.add_argument("--out", default=None, type=Path, help="PNG of the curves")

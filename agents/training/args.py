@@ -95,9 +95,10 @@ class Args:
     exp_name: str = "ppo"
     """Experiment name, part of the run directory name."""
     update_threads: int = 2
-    """Torch threads of the PPO update (the env is idle then; the rollouts run on one). At the
-    defaults 1 and 2 give the same weights, bit for bit; in general a thread count may round a
-    matrix product differently, so reproduce a run with its own value."""
+    """Torch threads of the PPO update (the env is idle then; the rollouts run on one). A thread
+    count may round a matrix product differently and so change the weights (measured: seed 2 on
+    the v2 id, 3M steps, with 1 and with 2 threads), so reproduce a run with its own value (its
+    args.json records it)."""
     device: str = "cpu"
     """Torch device: cpu, cuda, cuda:N or auto (cuda if available, else cpu); cuda without a GPU
     is an error, not a silent fall-back to the CPU."""

@@ -460,3 +460,27 @@ def test_published_next_task_bound_is_current():
     for r in esc:
         rec = run_episode(env, ctrl, int(r["seed"]))
         assert sum(rec["rewards"].tolist()) == pytest.approx(float(r["return"]), rel=0, abs=1e-9)
+
+
+def test_curves_oracle_level_reads_the_v2_rows(tmp_path):
+    """checkpoint_curves' --oracle level on a v2 oracle file: return, success and jackknife as on
+    v1, plus decel_delivered (episodes without braking, null, left out) and the cost; a seed the
+    file lacks is an error naming the file."""
+    import argparse
+
+    mod = _script("checkpoint_curves")
+    rows = [
+        {"seed": 10_000_000, "return": 200.0, "success": True, "termination": "none",
+         "decel_delivered": 0.9, "cost": 2.0},
+        {"seed": 10_000_001, "return": 100.0, "success": False, "termination": "jackknife",
+         "decel_delivered": None, "cost": 6.0},
+    ]  # fmt: skip
+    path = tmp_path / "o.json"
+    path.write_text(json.dumps({"mode": "oracle_clairvoyant", "episodes": rows}))
+    level = mod._oracle_level(str(path), [10_000_000, 10_000_001], argparse.ArgumentParser())
+    assert level == {
+        "oracle_clairvoyant": {"mean_return": 150.0, "success_rate": 0.5, "jackknife_rate": 0.5,
+                               "decel_delivered": 0.9, "mean_cost": 4.0}
+    }  # fmt: skip
+    with pytest.raises(SystemExit):
+        mod._oracle_level(str(path), [10_000_002], argparse.ArgumentParser())

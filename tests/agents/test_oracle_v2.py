@@ -142,3 +142,13 @@ def test_stored_oracle_under_the_lane_offset_is_current():
     assert data["settings"] == settings
     assert data["key"] == oracle_v2.behaviour_key(oracle_v2.build(V2), V2, settings)
     assert sorted(int(r["seed"]) for r in data["episodes"]) == list(range(20_000_000, 20_000_200))
+
+
+def test_stored_oracle_on_the_validation_seeds_is_current():
+    """docs/.../oracle_clairvoyant_validation.json (the learning curves' oracle level): the key
+    of the default oracle on the registered task, the first 200 validation seeds."""
+    path = oracle_v2.stored_path(V2).with_name("oracle_clairvoyant_validation.json")
+    data = json.loads(path.read_text())
+    assert not data.get("settings")
+    assert data["key"] == oracle_v2.behaviour_key(oracle_v2.build(V2), V2)
+    assert sorted(int(r["seed"]) for r in data["episodes"]) == list(range(10_000_000, 10_000_200))

@@ -129,7 +129,8 @@ V2_STEMS = {
 
 @pytest.mark.parametrize("stem", sorted(V2_STEMS))
 def test_shipped_v2_files_complete(stem):
-    # update_threads and checkpoint_freq change no weight (tests/agents/test_train.py)
+    # the thread count of the updates and the checkpoint interval are the run's own, recorded
+    # in its .json (a thread count can change the weights: docs/training.md, "Shipped v2 models")
     allowed = {"update_threads", "checkpoint_freq"} | (
         {"cost_limit"} if stem == "ppo_v2_lagrangian" else set()
     )
