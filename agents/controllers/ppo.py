@@ -64,7 +64,9 @@ class NormalizedPolicy:
     ``predict`` normalises the raw observation with the frozen statistics, then asks the model.
     For an SB3 policy in evaluation mode it runs the body of SB3's ``BasePolicy.predict`` itself,
     without the ``set_training_mode(False)`` that SB3 repeats on every call (a walk over every
-    module, a quarter of a call's time); the actions are the same bit for bit
+    module, a quarter of a call's time), and for a deterministic action of a Gaussian
+    actor-critic it takes the actor's mean without building the distribution
+    (:func:`_mean_actor`); the actions are the same bit for bit
     (``tests/agents/test_shipped_models.py``).  A policy in training mode, or one that overrides
     ``predict``, goes through ``model.predict``.
     """
@@ -77,6 +79,8 @@ class NormalizedPolicy:
             policy.set_training_mode(False)  # an evaluation object: once, not per call
         #: the SB3 policy whose ``BasePolicy.predict`` body :meth:`predict` runs (None: ask the model)
         self._plain = policy if _plain_predict(policy) else None
+        #: the same policy where its deterministic action is its actor's mean (:func:`_mean_actor`)
+        self._mean = self._plain if _mean_actor(self._plain) else None
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
@@ -94,7 +98,15 @@ class NormalizedPolicy:
 
         obs_tensor, vectorized = policy.obs_to_tensor(obs)
         with th.no_grad():
-            actions = policy._predict(obs_tensor, deterministic=deterministic)
+            if deterministic and self._mean is not None:
+                # the body of ActorCriticPolicy.get_distribution up to the Gaussian's mean, which
+                # is what DiagGaussianDistribution.get_actions(deterministic=True) returns
+                from stable_baselines3.common.policies import BaseModel
+
+                features = BaseModel.extract_features(policy, obs_tensor, policy.pi_features_extractor)
+                actions = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            else:
+                actions = policy._predict(obs_tensor, deterministic=deterministic)
         actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))
         if isinstance(policy.action_space, spaces.Box):
             if policy.squash_output:
@@ -113,6 +125,25 @@ def _plain_predict(policy: Any) -> bool:
     from stable_baselines3.common.policies import BasePolicy
 
     return isinstance(policy, BasePolicy) and type(policy).predict is BasePolicy.predict
+
+
+def _mean_actor(policy: Any) -> bool:
+    """``policy`` is SB3's own ``ActorCriticPolicy`` (none of the methods its deterministic action
+    goes through overridden) with a diagonal Gaussian, so that action is the actor's mean:
+    ``action_net(mlp_extractor.forward_actor(features))``, without building the distribution
+    (a third of a call's time).  The same tensor, bit for bit (``tests/agents/test_shipped_models.py``)."""
+    if policy is None:
+        return False
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    names = ("_predict", "get_distribution", "_get_action_dist_from_latent")
+    return (
+        isinstance(policy, ActorCriticPolicy)
+        and all(getattr(type(policy), n) is getattr(ActorCriticPolicy, n) for n in names)
+        and type(policy.action_dist) is DiagGaussianDistribution
+        and not policy.squash_output
+    )
 
 
 def _env_config(env_id: str, env_kwargs: dict[str, Any] | None = None) -> TrailerEnvConfig:

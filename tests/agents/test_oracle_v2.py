@@ -144,11 +144,13 @@ def test_stored_oracle_under_the_lane_offset_is_current():
     assert sorted(int(r["seed"]) for r in data["episodes"]) == list(range(20_000_000, 20_000_200))
 
 
-def test_stored_oracle_on_the_validation_seeds_is_current():
-    """docs/.../oracle_clairvoyant_validation.json (the learning curves' oracle level): the key
-    of the default oracle on the registered task, the first 200 validation seeds."""
-    path = oracle_v2.stored_path(V2).with_name("oracle_clairvoyant_validation.json")
+@pytest.mark.parametrize(("name", "every", "count"), [("", 20, 200), ("_every10", 10, 100)])
+def test_stored_oracle_on_the_validation_seeds_is_current(name, every, count):
+    """docs/.../oracle_clairvoyant_validation.json (the learning curves' oracle level) and the
+    same oracle deciding every 10 steps (docs/oracle.md): the key of that oracle on the
+    registered task, the first validation seeds."""
+    path = oracle_v2.stored_path(V2).with_name(f"oracle_clairvoyant_validation{name}.json")
     data = json.loads(path.read_text())
-    assert not data.get("settings")
-    assert data["key"] == oracle_v2.behaviour_key(oracle_v2.build(V2), V2)
-    assert sorted(int(r["seed"]) for r in data["episodes"]) == list(range(10_000_000, 10_000_200))
+    assert not data.get("settings") and data["every"] == every
+    assert data["key"] == oracle_v2.behaviour_key(oracle_v2.build(V2, every=every), V2)
+    assert sorted(int(r["seed"]) for r in data["episodes"]) == list(range(10_000_000, 10_000_000 + count))

@@ -209,6 +209,7 @@ def test_predict_without_sb3s_per_call_mode_switch_is_sb3s_predict(version):
         pol = load_shipped(name, env_id)
         learned = pol.learned if isinstance(pol, ResidualPolicy) else pol
         assert isinstance(learned, NormalizedPolicy)
+        assert learned._mean is learned.model.policy, name  # the actor's-mean path is the one compared
         for x in [*batch[:8], batch]:
             fast, _ = learned.predict(x)
             norm = learned.vecnormalize.normalize_obs(x).astype(np.float32)
@@ -221,3 +222,42 @@ def test_predict_without_sb3s_per_call_mode_switch_is_sb3s_predict(version):
         finally:
             learned.model.policy.set_training_mode(False)
         assert np.array_equal(again, learned.predict(batch)[0])
+
+
+def test_the_actors_mean_path_only_where_sb3_would_take_the_mean():
+    """NormalizedPolicy takes the actor's mean for a deterministic action only for SB3's own
+    Gaussian ActorCriticPolicy: not for a subclass that overrides a method of that path, not for
+    a squashed distribution; a stochastic action goes through SB3."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from agents.controllers.ppo import NormalizedPolicy, _mean_actor, load_shipped
+
+    env_id = trailer_env.ids(2, "nonlinear")[0]
+    learned = load_shipped("ppo", env_id).learned
+    policy = learned.model.policy
+    assert _mean_actor(policy) and not _mean_actor(None)
+
+    class Tilted(ActorCriticPolicy):
+        def _get_action_dist_from_latent(self, latent_pi):
+            return super()._get_action_dist_from_latent(latent_pi + 1.0)
+
+    cls = type(policy)
+    try:
+        policy.__class__ = Tilted
+        assert not _mean_actor(policy) and NormalizedPolicy(learned.model, learned.vecnormalize)._mean is None
+    finally:
+        policy.__class__ = cls
+    policy._squash_output = True  # SB3's property reads it
+    try:
+        assert policy.squash_output and not _mean_actor(policy)
+    finally:
+        policy._squash_output = False
+    obs = gym.make(env_id).reset(seed=3)[0]
+    import torch
+
+    torch.manual_seed(0)
+    a, _ = learned.predict(obs, deterministic=False)
+    torch.manual_seed(0)
+    norm = learned.vecnormalize.normalize_obs(obs).astype(np.float32)
+    b, _ = learned.model.predict(norm, deterministic=False)
+    assert np.array_equal(a, b) and not np.array_equal(a, learned.predict(obs)[0])
