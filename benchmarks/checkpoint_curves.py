@@ -92,9 +92,19 @@ def _eval_level(task: tuple[str, str, list[int]]) -> dict[str, Any]:
     return _summary(evaluate(load_controller(name, env_id), env_id, seeds))
 
 
-def _oracle_level(path: str, seeds: list[int], ap: argparse.ArgumentParser) -> dict[str, Any]:
-    """``{mode: level}`` of an oracle results file on ``seeds`` (all of them must be in it)."""
+def _oracle_level(
+    path: str, seeds: list[int], ap: argparse.ArgumentParser, env_id: str | None = None
+) -> dict[str, Any]:
+    """``{mode: level}`` of an oracle results file on ``seeds`` (all of them must be in it); a v2
+    oracle's file (it has a behaviour ``key``) must be current for ``env_id``'s oracle."""
     data = json.loads(Path(path).read_text())
+    if env_id is not None and "key" in data:
+        from agents.benchmark import oracle_v2
+
+        oracle = oracle_v2.build(env_id, every=int(data.get("every", 20)))
+        key = oracle_v2.behaviour_key(oracle, env_id, data.get("settings") or None)
+        if data["key"] != key:
+            ap.error(f"--oracle {path} is stale (key {data['key']}, the oracle's now {key}): regenerate it")
     by_seed = {int(e["seed"]): e for e in data["episodes"]}
     missing = [s for s in seeds if s not in by_seed]
     if missing:
@@ -144,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.replot:
         data = json.loads(args.json.read_text())
         if args.oracle:
-            data["levels"].update(_oracle_level(args.oracle, eval_seeds(data["seeds"]["count"]), ap))
+            seeds_used = eval_seeds(data["seeds"]["count"])
+            data["levels"].update(_oracle_level(args.oracle, seeds_used, ap, data["env_id"]))
             args.json.write_text(json.dumps(data, indent=1) + "\n")
         if args.out is not None:
             plot(data, args.out)
@@ -168,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         evals = [_eval_checkpoint(t) for t in tasks]
         levels = {n: _eval_level(t) for n, t in zip(level_names, level_tasks, strict=True)}
     if args.oracle:
-        levels.update(_oracle_level(args.oracle, seeds, ap))
+        levels.update(_oracle_level(args.oracle, seeds, ap, env_id))
     out: dict[str, Any] = {"env_id": env_id, "seeds": {"first": seeds[0], "count": len(seeds)}}
     out["levels"] = {n: {k: v for k, v in lv.items() if k != "returns"} for n, lv in levels.items()}
     out["runs"] = {}

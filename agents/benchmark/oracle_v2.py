@@ -1,7 +1,7 @@
 """The v2 oracle's stored results: :class:`~agents.controllers.rollout_oracle.RolloutOracle` on
 the test (or validation) seeds, run once, stored, reused by ``trailer-env bench``.
 
-    python -m agents.benchmark.oracle_v2 --episodes 200 --jobs 2       # resumable
+    python -m agents.benchmark.oracle_v2 --episodes 1000 --jobs 2      # resumable
 
 writes ``docs/benchmark/<env>/oracle_clairvoyant.json``: the behaviour key, the settings and
 one row per episode (the v2 episode metrics of :mod:`agents.benchmark.metrics_v2` and the

@@ -1,8 +1,10 @@
 """The regulatory and literature suite of the v2 task: each test as published, pass or fail per
 controller, in the look of a homologation report.
 
-    python -m agents.benchmark.regulatory_v2 --controllers esc,ppo,abs_only,nobrake,fullbrake,zero \\
-        --oracle --jobs 2 --out docs/benchmark/TractorTrailerNonlinear-v2/regulatory
+    python -m agents.benchmark.regulatory_v2 --oracle --jobs 2 \\
+        --out docs/benchmark/TractorTrailerNonlinear-v2/regulatory
+
+(the published table: every row of the v2 benchmark, :data:`PUBLISHED_ROWS`, and the oracle).
 
 Every test is a set of runs of ``trailer_env/TractorTrailerNonlinear-v2`` fixed by reset options
 (seeds ``50_000_000 + k``: only the sensors' noise, the hitch-angle bias and the driver's
@@ -86,7 +88,7 @@ from trailer_env.physics.params import G
 
 __all__ = [
     "Test", "TESTS", "JACKKNIFE", "feasible", "rearward_amplification", "run_test", "run_suite", "markdown",
-    "suite_gap", "main",
+    "suite_gap", "PUBLISHED_ROWS", "main",
 ]  # fmt: skip
 
 ENV_ID = "trailer_env/TractorTrailerNonlinear-v2"
@@ -393,10 +395,19 @@ def suite_gap(result: dict[str, dict[str, Any]], oracle: str, reference: str = "
     return {"runs": n, oracle: o, reference: e, "gap": o - e, "shares": shares, "gap_closed": closed}
 
 
+#: the rows of the published suite (every shipped v2 controller and probe, as in the benchmark)
+PUBLISHED_ROWS = ("esc", "ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear",
+                  "abs_only", "nobrake", "fullbrake", "zero")  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     doc = (__doc__ or "").splitlines()[0]
     ap = argparse.ArgumentParser(prog="python -m agents.benchmark.regulatory_v2", description=doc)
-    ap.add_argument("--controllers", default="esc,ppo,abs_only,nobrake,fullbrake,zero")
+    ap.add_argument(
+        "--controllers",
+        default=",".join(PUBLISHED_ROWS),
+        help="comma-separated rows (default: the published table's, %(default)s)",
+    )
     ap.add_argument("--oracle", action="store_true", help="also the rollout oracle (a few minutes)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", type=Path, required=True)

@@ -27,6 +27,7 @@ def _script(name: str):
     folder = Path(__file__).resolve().parents[2] / "benchmarks"
     spec = importlib.util.spec_from_file_location(name, folder / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # a dataclass of the script looks its module up there
     sys.path.insert(0, str(folder))
     try:
         spec.loader.exec_module(mod)
@@ -484,3 +485,77 @@ def test_curves_oracle_level_reads_the_v2_rows(tmp_path):
     }  # fmt: skip
     with pytest.raises(SystemExit):
         mod._oracle_level(str(path), [10_000_002], argparse.ArgumentParser())
+    # a v2 oracle's file is checked against the oracle's key: the stored one is current, a
+    # changed key is refused
+    from agents.benchmark import oracle_v2
+
+    stored = oracle_v2.stored_path(NL).with_name("oracle_clairvoyant_validation.json")
+    level = mod._oracle_level(str(stored), [10_000_000], argparse.ArgumentParser(), NL)
+    assert set(level) == {"oracle_clairvoyant"}
+    data = json.loads(stored.read_text())
+    path.write_text(json.dumps({**data, "key": "0" * 16}))
+    with pytest.raises(SystemExit):
+        mod._oracle_level(str(path), [10_000_000], argparse.ArgumentParser(), NL)
+
+
+def test_republish_steps_cover_every_stored_v2_file_in_dependency_order():
+    """benchmarks/republish_v2.py: every stored v2 result (both ids' directories, the
+    leaderboard, the v2 learning curves) is written by exactly one step; a step reads only files
+    that no step writes or that an earlier step wrote; every script and module it names exists."""
+    import importlib.util
+    from pathlib import Path
+
+    mod = _script("republish_v2")
+    root = Path(mod.ROOT)
+    stored = {
+        str(p.relative_to(root))
+        for d in (mod.NL2, mod.L2)
+        for p in (root / d).rglob("*")
+        if p.is_file() and not p.name.endswith(".stale.json")
+    }
+    stored |= {"docs/leaderboard.md", "docs/training/curves_v2.json", "docs/figures/learning_curves_v2.png"}
+    written = [o for s in mod.STEPS for o in s.outputs]
+    assert len(written) == len(set(written)), "a file written by two steps"
+    assert stored == set(written), (sorted(stored - set(written)), sorted(set(written) - stored))
+    done: set[str] = set()
+    for s in mod.STEPS:
+        assert all(i in done or i not in written for i in s.inputs), s.name
+        done |= set(s.outputs)
+        target = s.argv[1] if s.argv[0] == "-m" else s.argv[0]
+        assert (
+            (importlib.util.find_spec(target) is not None) if s.argv[0] == "-m" else (root / target).is_file()
+        )
+
+
+def test_republish_selects_runs_in_order_and_stops_at_a_failure(monkeypatch, capsys):
+    """--run all after a model change leaves out the steps without a PPO model; names run in the
+    table's order; an unknown name is an error naming the steps; the first failing step stops
+    the run, an allowed exit code does not; --dry-run runs nothing."""
+    mod = _script("republish_v2")
+    names = [s.name for s in mod.select("all", "models")]
+    assert "esc_ablation" not in names and "regulatory_next_task" not in names
+    assert [s.name for s in mod.select("all", "esc")] == [s.name for s in mod.STEPS]
+    assert [s.name for s in mod.select("leaderboard,bench", "models")] == ["bench", "leaderboard"]
+    with pytest.raises(ValueError, match="unknown step.*'nope'.*oracle_test"):
+        mod.select("bench,nope", "models")
+    ran = []
+    steps = (
+        mod.Step("a", ("-c", "import sys; sys.exit(3)"), ("x",), ok=(0, 3)),
+        mod.Step("b", ("-c", "import sys; sys.exit(1)"), ("y",)),
+        mod.Step("c", ("-c", "pass"), ("z",)),
+    )
+    monkeypatch.setattr(mod, "STEPS", steps)
+    real = mod.subprocess.run
+
+    def spy(cmd, **kw):
+        ran.append(cmd[-1])
+        return real(cmd, **kw)
+
+    monkeypatch.setattr(mod.subprocess, "run", spy)
+    assert mod.main(["--run", "all", "--dry-run"]) == 0 and ran == []
+    assert mod.main(["--run", "all"]) == 1
+    assert len(ran) == 2 and "b failed (exit 1)" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        mod.main(["--run", "a", "--curves-runs", "one,two"])
+    assert "needs 4 run directories" in capsys.readouterr().err
+    assert mod.main(["--list"]) == 0 and "about" in capsys.readouterr().out

@@ -120,6 +120,8 @@ def test_published_suites_are_current_and_the_oracle_bounds_every_run():
     oracle = "oracle_clairvoyant"
     assert (d / "regulatory.md").read_text() == reg.markdown(res, oracle)
     assert set(res) - {oracle} <= set(DEFAULT_PORTFOLIO)
+    # the command's default rows are the published table's, in its order
+    assert tuple(res) == (*reg.PUBLISHED_ROWS, oracle)
     names = [t.name for t in (*reg.TESTS, *reg.JACKKNIFE)]
     for c in res:
         assert list(res[c]) == names, c
