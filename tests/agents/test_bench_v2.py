@@ -559,3 +559,46 @@ def test_republish_selects_runs_in_order_and_stops_at_a_failure(monkeypatch, cap
         mod.main(["--run", "a", "--curves-runs", "one,two"])
     assert "needs 4 run directories" in capsys.readouterr().err
     assert mod.main(["--list"]) == 0 and "about" in capsys.readouterr().out
+
+
+def test_published_learned_rows_replay():
+    """The stored tables were made with the shipped models as they are: every learned row's first
+    test episode of the v2 table and of the linear id's table, and every learned row's runs of
+    the ISO 14791 lane change in the regulatory suite, replay to the stored return (1e-6
+    relative) and end. (The oracle's key covers the models for the files it reads; these do not
+    read it.)"""
+    import csv
+    from pathlib import Path
+
+    from agents.benchmark import regulatory_v2 as reg
+    from agents.benchmark.metrics_v2 import episode_metrics
+    from agents.loading import load_controller
+
+    docs = Path(__file__).resolve().parents[2] / "docs" / "benchmark"
+    learned = ("ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear")
+    tables = (
+        (NL, "TractorTrailerNonlinear-v2", learned),
+        (trailer_env.ids(2, "linear")[0], "TractorTrailer-v2", ("ppo_linear",)),
+    )
+    for env_id, folder, names in tables:
+        rows = {
+            (r["controller"], int(r["seed"])): r
+            for r in csv.DictReader((docs / folder / "episodes.csv").open())
+        }
+        env = gym.make(env_id)
+        for name in names:
+            stored = rows[(name, 20_000_000)]
+            got = episode_metrics(run_episode(env, load_controller(name, env_id), 20_000_000))
+            assert got["termination"] == stored["termination"], (folder, name)
+            assert got["return"] == pytest.approx(float(stored["return"]), rel=1e-6), (folder, name)
+    published = json.loads(
+        (docs / "TractorTrailerNonlinear-v2" / "regulatory" / "regulatory.json").read_text()
+    )
+    test = next(t for t in reg.TESTS if t.name == "iso14791_lane_change")
+    for name in learned:
+        got = reg.run_test(test, load_controller(name, NL))
+        want = published[name][test.name]["runs"]
+        assert [r["termination"] for r in got["runs"]] == [r["termination"] for r in want], name
+        assert [r["return"] for r in got["runs"]] == pytest.approx([r["return"] for r in want], rel=1e-6), (
+            name
+        )
