@@ -11,8 +11,9 @@ Usage::
 The v2 oracle plans over every shipped controller, and its behaviour key hashes their actions
 (``docs/oracle.md``), so a retrained model or a changed ``esc`` makes every stored oracle run
 stale, and through them most of the tables. :data:`STEPS` is the one list of what writes each
-stored file, from which files, in what order: the oracle runs first (about 1.7 CPU hours
-together on 2 cores), then the tables that read them. ``--after models`` leaves out the steps
+stored file, from which files, in what order: the oracle runs first (about 2.2 hours together
+on 2 cores), then the tables that read them (about 15 minutes: each of them, run in place on
+unchanged models, reproduces its files byte for byte). ``--after models`` leaves out the steps
 no PPO model enters (``esc``'s ablation and the next version's suites, rows ``esc`` and the
 probes only); ``--after esc`` runs them all. ``--replace-stale`` moves an oracle file whose
 key is not the current oracle's to ``<name>.stale.json`` before its step (the oracle resumes a
@@ -148,7 +149,7 @@ STEPS: tuple[Step, ...] = (
         ),
         tuple(f"{NL2}/{f}" for f in TABLE),
         (f"{NL2}/oracle_clairvoyant.json",),
-        minutes=8,
+        minutes=3,
     ),
     Step(
         "leaderboard",
@@ -167,7 +168,7 @@ STEPS: tuple[Step, ...] = (
         ("benchmarks/trailer_offset_v2.py",),
         (f"{NL2}/trailer_offset.json", f"{NL2}/trailer_offset.md"),
         (f"{NL2}/episodes.csv",),
-        minutes=8,
+        minutes=2,
     ),
     Step(
         "next_task_bound",
@@ -180,13 +181,13 @@ STEPS: tuple[Step, ...] = (
         ),
         tuple(f"{NL2}/next_task/bound/{f}" for f in TABLE),
         (f"{NL2}/next_task/oracle_clairvoyant.json",),
-        minutes=8,
+        minutes=3,
     ),
     Step(
         "regulatory",
         ("-m", "agents.benchmark.regulatory_v2", "--oracle", "--jobs", "2", "--out", f"{NL2}/regulatory"),
         (f"{NL2}/regulatory/regulatory.json", f"{NL2}/regulatory/regulatory.md"),
-        minutes=15,
+        minutes=1,
     ),
     Step(
         "bench_linear",
@@ -208,7 +209,7 @@ STEPS: tuple[Step, ...] = (
             L2,
         ),
         tuple(f"{L2}/{f}" for f in TABLE),
-        minutes=5,
+        minutes=1.5,
         ok=(0, 3),
     ),
     Step(
@@ -226,14 +227,14 @@ STEPS: tuple[Step, ...] = (
             f"{NL2}/next_task",
         ),
         (f"{NL2}/next_task/regulatory.json", f"{NL2}/next_task/regulatory.md"),
-        minutes=5,
+        minutes=0.2,
         models=False,
     ),
     Step(
         "esc_ablation",
         ("benchmarks/esc_ablation_v2.py",),
         (f"{NL2}/esc_ablation.json", f"{NL2}/esc_ablation.md"),
-        minutes=10,
+        minutes=0.5,
         models=False,
     ),
     Step(
