@@ -101,8 +101,7 @@ def _oracle_level(
     if env_id is not None and "key" in data:
         from agents.benchmark import oracle_v2
 
-        oracle = oracle_v2.build(env_id, every=int(data.get("every", 20)))
-        key = oracle_v2.behaviour_key(oracle, env_id, data.get("settings") or None)
+        key = oracle_v2.current_key(env_id, data.get("every", 20), data.get("settings"))
         if data["key"] != key:
             ap.error(f"--oracle {path} is stale (key {data['key']}, the oracle's now {key}): regenerate it")
     by_seed = {int(e["seed"]): e for e in data["episodes"]}

@@ -46,7 +46,7 @@ def load(path: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not an oracle results file of oracle_v2 ({exc})") from None
     if data.get("env_id") != ENV_ID:
         raise ValueError(f"{path}: results of {data.get('env_id')!r}, not {ENV_ID!r}")
-    current = oracle_v2.behaviour_key(oracle_v2.build(ENV_ID, data.get("every", 20)), ENV_ID, settings)
+    current = oracle_v2.current_key(ENV_ID, data.get("every", 20), settings)
     if key != current:
         raise ValueError(
             f"{path}: behaviour key {key} is stale (the oracle's is {current}); run oracle_v2 again"

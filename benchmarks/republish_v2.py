@@ -36,10 +36,11 @@ import shlex
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # a checkout's agents, for the oracle's key (stale_oracle)
 NL2 = "docs/benchmark/TractorTrailerNonlinear-v2"
 L2 = "docs/benchmark/TractorTrailer-v2"
 NEXT = '{"trailer_offset": "lane", "lane_change_demand_max": 0.9}'
@@ -68,7 +69,7 @@ class Step:
     #: exit codes that count as done
     ok: tuple[int, ...] = (0,)
     #: the oracle's settings where the step writes an oracle file (None: not an oracle step)
-    oracle: dict[str, object] | None = field(default=None)
+    oracle: dict[str, object] | None = None
     every: int = 20
 
 
@@ -291,11 +292,9 @@ def stale_oracle(step: Step) -> bool:
     path = ROOT / step.outputs[0]
     if step.oracle is None or not path.exists():
         return False
-    sys.path.insert(0, str(ROOT))
     from agents.benchmark import oracle_v2
 
-    env_id = "trailer_env/TractorTrailerNonlinear-v2"
-    key = oracle_v2.behaviour_key(oracle_v2.build(env_id, every=step.every), env_id, step.oracle or None)
+    key = oracle_v2.current_key("trailer_env/TractorTrailerNonlinear-v2", step.every, step.oracle)
     return json.loads(path.read_text()).get("key") != key
 
 

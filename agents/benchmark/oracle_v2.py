@@ -36,7 +36,7 @@ from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, RolloutOracle
 from trailer_env._io import atomic_write, json_ready, json_text
 from trailer_env.envs.v2.layout import TERMINATION_NAMES, is_success
 
-__all__ = ["MODE", "behaviour_key", "stored_path", "load_rows", "run", "main"]
+__all__ = ["MODE", "behaviour_key", "current_key", "stored_path", "load_rows", "run", "main"]
 
 MODE = "oracle_clairvoyant"
 #: the battery of the key: (seed, steps) of short episodes driven by each policy
@@ -76,6 +76,14 @@ def behaviour_key(oracle: RolloutOracle, env_id: str, env_kwargs: dict[str, Any]
     finally:
         env.close()
     return h.hexdigest()[:16]
+
+
+def current_key(env_id: str, every: int = 20, settings: dict[str, Any] | None = None) -> str:
+    """The key that results of the default oracle (:func:`build`) deciding every ``every`` steps
+    on ``env_id`` with ``settings`` (a stored file's: JSON lists read as tuples) must hold to be
+    current."""
+    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in (settings or {}).items()}
+    return behaviour_key(build(env_id, int(every)), env_id, kw or None)
 
 
 def stored_path(env_id: str, directory: str | Path | None = None) -> Path:

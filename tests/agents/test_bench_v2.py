@@ -561,6 +561,20 @@ def test_republish_selects_runs_in_order_and_stops_at_a_failure(monkeypatch, cap
     assert mod.main(["--list"]) == 0 and "about" in capsys.readouterr().out
 
 
+def test_republish_finds_a_stale_oracle_file(tmp_path):
+    """republish_v2.stale_oracle: the stored validation run is current for its step; the same file
+    with another key is stale; a step without an oracle, or a missing file, is not."""
+    mod = _script("republish_v2")
+    step = next(s for s in mod.STEPS if s.name == "oracle_validation")
+    assert not mod.stale_oracle(step)
+    data = json.loads((mod.ROOT / step.outputs[0]).read_text())
+    copy = tmp_path / "o.json"
+    copy.write_text(json.dumps({**data, "key": "0" * 16}))
+    assert mod.stale_oracle(mod.Step("o", step.argv, (str(copy),), oracle={}, every=20))
+    assert not mod.stale_oracle(mod.Step("o", step.argv, (str(tmp_path / "none.json"),), oracle={}))
+    assert not mod.stale_oracle(next(s for s in mod.STEPS if s.name == "bench"))
+
+
 def test_published_learned_rows_replay():
     """The stored tables were made with the shipped models as they are: every learned row's first
     test episode of the v2 table and of the linear id's table, and every learned row's runs of
