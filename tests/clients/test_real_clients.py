@@ -344,10 +344,12 @@ def test_spawned_workers_build_the_env_from_the_prefixed_id():
 V1 = trailer_env.ids(1, "nonlinear")[0]
 
 
-def test_skrl_ppo_default_config():
-    """skrl's PPO (``PPO_CFG`` defaults but a short rollout) with a Gaussian policy, as its docs
+def test_skrl_ppo_default_config(tmp_path):
+    """skrl's PPO (``PPO_CFG`` defaults but a short rollout, and its logs and checkpoints under
+    ``tmp_path``, not the working directory's ``runs/``) with a Gaussian policy, as its docs
     write one: unclipped Gaussian samples leave [-1, 1]; the env clips them and says so."""
     import torch
+    from skrl.agents.torch.base import ExperimentCfg
     from skrl.agents.torch.ppo import PPO, PPO_CFG
     from skrl.envs.wrappers.torch import wrap_env
     from skrl.memories.torch import RandomMemory
@@ -387,7 +389,8 @@ def test_skrl_ppo_default_config():
         "value": Value(env.observation_space, env.action_space, env.device),
     }
     agent = PPO(models=models, memory=memory, observation_space=env.observation_space,
-                action_space=env.action_space, device=env.device, cfg=PPO_CFG(rollouts=64))  # fmt: skip
+                action_space=env.action_space, device=env.device,
+                cfg=PPO_CFG(rollouts=64, experiment=ExperimentCfg(directory=str(tmp_path))))  # fmt: skip
     trainer = SequentialTrainer(env=env, agents=agent, cfg={"timesteps": 300, "headless": True,
                                                             "disable_progressbar": True})  # fmt: skip
     with pytest.warns(RuntimeWarning, match="clip"):  # Gaussian samples outside [-1, 1]
@@ -396,6 +399,7 @@ def test_skrl_ppo_default_config():
     with torch.no_grad():
         actions, _ = agent.policy.act({"observations": obs}, role="policy")
     assert actions.shape == (1, 4) and torch.isfinite(actions).all()
+    assert any(tmp_path.iterdir())  # its experiment directory
     env.close()
 
 
