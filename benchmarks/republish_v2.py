@@ -1,5 +1,5 @@
-"""Re-publish every stored v2 result, in dependency order, after the shipped v2 models or ``esc``
-change.
+"""Re-publish every stored v2 result, in dependency order, after the shipped v2 models, ``esc``
+or the env change.
 
 Usage::
 
@@ -8,18 +8,20 @@ Usage::
     python benchmarks/republish_v2.py --run bench,leaderboard  # some steps, in the table's order
     python benchmarks/republish_v2.py --run curves --curves-runs RUN1,RUN2,RUN3,RUN4
 
-The v2 oracle plans over every shipped controller, and its behaviour key hashes their actions
-(``docs/oracle.md``), so a retrained model or a changed ``esc`` makes every stored oracle run
-stale, and through them most of the tables. :data:`STEPS` is the one list of what writes each
-stored file, from which files, in what order: the oracle runs first (about 2.2 hours together
-on 2 cores), then the tables that read them (about 15 minutes: each of them, run in place on
-unchanged models, reproduces its files byte for byte). ``--after models`` leaves out the steps
-no PPO model enters (``esc``'s ablation and the next version's suites, rows ``esc`` and the
-probes only); ``--after esc`` runs them all. ``--replace-stale`` moves an oracle file whose
-key is not the current oracle's to ``<name>.stale.json`` before its step (the oracle resumes a
-current file and refuses a stale one). Each step runs as its own process from the repository
-root; the first that fails stops the run (the linear id's bench exits 3 by design: its probe
-check fails, ``docs/benchmark.md``). The learning curves need the four shipped nonlinear runs'
+The v2 oracle plans over ``esc``, the probes and the first v2 release's PPO policies, pinned
+in ``agents/models/oracle_v2/`` (``docs/oracle.md``), and its behaviour key hashes their
+actions: a changed ``esc`` or env makes every stored oracle run stale, and through them most of
+the tables; a retrained shipped model does not. :data:`STEPS` is the one list of what writes
+each stored file, from which files, in what order: the oracle runs first (about 2.2 hours
+together on 2 cores), then the tables that read them (about 15 minutes: each of them, run in
+place on unchanged models, reproduces its files byte for byte). ``--after models`` (a
+retrained model) leaves out the steps no shipped PPO model enters: the oracle runs,
+``esc``'s ablation and the next version's suites (rows ``esc`` and the probes only);
+``--after esc`` runs them all. ``--replace-stale`` moves an oracle file whose key is not the
+current oracle's to ``<name>.stale.json`` before its step (the oracle resumes a current file
+and refuses a stale one). Each step runs as its own process from the repository root; the
+first that fails stops the run (the linear id's bench exits 3 by design: its probe check
+fails, ``docs/benchmark.md``). The learning curves need the four shipped nonlinear runs'
 directories with their 0.5M-step checkpoints (``--curves-runs``, in the order ``ppo``,
 ``ppo_seed2``, ``ppo_seed3``, ``ppo_lagrangian``); without them the step is skipped and says so.
 
@@ -64,7 +66,8 @@ class Step:
     inputs: tuple[str, ...] = ()
     #: documented or measured wall minutes on 2 cores (0: under a minute)
     minutes: float = 0.0
-    #: False: no shipped PPO model enters it (needed after a change of esc or of the env only)
+    #: False: no shipped PPO model enters it (needed after a change of esc or of the env only;
+    #: the oracle's portfolio holds pinned models, not the shipped ones)
     models: bool = True
     #: exit codes that count as done
     ok: tuple[int, ...] = (0,)
@@ -82,7 +85,8 @@ def _oracle(
     minutes: float = 0.0,
 ) -> Step:
     argv = ("-m", "agents.benchmark.oracle_v2", *args, "--jobs", "2", "--out", out)
-    return Step(name, argv, (out,), minutes=minutes, oracle=settings or {}, every=every)
+    # the portfolio's learned policies are pinned (docs/oracle.md): a retrained model leaves it
+    return Step(name, argv, (out,), minutes=minutes, models=False, oracle=settings or {}, every=every)
 
 
 STEPS: tuple[Step, ...] = (
@@ -306,7 +310,8 @@ def main(argv: list[str] | None = None) -> int:
         "--after",
         choices=("models", "esc"),
         default="models",
-        help="what changed: the models (default; --run all skips esc-only steps) or esc",
+        help="what changed: the models (default; --run all skips the oracle runs and the "
+        "esc-only steps), or esc or the env",
     )
     ap.add_argument(
         "--replace-stale",
@@ -338,7 +343,11 @@ def main(argv: list[str] | None = None) -> int:
                 f"  python {shlex.join(command(s, runs or ('RUNS',))[1:])}\n"
                 f"  writes: {', '.join(s.outputs)}\n{needs}"
             )
-        print(f"about {total:g} min on 2 cores in all")
+        after_models = sum(s.minutes for s in STEPS if s.models)
+        print(
+            f"about {total:g} min on 2 cores in all; "
+            f"{after_models:g} min after a retrained model (--after models)"
+        )
         return 0
     try:
         steps = select(args.run, args.after)

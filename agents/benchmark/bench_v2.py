@@ -61,6 +61,8 @@ __all__ = [
     "saturated",
     "headroom",
     "probe_violations",
+    "bound_violations",
+    "episode_wins",
     "run",
     "markdown",
 ]
@@ -248,6 +250,54 @@ def bound_violations(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE)
     return out, margins
 
 
+def episode_wins(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> dict[str, dict[str, Any]]:
+    """Where a controller does better than the oracle in one episode, on the seeds the oracle's
+    rows cover: ``{controller: {"success": [seeds it succeeds in and the oracle fails],
+    "return": [seeds of equal success where its return is higher], "episodes": n}}``.  For a
+    policy of the oracle's portfolio both lists are empty by construction
+    (``docs/oracle.md``); for any other they measure how tight the bound is, episode by episode."""
+    rows = per.get(oracle)
+    if not rows:
+        return {}
+    ref = {int(r["seed"]): r for r in rows}
+    out: dict[str, dict[str, Any]] = {}
+    for c, crow in per.items():
+        if c == oracle:
+            continue
+        pairs = [(r, ref[int(r["seed"])]) for r in crow if int(r["seed"]) in ref]
+        out[c] = {
+            "success": sorted(
+                int(a["seed"]) for a, b in pairs if bool(a["success"]) and not bool(b["success"])
+            ),
+            "return": sorted(
+                int(a["seed"])
+                for a, b in pairs
+                if bool(a["success"]) == bool(b["success"]) and float(a["return"]) > float(b["return"]) + 1e-9
+            ),
+            "episodes": len(pairs),
+        }
+    return out
+
+
+def episode_win_lines(wins: dict[str, dict[str, Any]]) -> list[str]:
+    """The bound check's per-episode lines of ``aggregate.md`` (:func:`episode_wins`)."""
+    beat = {c: w for c, w in wins.items() if w["success"] or w["return"]}
+    if not beat:
+        return [
+            f"- per episode: no controller succeeds where `{ORACLE}` fails, or returns more at equal success"
+        ]
+    lines = []
+    for c, w in beat.items():
+        seeds = ", ".join(f"{s:_}" for s in w["success"][:5]) + (", ..." if len(w["success"]) > 5 else "")
+        lines.append(
+            f"- per episode, `{c}` (not in the oracle's portfolio): succeeds where `{ORACLE}` fails in "
+            f"{len(w['success'])} of {w['episodes']} episodes"
+            + (f" ({seeds})" if seeds else "")
+            + f"; a higher return at equal success in {len(w['return'])}"
+        )
+    return lines
+
+
 def probe_violations(result: dict[str, Any], reference: str = REFERENCE) -> list[str]:
     """Each probe that scores above the reference in mean return or success, said in words
     (empty when the reference or no probe is in ``result``)."""
@@ -359,10 +409,12 @@ def markdown(
     split: str = "test",
     room: dict[str, Any] | None = None,
     env_kwargs: dict[str, Any] | None = None,
+    wins: dict[str, dict[str, Any]] | None = None,
 ) -> str:
     """``aggregate.md``: the headline table, success per stratum and per scenario, the headroom
-    (``room``, :func:`headroom`), the saturation, probe and bound checks; ``env_kwargs``: the
-    settings the episodes ran with, named in the heading."""
+    (``room``, :func:`headroom`), the saturation, probe and bound checks (with the per-episode
+    ``wins`` over the oracle, :func:`episode_wins`); ``env_kwargs``: the settings the episodes
+    ran with, named in the heading."""
     where = f"{env_id} with {json.dumps(env_kwargs, sort_keys=True)}" if env_kwargs else env_id
     lines = [
         f"## {where}: {max(e['episodes'] for e in result.values())} {split} seeds",
@@ -405,6 +457,7 @@ def markdown(
             f"- no controller beats `{ORACLE}` in return or success, overall or in any scenario or stratum "
             f"(paired 95 % CIs on the {n} seeds it covers)"
         ]
+        lines += episode_win_lines(wins or {})
     return "\n".join(lines) + "\n"
 
 
@@ -446,6 +499,7 @@ def run(
     violations = probe_violations(result)
     bound, margins = bound_violations(per)
     room = headroom(per)
+    wins = episode_wins(per)
     violations = violations + bound
     result = json_ready(result)
     atomic_write(out / "aggregate.json", json_text(result))
@@ -454,10 +508,16 @@ def run(
         "reference": REFERENCE,
     }
     if ORACLE in per:
-        checks |= {"bound_violations": bound, "oracle": ORACLE, "oracle_margins": margins, "headroom": room}
+        checks |= {
+            "bound_violations": bound,
+            "oracle": ORACLE,
+            "oracle_margins": margins,
+            "episodes_beating_oracle": wins,
+            "headroom": room,
+        }
     checks["saturated_strata"] = saturated(result)
     atomic_write(out / "checks.json", json_text(json_ready(checks)))
-    atomic_write(out / "aggregate.md", markdown(result, env_id, violations, split, room, env_kwargs))
+    atomic_write(out / "aggregate.md", markdown(result, env_id, violations, split, room, env_kwargs, wins))
     lines = [",".join(CSV_KEYS)]
     for rows in per.values():
         for r in rows:

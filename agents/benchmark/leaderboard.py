@@ -24,7 +24,10 @@ ROOT = Path(__file__).resolve().parents[2]
 PUBLISHED = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v2"
 PAGE = ROOT / "docs" / "leaderboard.md"
 KIND = {
-    "oracle_clairvoyant": "oracle (clairvoyant rollout over every row below and `slowdown`)",
+    "oracle_clairvoyant": (
+        "oracle (clairvoyant rollout over `esc`, the probes, `slowdown` and the first v2 "
+        "release's PPO policies)"
+    ),
     "esc": "classical: the truck makers' stability system",
     "lqr": "classical", "pd": "classical",
     "abs_only": "probe", "nobrake": "probe", "fullbrake": "probe", "zero": "probe",

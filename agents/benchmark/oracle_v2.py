@@ -36,19 +36,46 @@ from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, RolloutOracle
 from trailer_env._io import atomic_write, json_ready, json_text
 from trailer_env.envs.v2.layout import TERMINATION_NAMES, is_success
 
-__all__ = ["MODE", "behaviour_key", "current_key", "stored_path", "load_rows", "run", "main"]
+__all__ = [
+    "MODE",
+    "PORTFOLIO_MODEL_DIR",
+    "portfolio_member",
+    "behaviour_key",
+    "current_key",
+    "stored_path",
+    "load_rows",
+    "run",
+    "main",
+]
 
 MODE = "oracle_clairvoyant"
 #: the battery of the key: (seed, steps) of short episodes driven by each policy
 BATTERY = ((1_000_000, 60), (1_000_001, 60), (1_000_002, 60))
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "benchmark"
+#: the learned members of the portfolio: the first v2 release's models (trained with MLP 64-64),
+#: pinned here so that the stored bound does not move when the shipped baselines are retrained
+#: (``docs/oracle.md``, "The portfolio")
+PORTFOLIO_MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "oracle_v2"
+
+
+def portfolio_member(name: str, env_id: str) -> Any:
+    """The policy ``name`` of the oracle's portfolio on ``env_id``: a learned member (``ppo``,
+    ``ppo_seed2``, ...) from :data:`PORTFOLIO_MODEL_DIR`, any other by its registered name."""
+    from agents.controllers.ppo import SHIPPED_MODELS, load_ppo
+    from agents.loading import load_controller
+
+    stem = SHIPPED_MODELS[2].get(name)
+    if stem is None:
+        return load_controller(name, env_id)
+    zp = PORTFOLIO_MODEL_DIR / f"{stem}.zip"
+    if not zp.is_file():
+        raise ValueError(f"the oracle's portfolio model {zp} does not exist")
+    return load_ppo(zp, zp.with_name(f"{stem}.vecnormalize.pkl"), env_id)
 
 
 def build(env_id: str, every: int = 20) -> RolloutOracle:
     """The v2 oracle with its default portfolio on ``env_id``."""
-    from agents.loading import load_controller
-
-    return RolloutOracle({n: load_controller(n, env_id) for n in DEFAULT_PORTFOLIO}, every=every)
+    return RolloutOracle({n: portfolio_member(n, env_id) for n in DEFAULT_PORTFOLIO}, every=every)
 
 
 def behaviour_key(oracle: RolloutOracle, env_id: str, env_kwargs: dict[str, Any] | None = None) -> str:

@@ -15,11 +15,11 @@ the next, and it replays exactly (the policies are deterministic and memoryless,
 exact), so the outcome the planner can still reach never gets worse from one decision to the
 next; at the first decision it is at least the outcome of every policy of the portfolio driven
 alone.  Per episode, the planner therefore succeeds whenever any policy of the portfolio does,
-and when its success equals a policy's its return is at least that policy's.  With every
-shipped controller and probe in the portfolio it bounds all of them, episode by episode, not
-only on average.  It does better than each where switching helps (a probe's hard braking for
-the first seconds, then ``esc``, ...).  ``clairvoyant``: the copies know the future the
-controllers do not (the hazard, the gusts, the faults).
+and when its success equals a policy's its return is at least that policy's: it bounds every
+policy of its portfolio episode by episode, not only on average.  It does better than each
+where switching helps (a probe's hard braking for the first seconds, then ``esc``, ...).
+``clairvoyant``: the copies know the future the controllers do not (the hazard, the gusts,
+the faults).
 
 Cost: ``len(portfolio)`` rollouts of the episode's remaining steps per decision (the chosen
 policy's continuation is reused, not re-run), single-env steps with each policy's ``predict``.
@@ -36,9 +36,11 @@ from trailer_env.envs.v2.layout import is_success
 
 __all__ = ["RolloutOracle", "DEFAULT_PORTFOLIO"]
 
-#: the policies of the v2 oracle: every shipped controller and probe of the v2 table, and
-#: ``slowdown`` (``esc`` braking at full automatic deceleration: slowing the truck now, which
-#: the planner follows for the first seconds of an episode whose lane or bend ahead asks it)
+#: the policies of the v2 oracle: ``esc``, the first v2 release's PPO policies (their models
+#: pinned in ``agents/models/oracle_v2/``: :func:`agents.benchmark.oracle_v2.portfolio_member`),
+#: the probes, and ``slowdown`` (``esc`` braking at full automatic deceleration: slowing the
+#: truck now, which the planner follows for the first seconds of an episode whose lane or bend
+#: ahead asks it)
 DEFAULT_PORTFOLIO = ("esc", "ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear",
                      "abs_only", "fullbrake", "nobrake", "zero", "slowdown")  # fmt: skip
 

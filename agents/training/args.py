@@ -63,8 +63,8 @@ class Args:
     """PPO clipping parameter."""
     ent_coef: float = 0.0
     """Entropy bonus coefficient."""
-    net_arch: str = "64,64"
-    """Hidden layer sizes of the policy and value MLPs, comma separated."""
+    net_arch: str = "128,128"
+    """Hidden layer sizes of the policy and value MLPs, comma separated (the v0/v1 baselines: 64,64)."""
     residual: str = "esc"
     """Base controller under a residual policy: "none" (plain PPO), "lqr" (PPO learns a
     bounded correction to the LQR's action, see agents/controllers/residual.py) or "esc" (to the classical
@@ -94,11 +94,11 @@ class Args:
     """Directory under which the run directory is created."""
     exp_name: str = "ppo"
     """Experiment name, part of the run directory name."""
-    update_threads: int = 2
+    update_threads: int = 1
     """Torch threads of the PPO update (the env is idle then; the rollouts run on one). A thread
-    count may round a matrix product differently and so change the weights (measured: seed 2 on
-    the v2 id, 3M steps, with 1 and with 2 threads), so reproduce a run with its own value (its
-    args.json records it)."""
+    count may round a matrix product differently and so change the weights (measured on the v2
+    id, 3M steps: seeds 1-3 with 1 and with 2 threads are other models), so reproduce a run with
+    its own value (its args.json records it). 1 on v2: the shipped v2 models' (v0/v1: 2)."""
     device: str = "cpu"
     """Torch device: cpu, cuda, cuda:N or auto (cuda if available, else cpu); cuda without a GPU
     is an error, not a silent fall-back to the CPU."""
@@ -167,8 +167,8 @@ class Args:
 #: the defaults of a task version's training run where they differ from the fields' (which are
 #: the v2 ones): the command line (:func:`parse_args`) puts them below an RL-Zoo file and the flags
 TASK_DEFAULTS: dict[int, dict[str, Any]] = {
-    0: {"residual": "none", "total_timesteps": 16_000_000},
-    1: {"residual": "none", "total_timesteps": 16_000_000},
+    0: {"residual": "none", "total_timesteps": 16_000_000, "net_arch": "64,64", "update_threads": 2},
+    1: {"residual": "none", "total_timesteps": 16_000_000, "net_arch": "64,64", "update_threads": 2},
     2: {},
 }
 

@@ -107,7 +107,8 @@ def test_published_v2_run_is_current_and_passes_the_probe_check():
     agg = json.loads((d / "aggregate.json").read_text())
     checks = json.loads((d / "checks.json").read_text())
     assert checks["probe_violations"] == [] and bench_v2.probe_violations(agg) == []
-    # every published row is in the oracle's portfolio, and the oracle bounds them all
+    # every published row has its namesake in the oracle's portfolio (the PPO ones: the first
+    # release's models, pinned), and the oracle bounds them all
     from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO
 
     assert checks["oracle"] == bench_v2.ORACLE
@@ -117,7 +118,14 @@ def test_published_v2_run_is_current_and_passes_the_probe_check():
     assert checks["saturated_strata"] == [] and bench_v2.saturated(agg) == []
     assert checks["headroom"]["all"]["oracle_minus_esc"]["success"] >= 0.10
     violations = checks["probe_violations"] + checks["bound_violations"]
-    assert (d / "aggregate.md").read_text() == bench_v2.markdown(agg, NL, violations, room=checks["headroom"])
+    wins = checks["episodes_beating_oracle"]
+    assert (d / "aggregate.md").read_text() == bench_v2.markdown(
+        agg, NL, violations, room=checks["headroom"], wins=wins
+    )
+    # per episode: the rows of the portfolio are bounded by construction, and no shipped row
+    # (the retrained PPO ones are not in it) succeeds where the oracle fails
+    assert all(not w["success"] for w in wins.values())
+    assert all(not w["return"] for c, w in wins.items() if not c.startswith("ppo"))
     assert set(bench_v2.PROBES) <= set(agg) and agg["esc"]["episodes"] == 1000
     # the oracle's rows are the stored ones, current (same behaviour key), on every test seed
     from agents.benchmark import oracle_v2
@@ -388,6 +396,35 @@ def _oracle_file(tmp_path, ret, success, key="k" * 16, settings=None):
     return path
 
 
+def test_episode_wins_name_the_episodes_a_row_does_better_than_the_oracle():
+    """Per episode: a success the oracle lacks, and a higher return at equal success, are
+    named by seed; ties, losses and seeds the oracle does not cover are not."""
+    o = [
+        {"seed": s, "success": ok, "return": r}
+        for s, ok, r in ((1, True, 10.0), (2, False, 5.0), (3, True, 8.0))
+    ]
+    per = {
+        bench_v2.ORACLE: o,
+        "a": [
+            {"seed": 1, "success": True, "return": 10.0},  # a tie
+            {"seed": 2, "success": True, "return": 1.0},  # succeeds where the oracle fails
+            {"seed": 3, "success": True, "return": 9.0},  # a higher return at equal success
+            {"seed": 4, "success": True, "return": 99.0},  # not covered by the oracle
+        ],
+        "b": [{"seed": 1, "success": False, "return": 50.0}, {"seed": 3, "success": True, "return": 7.0}],
+    }
+    wins = bench_v2.episode_wins(per)
+    assert wins == {
+        "a": {"success": [2], "return": [3], "episodes": 3},
+        "b": {"success": [], "return": [], "episodes": 2},
+    }
+    (line,) = bench_v2.episode_win_lines(wins)
+    assert "`a` (not in the oracle's portfolio): succeeds where `oracle_clairvoyant` fails in 1 of 3" in line
+    assert line.endswith("(2); a higher return at equal success in 1")
+    assert "no controller" in bench_v2.episode_win_lines({"b": wins["b"]})[0]
+    assert bench_v2.episode_wins({"a": per["a"]}) == {}
+
+
 def test_oracle_bound_script_checks_the_key_and_the_bound(tmp_path, monkeypatch, capsys):
     mod = _script("oracle_bound_v2")
     seen = []
@@ -451,7 +488,10 @@ def test_published_next_task_bound_is_current():
     assert checks["probe_violations"] == [] and checks["bound_violations"] == []
     assert bench_v2.probe_violations(agg) == []
     mod = _script("oracle_bound_v2")
-    md = bench_v2.markdown(agg, NL, [], room=checks["headroom"], env_kwargs=settings)
+    assert all(not w["success"] for w in checks["episodes_beating_oracle"].values())
+    md = bench_v2.markdown(
+        agg, NL, [], room=checks["headroom"], env_kwargs=settings, wins=checks["episodes_beating_oracle"]
+    )
     md = md.rstrip("\n") + "\n" + "\n".join(mod.extra_lines(agg, data["episodes"])) + "\n"
     assert (d / "bound" / "aggregate.md").read_text() == md
     with (d / "bound" / "episodes.csv").open() as f:
@@ -528,12 +568,14 @@ def test_republish_steps_cover_every_stored_v2_file_in_dependency_order():
 
 
 def test_republish_selects_runs_in_order_and_stops_at_a_failure(monkeypatch, capsys):
-    """--run all after a model change leaves out the steps without a PPO model; names run in the
+    """--run all after a model change leaves out the steps without a shipped PPO model (the
+    oracle runs among them); names run in the
     table's order; an unknown name is an error naming the steps; the first failing step stops
     the run, an allowed exit code does not; --dry-run runs nothing."""
     mod = _script("republish_v2")
     names = [s.name for s in mod.select("all", "models")]
     assert "esc_ablation" not in names and "regulatory_next_task" not in names
+    assert not any(s.oracle is not None for s in mod.select("all", "models"))  # pinned portfolio
     assert [s.name for s in mod.select("all", "esc")] == [s.name for s in mod.STEPS]
     assert [s.name for s in mod.select("leaderboard,bench", "models")] == ["bench", "leaderboard"]
     with pytest.raises(ValueError, match="unknown step.*'nope'.*oracle_test"):

@@ -154,3 +154,27 @@ def test_stored_oracle_on_the_validation_seeds_is_current(name, every, count):
     assert not data.get("settings") and data["every"] == every
     assert data["key"] == oracle_v2.behaviour_key(oracle_v2.build(V2, every=every), V2)
     assert sorted(int(r["seed"]) for r in data["episodes"]) == list(range(10_000_000, 10_000_000 + count))
+
+
+def test_portfolio_learned_policies_are_the_pinned_models_not_the_shipped_ones():
+    """The oracle's learned members load from PORTFOLIO_MODEL_DIR (the first v2 release's
+    models, trained with MLP 64-64, with their statistics and arguments), which are other files
+    than the shipped baselines of the same names: retraining a baseline leaves the key as is."""
+    import hashlib
+
+    from agents.controllers.ppo import SHIPPED_MODEL_DIR, SHIPPED_MODELS, NormalizedPolicy
+    from agents.controllers.residual import ResidualPolicy
+
+    learned = [n for n in oracle_v2.DEFAULT_PORTFOLIO if n in SHIPPED_MODELS[2]]
+    assert learned == ["ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear"]
+    digest = lambda p: hashlib.sha256(p.read_bytes()).hexdigest()  # noqa: E731
+    for name in learned:
+        stem = SHIPPED_MODELS[2][name]
+        pinned = oracle_v2.PORTFOLIO_MODEL_DIR / f"{stem}.zip"
+        args = json.loads(pinned.with_suffix(".json").read_text())["args"]
+        assert args["net_arch"] == "64,64" and args["residual"] == "esc", name
+        assert pinned.with_name(f"{stem}.vecnormalize.pkl").is_file()
+        assert digest(pinned) != digest(SHIPPED_MODEL_DIR / f"{stem}.zip"), name
+        pol = oracle_v2.portfolio_member(name, V2)
+        assert isinstance(pol, ResidualPolicy) and isinstance(pol.learned, NormalizedPolicy)
+    assert type(oracle_v2.portfolio_member("esc", V2)).__name__ == "StabilityV2"
