@@ -391,8 +391,11 @@ def test_skrl_ppo_default_config(tmp_path):
     agent = PPO(models=models, memory=memory, observation_space=env.observation_space,
                 action_space=env.action_space, device=env.device,
                 cfg=PPO_CFG(rollouts=64, experiment=ExperimentCfg(directory=str(tmp_path))))  # fmt: skip
+    # the test closes the env itself: skrl's close at interpreter exit would log to pytest's
+    # closed capture stream ("--- Logging error ---")
     trainer = SequentialTrainer(env=env, agents=agent, cfg={"timesteps": 300, "headless": True,
-                                                            "disable_progressbar": True})  # fmt: skip
+                                                            "disable_progressbar": True,
+                                                            "close_environment_at_exit": False})  # fmt: skip
     with pytest.warns(RuntimeWarning, match="clip"):  # Gaussian samples outside [-1, 1]
         trainer.train()
     obs, _ = env.reset()
