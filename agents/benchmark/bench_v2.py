@@ -211,21 +211,31 @@ def headroom(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> dict
     return out
 
 
+def _oracle_pairs(
+    per: dict[str, list[dict[str, Any]]], oracle: str
+) -> dict[str, list[tuple[dict[str, Any], dict[str, Any]]]]:
+    """``{controller: [(its row, the oracle's row) on each seed the oracle covers]}`` for every
+    controller but the oracle (empty without the oracle's rows)."""
+    ref = {int(r["seed"]): r for r in per.get(oracle) or ()}
+    if not ref:
+        return {}
+    return {
+        c: [(r, ref[int(r["seed"])]) for r in rows if int(r["seed"]) in ref]
+        for c, rows in per.items()
+        if c != oracle
+    }
+
+
 def bound_violations(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> tuple[list[str], dict]:
     """Where a controller beats the oracle: on the seeds the oracle's rows cover, overall and
     in every scenario and stratum, the paired difference ``controller - oracle`` in return and in success
     with its 95 % bootstrap CI; a CI above zero is a violation (said in words).  Also returns
     the margins, ``{controller: {"all" | scenario: {"return": [mean, lo, hi], "success": ...}}}``."""
-    rows = per.get(oracle)
-    if not rows:
+    if not per.get(oracle):
         return [], {}
-    ref = {int(r["seed"]): r for r in rows}
     out: list[str] = []
     margins: dict[str, Any] = {}
-    for c, crow in per.items():
-        if c == oracle:
-            continue
-        common = [(r, ref[int(r["seed"])]) for r in crow if int(r["seed"]) in ref]
+    for c, common in _oracle_pairs(per, oracle).items():
         groups: dict[str, list[tuple[dict, dict]]] = {"all": common}
         for a, b in common:
             groups.setdefault(str(b["scenario"]), []).append((a, b))
@@ -256,15 +266,8 @@ def episode_wins(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> 
     "return": [seeds of equal success where its return is higher], "episodes": n}}``.  For a
     policy of the oracle's portfolio both lists are empty by construction
     (``docs/oracle.md``); for any other they measure how tight the bound is, episode by episode."""
-    rows = per.get(oracle)
-    if not rows:
-        return {}
-    ref = {int(r["seed"]): r for r in rows}
     out: dict[str, dict[str, Any]] = {}
-    for c, crow in per.items():
-        if c == oracle:
-            continue
-        pairs = [(r, ref[int(r["seed"])]) for r in crow if int(r["seed"]) in ref]
+    for c, pairs in _oracle_pairs(per, oracle).items():
         out[c] = {
             "success": sorted(
                 int(a["seed"]) for a, b in pairs if bool(a["success"]) and not bool(b["success"])

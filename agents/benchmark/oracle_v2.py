@@ -61,16 +61,12 @@ PORTFOLIO_MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "oracle_v
 def portfolio_member(name: str, env_id: str) -> Any:
     """The policy ``name`` of the oracle's portfolio on ``env_id``: a learned member (``ppo``,
     ``ppo_seed2``, ...) from :data:`PORTFOLIO_MODEL_DIR`, any other by its registered name."""
-    from agents.controllers.ppo import SHIPPED_MODELS, load_ppo
+    from agents.controllers.ppo import SHIPPED_MODELS, load_shipped
     from agents.loading import load_controller
 
-    stem = SHIPPED_MODELS[2].get(name)
-    if stem is None:
-        return load_controller(name, env_id)
-    zp = PORTFOLIO_MODEL_DIR / f"{stem}.zip"
-    if not zp.is_file():
-        raise ValueError(f"the oracle's portfolio model {zp} does not exist")
-    return load_ppo(zp, zp.with_name(f"{stem}.vecnormalize.pkl"), env_id)
+    if name in SHIPPED_MODELS[2]:
+        return load_shipped(name, env_id, PORTFOLIO_MODEL_DIR)
+    return load_controller(name, env_id)
 
 
 def build(env_id: str, every: int = 20) -> RolloutOracle:

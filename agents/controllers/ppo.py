@@ -325,10 +325,11 @@ def shipped_model_stem(name: str, env_id: str) -> str:
         ) from None
 
 
-def load_shipped(name: str, env_id: str) -> NormalizedPolicy | ResidualPolicy:
+def load_shipped(name: str, env_id: str, directory: Path | None = None) -> NormalizedPolicy | ResidualPolicy:
     """The shipped model ``name`` (``ppo``, ``ppo_nonlinear``, ``ppo_linear``) of ``env_id``'s
-    task version, with its sibling ``<stem>.vecnormalize.pkl`` and ``<stem>.json``."""
-    zp = SHIPPED_MODEL_DIR / f"{shipped_model_stem(name, env_id)}.zip"
+    task version, with its sibling ``<stem>.vecnormalize.pkl`` and ``<stem>.json``, from
+    ``directory`` (default :data:`SHIPPED_MODEL_DIR`; the v2 oracle's pinned models have theirs)."""
+    zp = (directory or SHIPPED_MODEL_DIR) / f"{shipped_model_stem(name, env_id)}.zip"
     if not zp.exists():
         raise ValueError(
             f"no shipped PPO model: {zp} does not exist; train one with train.py "
