@@ -17,7 +17,7 @@ import trailer_env
 from agents._cli_args import _add_vecnormalize, _env_id, _episodes, _jobs, _name_list
 from agents.controllers.registry import CONTROLLERS
 from trailer_env._io import json_text
-from trailer_env.tasks import task_version
+from trailer_env.tasks import drives_yawroll
 
 
 def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -114,9 +114,10 @@ def run_bench(args: argparse.Namespace) -> int:
     from agents.loading import load_controller
 
     scen = args.scenarios
-    if task_version(args.env) == 2 and scen not in (None, ["none"]):
+    if drives_yawroll(args.env) and scen not in (None, ["none"]):
         raise ValueError(
-            f"the v2 ids have no scripted scenarios (--scenarios {','.join(scen)}); their draws are the suite"
+            "the v2 and later ids have no scripted scenarios"
+            f" (--scenarios {','.join(scen)}); their draws are the suite"
         )
     if scen is not None and scen == ["all"]:
         scen = scenario_names(args.env)
@@ -148,7 +149,7 @@ def run_bench(args: argparse.Namespace) -> int:
                 label = Path(name).resolve().parent.name
         if label.lower() in (c.lower() for c in controllers):
             raise ValueError(f"--controllers names {label!r} twice (labels are case-insensitive): {names}")
-        if task_version(args.env) == 2 and name.lower() == "oracle_clairvoyant":
+        if drives_yawroll(args.env) and name.lower() == "oracle_clairvoyant":
             controllers["oracle_clairvoyant"] = (
                 None  # its stored rows (agents.benchmark.oracle_v2), by that name
             )
@@ -156,7 +157,7 @@ def run_bench(args: argparse.Namespace) -> int:
         vn = args.vecnormalize if name in paths or path else None
         controllers[label] = load_controller(name, args.env, vecnormalize=vn)
     episodes = default_episodes(args.env) if args.episodes is None else args.episodes
-    if task_version(args.env) == 2:
+    if drives_yawroll(args.env):
         return _run_bench_v2(args, controllers, episodes, scen)
     result = run_benchmark(
         args.env,
@@ -199,7 +200,7 @@ def _run_bench_v2(args: argparse.Namespace, controllers: dict[str, Any], episode
 
     if scen:
         raise ValueError(
-            f"the v2 ids have no scripted scenarios (--scenarios {scen}); their draws are the suite"
+            f"the v2 and later ids have no scripted scenarios (--scenarios {scen}); their draws are the suite"
         )
     seeds = test_seeds(args.env, episodes, args.split)
     stored = {}

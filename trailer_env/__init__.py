@@ -3,7 +3,14 @@ and Gymnasium environments for jackknife avoidance.
 
 Registered ids (``import trailer_env`` registers them):
 
-* ``trailer_env/TractorTrailerNonlinear-v1``: **the jackknife-avoidance task**: a road-legal
+* ``trailer_env/TractorTrailerNonlinear-v3``: **the task**: v2 with its measured defects mended
+  (the trailer's lane offset on the lane behind the tractor, feasible lane changes, the forward
+  radar, the braking scenarios over-sampled; ``docs/env_v3.md``);
+* ``trailer_env/TractorTrailer-v3``: its linear-tyre counterpart;
+* ``trailer_env/TractorTrailerNonlinear-v2``: the truck as built (roll, load transfer, its own ABS)
+  and a driver who brakes for a hazard (``docs/env_v2.md``); ``trailer_env/TractorTrailer-v2``
+  its linear-tyre counterpart;
+* ``trailer_env/TractorTrailerNonlinear-v1``: the jackknife-avoidance task of v1: a road-legal
   5-axle tractor with a 53 ft van on truck tyres, a stability system's brake channels,
   jackknife-prone episodes (``docs/env.md``);
 * ``trailer_env/TractorTrailer-v1``: its linear counterpart (same vehicle and tyre law);

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from trailer_env.envs.config import V1_SETTINGS, V2_SETTINGS
+from trailer_env.envs.config import V1_SETTINGS, V2_SETTINGS, V3_SETTINGS
 
 NAMESPACE = "trailer_env"
 MAX_EPISODE_STEPS = 300  #: 30 s at the control period of 0.1 s
@@ -56,6 +56,11 @@ TASKS: dict[str, Task] = {
         *_pair(
             2, V2_SETTINGS, "the truck as built (roll, load transfer, ABS), a driver who brakes for a hazard"
         ),
+        *_pair(
+            3,
+            V3_SETTINGS,
+            "v2 with its measured defects mended: the lane rule, feasible lane changes, the forward radar",
+        ),
     )
 }
 
@@ -71,6 +76,12 @@ def task(env_id: str) -> Task:
 def task_version(env_id: str) -> int:
     """The task version of a registered id (0, 1, ...)."""
     return task(env_id).version
+
+
+def drives_yawroll(env_id: str) -> bool:
+    """Whether the id runs the yaw-roll plant with the driver and the stability system's channels
+    (v2 and every later version): the ids whose benchmark, oracle and metrics are the v2 ones."""
+    return task(env_id).settings.get("plant") == "yawroll"
 
 
 def ids(version: int | None = None, model: str | None = None) -> tuple[str, ...]:

@@ -122,7 +122,7 @@ def evaluate(
     env = gym.make(env_id, **(env_kwargs or {}))
     returns, lengths, terms = [], [], []
     v2_rows: list[dict[str, Any]] = []
-    v2 = trailer_env.task_version(env_id) == 2
+    v2 = trailer_env.tasks.drives_yawroll(env_id)
     try:
         for s in seeds:
             rec = run_episode(env, controller, s, deterministic=deterministic)

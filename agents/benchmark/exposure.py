@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
 
     kwargs = env_settings_or_exit(ap, args.env_kwargs, args.env)
     env = gym.make(args.env, **kwargs)
-    v2 = trailer_env.task_version(args.env) == 2  # abs_only: brake channels neutral, the truck's ABS
+    v2 = trailer_env.tasks.drives_yawroll(args.env)  # abs_only: brake channels neutral, the truck's ABS
     if not args.all_channels and not v2 and unwrapped(env).config.actuation != "steer":
         kwargs["actuation"] = "steer"
     env.close()

@@ -39,6 +39,7 @@ from trailer_env.envs.v2.layout import TERMINATION_NAMES, is_success
 __all__ = [
     "MODE",
     "PORTFOLIO_MODEL_DIR",
+    "PORTFOLIO_MODEL_DIRS",
     "portfolio_member",
     "behaviour_key",
     "current_key",
@@ -56,16 +57,22 @@ DOCS = Path(__file__).resolve().parents[2] / "docs" / "benchmark"
 #: pinned here so that the stored bound does not move when the shipped baselines are retrained
 #: (``docs/oracle.md``, "The portfolio")
 PORTFOLIO_MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "oracle_v2"
+#: per task version, the directory of the portfolio's learned members: v2's pinned copies; v3's
+#: are its shipped models (the first v3 release's), to be pinned here when those are retrained
+PORTFOLIO_MODEL_DIRS: dict[int, Path] = {2: PORTFOLIO_MODEL_DIR}
 
 
 def portfolio_member(name: str, env_id: str) -> Any:
     """The policy ``name`` of the oracle's portfolio on ``env_id``: a learned member (``ppo``,
-    ``ppo_seed2``, ...) from :data:`PORTFOLIO_MODEL_DIR`, any other by its registered name."""
+    ``ppo_seed2``, ...) of the id's version from :data:`PORTFOLIO_MODEL_DIRS` (default: the
+    shipped models), any other by its registered name."""
     from agents.controllers.ppo import SHIPPED_MODELS, load_shipped
     from agents.loading import load_controller
+    from trailer_env.tasks import task_version
 
-    if name in SHIPPED_MODELS[2]:
-        return load_shipped(name, env_id, PORTFOLIO_MODEL_DIR)
+    version = task_version(env_id)
+    if name in SHIPPED_MODELS.get(version, {}):
+        return load_shipped(name, env_id, PORTFOLIO_MODEL_DIRS.get(version))
     return load_controller(name, env_id)
 
 
@@ -247,8 +254,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--episodes, --every and --jobs must be >= 1")
     import trailer_env
 
-    if trailer_env.task_version(args.env) != 2:
-        ap.error(f"--env {args.env}: the rollout oracle's stored results are for the v2 ids")
+    if not trailer_env.tasks.drives_yawroll(args.env):
+        ap.error(f"--env {args.env}: the rollout oracle's stored results are for the v2 and later ids")
     if args.env_kwargs is not None and args.out is None:
         ap.error("--env-kwargs needs --out (the stored results are the registered task's)")
     from agents._cli_args import env_settings_or_exit

@@ -262,11 +262,15 @@ def rearward_amplification(infos: list[dict[str, Any]], extra: dict[str, float],
 
 
 def run_test(
-    test: Test, controller: Any, max_steps: int = 300, env_kwargs: dict[str, Any] | None = None
+    test: Test,
+    controller: Any,
+    max_steps: int = 300,
+    env_kwargs: dict[str, Any] | None = None,
+    env_id: str = ENV_ID,
 ) -> dict[str, Any]:
-    """Every run of ``test`` with ``controller``: the verdicts and the test's pass.  ``env_kwargs``:
-    env settings (none: the registered task's)."""
-    env = gym.make(ENV_ID, max_episode_steps=max_steps, **(env_kwargs or {}))
+    """Every run of ``test`` with ``controller`` on ``env_id`` (a v2 or later id): the verdicts
+    and the test's pass.  ``env_kwargs``: env settings (none: the registered task's)."""
+    env = gym.make(env_id, max_episode_steps=max_steps, **(env_kwargs or {}))
     try:
         runs = [judge(test, run_episode(env, controller, test.seed_base + k, options=opts))
                 | {"feasible": feasible(opts)} for k, opts in enumerate(test.runs)]  # fmt: skip
@@ -278,11 +282,12 @@ def run_test(
 
 _POOL: dict[str, Any] = {}
 _SETTINGS: dict[str, Any] = {}
+_ENV: list[str] = [ENV_ID]
 
 
 def _job(name: str, test_name: str) -> tuple[str, str, dict[str, Any]]:
     test = next(t for t in (*TESTS, *JACKKNIFE) if t.name == test_name)
-    return name, test_name, run_test(test, _POOL[name], env_kwargs=_SETTINGS)
+    return name, test_name, run_test(test, _POOL[name], env_kwargs=_SETTINGS, env_id=_ENV[0])
 
 
 def run_suite(
@@ -290,6 +295,7 @@ def run_suite(
     jobs: int = 1,
     tests: tuple[Test, ...] | None = None,
     env_kwargs: dict[str, Any] | None = None,
+    env_id: str = ENV_ID,
 ) -> dict[str, dict[str, Any]]:
     """``{controller: {test: result}}`` for every test of ``tests`` (default: :data:`TESTS` and
     :data:`JACKKNIFE`) on the env with ``env_kwargs`` (none: the registered task)."""
@@ -297,6 +303,7 @@ def run_suite(
     tasks = [(c, t.name) for c in controllers for t in tests]
     _POOL.clear()
     _POOL.update(controllers)
+    _ENV[0] = env_id
     _SETTINGS.clear()
     _SETTINGS.update(env_kwargs or {})
     if jobs > 1 and "fork" in mp.get_all_start_methods():
@@ -408,6 +415,9 @@ def main(argv: list[str] | None = None) -> int:
         default=",".join(PUBLISHED_ROWS),
         help="comma-separated rows (default: the published table's, %(default)s)",
     )
+    ap.add_argument(
+        "--env", default=ENV_ID, help="a v2 or later id (default: %(default)s, the published table's)"
+    )
     ap.add_argument("--oracle", action="store_true", help="also the rollout oracle (a few minutes)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", type=Path, required=True)
@@ -422,9 +432,14 @@ def main(argv: list[str] | None = None) -> int:
         "(default: the registered v2 task, as published)",
     )  # fmt: skip
     args = ap.parse_args(argv)
+    import trailer_env
     from agents._cli_args import env_settings_or_exit
+    from trailer_env.tasks import drives_yawroll
 
-    settings = env_settings_or_exit(ap, args.env_kwargs, ENV_ID)
+    if args.env not in trailer_env.ENV_IDS or not drives_yawroll(args.env):
+        valid = [i for i in trailer_env.ENV_IDS if drives_yawroll(i)]
+        ap.error(f"--env {args.env!r}: choose a v2 or later id ({valid})")
+    settings = env_settings_or_exit(ap, args.env_kwargs, args.env)
     if args.oracle and settings:
         ap.error("--oracle plans on the registered task only; leave out --env-kwargs")
     if args.jobs < 1:
@@ -449,14 +464,14 @@ def main(argv: list[str] | None = None) -> int:
     controllers: dict[str, Any] = {}
     for item in args.controllers.split(","):
         label, _, path = item.partition("=")
-        controllers[label] = load_controller(path or label, ENV_ID, env_kwargs=settings or None)
+        controllers[label] = load_controller(path or label, args.env, env_kwargs=settings or None)
     oracle = None
     if args.oracle:
         from agents.benchmark.oracle_v2 import build
 
         oracle = "oracle_clairvoyant"
-        controllers[oracle] = build(ENV_ID)
-    result = run_suite(controllers, args.jobs, tests, settings)
+        controllers[oracle] = build(args.env)
+    result = run_suite(controllers, args.jobs, tests, settings, args.env)
     if args.merge:
         missing = [n for n in result if n not in old]
         if missing:

@@ -38,6 +38,7 @@ SUITES: dict[int, VersionSuites] = {
     0: VersionSuites(default_episodes=100, scenarios=True, strata=False),
     1: VersionSuites(default_episodes=1000, scenarios=False, strata=True, jackknife_models=("nonlinear",)),
     2: VersionSuites(default_episodes=1000, scenarios=False, strata=False),
+    3: VersionSuites(default_episodes=1000, scenarios=False, strata=False),
 }
 
 

@@ -55,6 +55,9 @@ SHIPPED_MODELS: dict[int, dict[str, str]] = {
     2: {"ppo": "ppo_v2_nonlinear", "ppo_nonlinear": "ppo_v2_nonlinear", "ppo_linear": "ppo_v2_linear",
         "ppo_seed2": "ppo_v2_nonlinear_seed2", "ppo_seed3": "ppo_v2_nonlinear_seed3",
         "ppo_lagrangian": "ppo_v2_lagrangian"},
+    3: {"ppo": "ppo_v3_nonlinear", "ppo_nonlinear": "ppo_v3_nonlinear", "ppo_linear": "ppo_v3_linear",
+        "ppo_seed2": "ppo_v3_nonlinear_seed2", "ppo_seed3": "ppo_v3_nonlinear_seed3",
+        "ppo_lagrangian": "ppo_v3_lagrangian"},
 }  # fmt: skip
 
 

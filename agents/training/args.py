@@ -170,6 +170,7 @@ TASK_DEFAULTS: dict[int, dict[str, Any]] = {
     0: {"residual": "none", "total_timesteps": 16_000_000, "net_arch": "64,64", "update_threads": 2},
     1: {"residual": "none", "total_timesteps": 16_000_000, "net_arch": "64,64", "update_threads": 2},
     2: {},
+    3: {},
 }
 
 #: ``(field, min, max)`` of the integer fields (seed: sub-env seeds seed * 1000 + i < 2**32)

@@ -106,7 +106,7 @@ CASES: list[tuple[str, Any, Any, str]] = [
     ("bench: unknown scenario", [*BENCH, "--scenarios", "moon-landing"], 2, r"moon-landing"),
     ("bench: unknown controller", [*BENCH, "--controllers", "lqr,nope"], 2, r"unknown controller 'nope'"),
     ("bench: scenarios on a v2 id", ["bench", "--env", V2, "--scenarios", "all", "--episodes", "1",
-                                     "--out", "{tmp}/b"], 2, r"v2 ids have no scripted scenarios"),
+                                     "--out", "{tmp}/b"], 2, r"v2 and later ids have no scripted scenarios"),
     ("bench: unknown split", [*BENCH, "--split", "train"], 2, r"'train'"),
     # train.py flags
     ("train: no steps", ["train", *TINY, "--total-timesteps", "0"], 2, r"--total-timesteps 0"),

@@ -146,7 +146,7 @@ def test_keeps_straight_lane_at_low_speed(env_id, name):
     ctrl = load_controller(name, env_id)
     env = gym.make(env_id)
     # v2 draws its events by scenario: "cruise" has no hazard, no brake application
-    event = {"scenario": "cruise"} if trailer_env.task_version(env_id) == 2 else {"brake": None}
+    event = {"scenario": "cruise"} if trailer_env.tasks.drives_yawroll(env_id) else {"brake": None}
     obs, _ = env.reset(
         seed=1_000_002,
         options={

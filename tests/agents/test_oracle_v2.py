@@ -178,3 +178,26 @@ def test_portfolio_learned_policies_are_the_pinned_models_not_the_shipped_ones()
         pol = oracle_v2.portfolio_member(name, V2)
         assert isinstance(pol, ResidualPolicy) and isinstance(pol.learned, NormalizedPolicy)
     assert type(oracle_v2.portfolio_member("esc", V2)).__name__ == "StabilityV2"
+
+
+def test_v3_portfolio_learned_policies_are_the_v3_models():
+    """On v3 the learned members are the v3 models (the first v3 release's, the shipped ones
+    until those are retrained), acting on v3's observation with the radar; v2's pinned models
+    stay v2's."""
+    import numpy as np
+
+    from agents.controllers.ppo import SHIPPED_MODEL_DIR
+    from agents.loading import load_controller
+
+    v3 = "trailer_env/TractorTrailerNonlinear-v3"
+    assert 3 not in oracle_v2.PORTFOLIO_MODEL_DIRS
+    env = gym.make(v3)
+    obs, _ = env.reset(seed=3)
+    for name in ("ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear"):
+        pol = oracle_v2.portfolio_member(name, v3)
+        shipped = load_controller(name, v3)
+        a, _ = pol.predict(obs, deterministic=True)
+        b, _ = shipped.predict(obs, deterministic=True)
+        assert np.array_equal(a, b), name
+    assert (SHIPPED_MODEL_DIR / "ppo_v3_nonlinear.zip").is_file()
+    env.close()

@@ -231,3 +231,17 @@ def test_env_kwargs_flag_checks_its_settings(tmp_path, capsys):
     with pytest.raises(SystemExit):
         reg.main(["--oracle", "--out", str(tmp_path), "--env-kwargs", '{"trailer_offset": "lane"}'])
     assert "registered task only" in capsys.readouterr().err
+
+
+def test_the_suite_runs_on_v3_where_esc_passes_the_jturn_and_refuses_a_v1_id(tmp_path, capsys):
+    """``--env``: v3 carries the J-turn's mended settings, so its J-turn is the one above; a
+    planar id has no suite."""
+    from agents.loading import load_controller
+
+    v3 = "trailer_env/TractorTrailerNonlinear-v3"
+    test = next(t for t in reg.TESTS if t.name == "fmvss136_jturn")
+    assert reg.run_test(test, load_controller("esc", v3), env_id=v3)["pass"]
+    with pytest.raises(SystemExit):
+        v1 = "trailer_env/TractorTrailerNonlinear-v1"
+        reg.main(["--env", v1, "--controllers", "zero", "--out", str(tmp_path)])
+    assert "v2 or later" in capsys.readouterr().err

@@ -127,28 +127,34 @@ V2_STEMS = {
 }
 
 
-@pytest.mark.parametrize("stem", sorted(V2_STEMS))
-def test_shipped_v2_files_complete(stem):
+#: the shipped v3 models and the id each was trained on
+V3 = trailer_env.ids(3)
+V3_STEMS = {stem.replace("_v2_", "_v3_"): V3[V2.index(eid)] for stem, eid in V2_STEMS.items()}
+
+
+@pytest.mark.parametrize("stem", sorted(V2_STEMS) + sorted(V3_STEMS))
+def test_shipped_v2_and_v3_files_complete(stem):
     # the thread count of the updates and the checkpoint interval are the run's own, recorded
     # in its .json (a thread count can change the weights: docs/training.md, "Shipped v2 models")
-    allowed = {"update_threads", "checkpoint_freq"} | (
-        {"cost_limit"} if stem == "ppo_v2_lagrangian" else set()
-    )
-    check_shipped_files(stem, V2_STEMS[stem], allowed)
+    allowed = {"update_threads", "checkpoint_freq"}
+    allowed |= {"cost_limit"} if stem.endswith("_lagrangian") else set()
+    check_shipped_files(stem, {**V2_STEMS, **V3_STEMS}[stem], allowed)
 
 
-def test_shipped_v2_model_is_a_residual_on_esc_and_reproduces_its_eval_json():
-    """``ppo`` on a v2 id is PPO's correction to esc on every channel, and its deterministic
+@pytest.mark.parametrize("version", [2, 3])
+def test_shipped_v2_and_v3_model_is_a_residual_on_esc_and_reproduces_its_eval_json(version):
+    """``ppo`` on a v2 (v3) id is PPO's correction to esc on every channel, and its deterministic
     returns on three validation seeds are the stored ones (within 1e-6 relative: the platform
     of training rounds the reset's solves as this one does, or nearly)."""
     from agents.benchmark.evaluation import evaluate
 
-    pol = load_controller("ppo", V2[1])
+    env_id = trailer_env.ids(version, "nonlinear")[0]
+    pol = load_controller("ppo", env_id)
     assert isinstance(pol, ResidualPolicy) and type(pol.base).__name__ == "StabilityV2"
-    stored = json.loads((SHIPPED_MODEL_DIR / "ppo_v2_nonlinear.eval.json").read_text())
+    stored = json.loads((SHIPPED_MODEL_DIR / f"ppo_v{version}_nonlinear.eval.json").read_text())
     ppo = stored["controllers"]["ppo"]
     seeds = ppo["seeds"][:3]
-    again = evaluate(pol, V2[1], seeds)
+    again = evaluate(pol, env_id, seeds)
     assert again["returns"] == pytest.approx(ppo["returns"][:3], rel=1e-6, abs=0.0)
 
 

@@ -47,7 +47,7 @@ def test_env_leaves_the_reserved_episode_key_free(env_id):
     env = gym.make(env_id)
     _, info = env.reset(seed=0)
     assert RESERVED not in info
-    load_key = "payload_cg" if trailer_env.task_version(env_id) == 2 else "trailer_e"
+    load_key = "payload_cg" if trailer_env.tasks.drives_yawroll(env_id) else "trailer_e"
     assert {"speed", "mu", load_key} <= set(info["episode_draw"])
     _, _, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
     assert RESERVED not in info and "episode_draw" in info

@@ -32,7 +32,8 @@ def test_copy_steps_as_the_original(env_id, how):
     env = gym.make(env_id)
     env.reset(seed=11)
     twin = COPIES[how](env)
-    acts = np.random.default_rng(0).uniform(-0.3, 0.3, (25, *env.action_space.shape)).astype(np.float32)
+    # 15 steps: random steering of 0.3 leaves v3's lane (0.15 rad of authority) after 20
+    acts = np.random.default_rng(0).uniform(-0.3, 0.3, (15, *env.action_space.shape)).astype(np.float32)
     out, out_twin = _steps(env, acts), _steps(twin, acts)
     _same(out, out_twin)
     psi = env.unwrapped.obs_index["psi"]

@@ -37,7 +37,7 @@ def signature(v: Any) -> Any:
 
 def _options(env_id: str) -> list[dict[str, Any]]:
     task = trailer_env.task(env_id)
-    if task.version == 2:
+    if trailer_env.tasks.drives_yawroll(env_id):
         return [{"scenario": s} for s in SCENARIOS] + [{"gust": None, "hazard": None}, {"curvature": 0.002}]
     opts = list(OPTIONS_V01)
     if task.version == 1 or task.model == "nonlinear":

@@ -35,15 +35,17 @@ def neutral(obs):
     return np.zeros(len(ACTIONS), dtype=np.float32)
 
 
-@pytest.mark.parametrize("env_id", V2_IDS)
+@pytest.mark.parametrize("env_id", (*V2_IDS, *trailer_env.ids(3)))
 def test_v2_passes_both_checkers_without_warnings(env_id):
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
+    # made before the filter: gym.make warns that a lower version is "out of date" (README)
+    first, second = gym.make(env_id).unwrapped, gym.make(env_id).unwrapped
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        gym_check(gym.make(env_id).unwrapped)
-        sb3_check(gym.make(env_id).unwrapped, warn=True)
+        gym_check(first)
+        sb3_check(second, warn=True)
     env = gym.make(env_id)
     assert env.action_space.shape == (len(ACTIONS),)
     assert list(env.unwrapped.action_index) == [a.name for a in ACTIONS]
@@ -269,3 +271,33 @@ def test_lane_change_demand_setting_stretches_only_the_lane_changes_that_ask_too
 def test_lane_change_demand_setting_names_its_range(value):
     with pytest.raises((ValueError, TypeError), match=r"lane_change_demand_max.*(0\.25, 2|\[0, 2\])"):
         gym.make(NL, lane_change_demand_max=value)
+
+
+def test_rear_load_friction_setting_moves_only_the_rear_loads_on_slippery_roads():
+    """``rear_load_mu_min``: a rear load is never drawn on a road whose friction class peaks
+    below the setting (its share of the scenario's friction mix goes to the others); every other
+    episode, and a rear load already on such a road, is the same episode."""
+    from trailer_env.physics.built import FRICTION_CLASSES
+
+    plain, mended = gym.make(NL), gym.make(NL, rear_load_mu_min=0.4)
+    moved = kept = others = 0
+    for seed in range(300):
+        o1, i1 = plain.reset(seed=seed, options={"scenario": "cruise"})
+        o2, i2 = mended.reset(seed=seed, options={"scenario": "cruise"})
+        d1, d2 = i1["episode_draw"], i2["episode_draw"]
+        if d2["load_class"] == "rear":
+            assert FRICTION_CLASSES[d2["mu_class"]][0] >= 0.4
+        if d1["load_class"] == "rear" and FRICTION_CLASSES[d1["mu_class"]][0] < 0.4:
+            moved += 1
+            assert d2["mu_class"] in ("dry", "wet") and d2["payload_mass"] == d1["payload_mass"]
+        else:
+            kept += d1["load_class"] == "rear"
+            others += d1["load_class"] != "rear"
+            assert np.array_equal(o1, o2) and d1 == d2
+    assert moved > 0 and kept > 0 and others > 0
+
+
+@pytest.mark.parametrize("value", [-0.1, 0.9, "0.4"])
+def test_rear_load_friction_setting_names_its_range(value):
+    with pytest.raises((ValueError, TypeError), match=r"rear_load_mu_min"):
+        gym.make(NL, rear_load_mu_min=value)

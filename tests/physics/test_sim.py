@@ -64,7 +64,7 @@ def test_sim_python_rows_equal_numpy_oracle_bitwise():
 @needs_numba
 @pytest.mark.parametrize("env_id", trailer_env.ENV_IDS)
 def test_env_numba_equals_python_path_bitwise(env_id):
-    if trailer_env.task_version(env_id) == 2:
+    if trailer_env.tasks.drives_yawroll(env_id):
         opts = {"scenario": "hazard_in_bend", "gust": (1.0, 2.0, 15000.0)}
     else:
         opts = (

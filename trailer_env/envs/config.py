@@ -219,6 +219,14 @@ class TrailerEnvConfig:
         2.0,
         "a drawn lane change is stretched to ask at most this share of mu g (0: as drawn, v2; else >= 0.25)",
     )
+    rear_load_mu_min: float = _f(
+        0.0,
+        "-",
+        0.0,
+        0.8,
+        "a rear-heavy load (the draw's rear class) is drawn only on roads of at least this peak "
+        "friction (0: on any, v2; the sway check's linear tyres hold there: docs/env_v2.md) (v2)",
+    )
     w_speed: float = _f(
         0.0, "-", 0.0, 100.0, "penalty on ((u - u_ref) / u0)^2, the driver's intended speed (v2)"
     )
@@ -453,4 +461,21 @@ V2_SETTINGS: dict[str, Any] = {
     "w_decel": 1.0,
     "w_roll": 1.0,
     "w_brake": 0.05,
+}
+
+#: The registered settings of the v3 ids: v2 with its measured defects mended (docs/env_v3.md):
+#: the trailer axle's offset on the lane behind the tractor, lane changes that ask at most 0.9 of
+#: the road's friction, steering for the FMVSS 136 J-turn, the forward radar, rear loads only
+#: where the sway check holds, and the scenarios over-sampled where a stability system is tested
+#: (braking in a bend, the split road).
+V3_SETTINGS: dict[str, Any] = {
+    **V2_SETTINGS,
+    "trailer_offset": "lane",
+    "lane_change_demand_max": 0.9,
+    "steer_cmd_max": 0.15,
+    "forward_sensor": True,
+    "rear_load_mu_min": 0.4,
+    # cruise, hazard_stop, hazard_in_bend, slow_vehicle, exit_ramp, split_mu_stop, retarder_ice,
+    # lane_change, gust, sway
+    "scenario_probs": (0.03, 0.12, 0.28, 0.05, 0.09, 0.20, 0.06, 0.09, 0.04, 0.04),
 }

@@ -195,7 +195,18 @@ def draw_episode(
         payload = Payload(mass, cg, length)
         load_cls = "custom"
     veh = yawroll_vehicle(built, load_from_density(built, payload, rho))
-    mu_cls = MU_CLASSES[_choice(u[6], MU_MIX[scenario])]
+    mu_mix = MU_MIX[scenario]
+    mu_k = _choice(u[6], mu_mix)
+    if load_cls == "rear" and FRICTION_CLASSES[MU_CLASSES[mu_k]][0] < cfg.rear_load_mu_min:
+        # the sway check (linear tyres) cannot vouch for a rear load where the tandem saturates:
+        # a slippery class drawn is replaced by one of the others, in their shares, with the same
+        # uniform (its place within the class's interval); the other classes stay as drawn
+        floor = cfg.rear_load_mu_min
+        pairs = zip(MU_CLASSES, mu_mix, strict=True)
+        kept = [q if FRICTION_CLASSES[c][0] >= floor else 0.0 for c, q in pairs]
+        within = min(max((u[6] - sum(mu_mix[:mu_k])) / mu_mix[mu_k], 0.0), 1.0 - 1e-12)
+        mu_k = _choice(within, [q / sum(kept) for q in kept]) if sum(kept) > 0.0 else 0
+    mu_cls = MU_CLASSES[mu_k]
     mu0, _ = FRICTION_CLASSES[mu_cls]
     mu = mu0 * (1.0 + cfg.mu_jitter * (2.0 * u[7] - 1.0))
     if "mu" in fx:
