@@ -301,3 +301,45 @@ def test_rear_load_friction_setting_moves_only_the_rear_loads_on_slippery_roads(
 def test_rear_load_friction_setting_names_its_range(value):
     with pytest.raises((ValueError, TypeError), match=r"rear_load_mu_min"):
         gym.make(NL, rear_load_mu_min=value)
+
+
+def test_bend_abs_setting_moves_only_the_no_abs_trucks_in_slippery_bends():
+    """``bend_no_abs_mu_min``: a truck without any ABS never brakes for a hazard in a bend on a
+    road below the setting's friction; it gets one group's fault instead, and every other
+    episode is the same episode."""
+    plain, mended = gym.make(NL), gym.make(NL, bend_no_abs_mu_min=0.4)
+    moved = others = 0
+    for seed in range(400):
+        o1, i1 = plain.reset(seed=seed, options={"scenario": "hazard_in_bend"})
+        o2, i2 = mended.reset(seed=seed, options={"scenario": "hazard_in_bend"})
+        d1, d2 = i1["episode_draw"], i2["episode_draw"]
+        assert d2["abs_state"] != "none" or d2["mu"] >= 0.4
+        if d1["abs_state"] == "none" and d1["mu"] < 0.4:
+            moved += 1
+            assert d2["abs_state"] in ("trailer_fault", "drive_fault")
+            assert {k: v for k, v in d2.items() if k != "abs_state"} == {
+                k: v for k, v in d1.items() if k != "abs_state"
+            }
+        else:
+            others += 1
+            assert np.array_equal(o1, o2) and d1 == d2
+    assert moved > 0 and others > 0
+
+
+def test_bend_hazard_check_lengthens_only_the_hazards_on_curved_lanes():
+    """``hazard_check_bends``: the hazard's distance is the stop at the friction the lane's
+    sharpest bend leaves; the same draw otherwise, and never a shorter distance."""
+    plain, mended = gym.make(NL), gym.make(NL, hazard_check_bends=True)
+    for seed in range(100):
+        d1 = plain.reset(seed=seed, options={"scenario": "hazard_in_bend"})[1]["episode_draw"]
+        d2 = mended.reset(seed=seed, options={"scenario": "hazard_in_bend"})[1]["episode_draw"]
+        assert d2["hazard_gap"] > d1["hazard_gap"] and d2["decel_capacity"] < d1["decel_capacity"]
+        assert d2["gap_ratio"] == d1["gap_ratio"] and d2["bend_radius"] == d1["bend_radius"]
+
+
+@pytest.mark.parametrize(
+    "kw", [{"bend_no_abs_mu_min": 0.9}, {"bend_no_abs_mu_min": -0.1}, {"hazard_check_bends": 1}]
+)
+def test_v3_draw_settings_name_their_range(kw):
+    with pytest.raises((ValueError, TypeError), match=next(iter(kw))):
+        gym.make(NL, **kw)

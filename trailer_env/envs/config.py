@@ -248,6 +248,21 @@ class TrailerEnvConfig:
         "trailer axle's lane offset: the lane's curvature at the tractor for the whole length behind "
         "it (tangent, v2) or the lane's own curvature behind the tractor (lane; docs/env_v2.md) (v2)",
     )
+    hazard_check_bends: bool = _other(
+        False,
+        "-",
+        "bool",
+        "a hazard's distance is the stopping distance at the friction the lane's sharpest bend "
+        "leaves for braking (friction circle; off: at the road's friction, v2; docs/env_v3.md) (v2)",
+    )
+    bend_no_abs_mu_min: float = _f(
+        0.0,
+        "-",
+        0.0,
+        0.8,
+        "a truck with no ABS at all brakes for a hazard in a bend only on roads of at least this "
+        "peak friction, else one group's ABS is faulty instead (0: on any, v2; docs/env_v3.md) (v2)",
+    )
     forward_sensor: bool = _other(
         False, "-", "bool", "observation adds the forward radar's hazard_range and hazard_closing_speed (v2)"
     )
@@ -357,6 +372,11 @@ class TrailerEnvConfig:
             raise ValueError(
                 f"trailer_offset={self.trailer_offset!r} needs plant='yawroll' (the v2 ids); "
                 f"plant={self.plant!r} measures the trailer's offset with the tangent rule only"
+            )
+        if self.hazard_check_bends and self.plant != "yawroll":
+            raise ValueError(
+                f"hazard_check_bends={self.hazard_check_bends!r} needs plant='yawroll' (the v2 ids); "
+                f"plant={self.plant!r} draws no hazard"
             )
         if self.forward_sensor and self.plant != "yawroll":
             raise ValueError(
@@ -475,6 +495,9 @@ V3_SETTINGS: dict[str, Any] = {
     "steer_cmd_max": 0.15,
     "forward_sensor": True,
     "rear_load_mu_min": 0.4,
+    "hazard_check_bends": True,
+    "bend_no_abs_mu_min": 0.4,
+    "hazard_factor_range": (1.0, 1.15),
     # cruise, hazard_stop, hazard_in_bend, slow_vehicle, exit_ramp, split_mu_stop, retarder_ice,
     # lane_change, gust, sway
     "scenario_probs": (0.03, 0.12, 0.28, 0.05, 0.09, 0.20, 0.06, 0.09, 0.04, 0.04),

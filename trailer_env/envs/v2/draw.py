@@ -21,7 +21,8 @@ and each episode draws the state of the truck's ABS (working; inoperative on the
 drive tandem; absent) at shares over-sampled against roadside-inspection rates.
 
 **Well posed**: the hazard's distance is the stopping distance with working ABS at the road's
-friction (reaction included) times a factor above 1; the exit ramp's bend is far enough ahead to
+friction (reaction included) times a factor above 1 (``hazard_check_bends``, v3: at the friction
+the lane's sharpest bend leaves for braking); the exit ramp's bend is far enough ahead to
 slow to its safe speed at 0.6 of the truck's deceleration capacity; a gust stays below what the
 trailer's tyres can hold; bends of the base road stay within 0.3 of the friction and half the
 rollover threshold.  The feasibility figures are in the episode record (``info["episode_draw"]``).
@@ -130,16 +131,22 @@ class Episode:
     record: dict[str, Any]
 
 
-def deceleration_capacity(veh: YawRollVehicle, mu: float, eta: float, left_share: float = 1.0) -> float:
+def deceleration_capacity(
+    veh: YawRollVehicle, mu: float, eta: float, left_share: float = 1.0, a_lat: float = 0.0
+) -> float:
     """[m/s^2] the steady deceleration of the truck braked flat out with working ABS: every side
     at the lesser of its brake force and ``eta`` of its friction, at the loads the deceleration
-    itself transfers (the plant's quasi-static pitch balance, solved by fixed point)."""
+    itself transfers (the plant's quasi-static pitch balance, solved by fixed point).  In a
+    bend that asks ``a_lat`` [m/s^2] the tyres carry the cornering force first: the braking
+    share is what the friction circle leaves, ``sqrt((eta mu_mean)^2 - (a_lat / g)^2)``."""
     p, b = veh.planar, veh.built
     m = p.m1 + p.m2
     lt, l1 = p.e + p.h, p.a + p.b
     zcg1, zcg2, z5 = veh.tractor.cg_height, veh.trailer.cg_height, b.fifth_wheel_height
     fmax = [b.brakes.force(g, b.brakes.full_pressure) for g in b.groups]
     grip = eta * mu * 0.5 * (1.0 + left_share)  # the sides' mean share of the load
+    if a_lat > 0.0:
+        grip = math.sqrt(max(grip * grip - (a_lat / G) ** 2, 0.0))
     a, fzt = 0.0, veh.static[Group.TRAILER]
     for _ in range(60):
         fxt = min(fmax[2], grip * fzt)  # the trailer tandem's braking force
@@ -219,6 +226,17 @@ def draw_episode(
     abs_name = ABS_NAMES[_choice(u[8], abs_mix)]
     if scenario == "retarder_ice" and abs_name in ("ok", "trailer_fault"):
         abs_name = "drive_fault" if u[9] < 0.5 else abs_name  # the tandem the retarder brakes
+    if scenario == "hazard_in_bend" and abs_name == "none" and mu < cfg.bend_no_abs_mu_min:
+        # no ABS at all, braking in a bend on snow or ice: no stability system sees a wheel lock
+        # there and the oracle stops none of them (docs/env_v3.md); a fault of one group instead,
+        # in the faults' shares, with the same uniform (its place within the class's interval)
+        k = ABS_NAMES.index("none")
+        within = min(max((u[8] - sum(abs_mix[:k])) / abs_mix[k], 0.0), 1.0 - 1e-12)
+        faults = [
+            q if n in ("trailer_fault", "drive_fault") else 0.0
+            for n, q in zip(ABS_NAMES, abs_mix, strict=True)
+        ]
+        abs_name = ABS_NAMES[_choice(within, [q / sum(faults) for q in faults])]
     abs_name = _opt_choice(fx, "abs_state", ABS_NAMES) or abs_name
     abs_ok = ABS_STATES[abs_name]
     left_share = _uniform(u[10], 0.15, 0.4) if scenario == "split_mu_stop" else 1.0
@@ -250,10 +268,6 @@ def draw_episode(
         margin = _uniform(u[14], 5.0, 10.0)
         factor = _uniform(u[15], cfg.hazard_factor_range[0], cfg.hazard_factor_range[1])
         u_lead = speed * _uniform(u[16], 0.3, 0.7) if scenario == "slow_vehicle" else 0.0
-        stop = speed * react + (speed**2 - u_lead**2) / (2.0 * a_cap) + margin
-        gap = factor * stop
-        hazard = (2.0 if scenario == "slow_vehicle" else 1.0, t0, gap, u_lead, react, margin)
-        rec_extra.update(hazard_gap=gap, stop_distance=stop, gap_ratio=factor)
         if scenario == "hazard_in_bend":  # a bend from where the braking starts
             s_brake = speed * (t0 + react * _uniform(u[17], 0.0, 1.0))
             radius = _uniform(u[18], 250.0, 600.0)
@@ -262,6 +276,15 @@ def draw_episode(
             k0 = int(s_brake / ds)
             road[k0:] = sign * kappa
             rec_extra.update(bend_radius=1.0 / kappa)
+        if cfg.hazard_check_bends and not any(k in fx for k in ("hazard", "curvature", "lane_shift")):
+            # the braking shares the tyres with the lane's sharpest bend at the drawn speed (the
+            # most it asks before the braking slows the truck); a hazard or road of the reset
+            # options keeps the road's friction (the regulatory tests set their own distances)
+            a_cap = deceleration_capacity(veh, mu, eta, left_share, float(np.max(np.abs(road))) * speed**2)
+        stop = speed * react + (speed**2 - u_lead**2) / (2.0 * a_cap) + margin
+        gap = factor * stop
+        hazard = (2.0 if scenario == "slow_vehicle" else 1.0, t0, gap, u_lead, react, margin)
+        rec_extra.update(hazard_gap=gap, stop_distance=stop, gap_ratio=factor)
     elif scenario == "exit_ramp":
         radius = _uniform(u[13], 60.0, 150.0)
         a_safe = 0.8 * min(0.8 * srt * G, 0.85 * mu * G)  # dynamic threshold about 0.8 of static
