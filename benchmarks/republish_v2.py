@@ -158,7 +158,7 @@ STEPS: tuple[Step, ...] = (
     ),
     Step(
         "leaderboard",
-        ("-m", "agents.benchmark.leaderboard"),
+        ("-m", "agents.benchmark.leaderboard", "--results", NL2, "--out", "docs/leaderboard.md"),
         ("docs/leaderboard.md",),
         (f"{NL2}/aggregate.json", f"{NL2}/checks.json"),
     ),
