@@ -163,6 +163,15 @@ def deceleration_capacity(
     return a
 
 
+def _redraw(u: float, mix: Any, k: int, allowed: list[bool]) -> int:
+    """The class drawn instead of class ``k`` (drawn from the shares ``mix`` with the uniform
+    ``u``) where ``k`` may not be: one of the ``allowed`` classes, in their shares, with the same
+    uniform (its place within ``k``'s interval), so that every other class stays as drawn."""
+    kept = [q if ok else 0.0 for q, ok in zip(mix, allowed, strict=True)]
+    within = min(max((u - sum(mix[:k])) / mix[k], 0.0), 1.0 - 1e-12)
+    return _choice(within, [q / sum(kept) for q in kept]) if sum(kept) > 0.0 else 0
+
+
 def _payload(u: np.ndarray, cls: str, built: BuiltTruck) -> tuple[Payload, float]:
     """``(payload, freight density)`` of a load class from three uniforms and one for density."""
     t = built.truck.trailer
@@ -205,14 +214,9 @@ def draw_episode(
     mu_mix = MU_MIX[scenario]
     mu_k = _choice(u[6], mu_mix)
     if load_cls == "rear" and FRICTION_CLASSES[MU_CLASSES[mu_k]][0] < cfg.rear_load_mu_min:
-        # the sway check (linear tyres) cannot vouch for a rear load where the tandem saturates:
-        # a slippery class drawn is replaced by one of the others, in their shares, with the same
-        # uniform (its place within the class's interval); the other classes stay as drawn
-        floor = cfg.rear_load_mu_min
-        pairs = zip(MU_CLASSES, mu_mix, strict=True)
-        kept = [q if FRICTION_CLASSES[c][0] >= floor else 0.0 for c, q in pairs]
-        within = min(max((u[6] - sum(mu_mix[:mu_k])) / mu_mix[mu_k], 0.0), 1.0 - 1e-12)
-        mu_k = _choice(within, [q / sum(kept) for q in kept]) if sum(kept) > 0.0 else 0
+        # the sway check (linear tyres) cannot vouch for a rear load where the tandem saturates
+        allowed = [FRICTION_CLASSES[c][0] >= cfg.rear_load_mu_min for c in MU_CLASSES]
+        mu_k = _redraw(u[6], mu_mix, mu_k, allowed)
     mu_cls = MU_CLASSES[mu_k]
     mu0, _ = FRICTION_CLASSES[mu_cls]
     mu = mu0 * (1.0 + cfg.mu_jitter * (2.0 * u[7] - 1.0))
@@ -228,15 +232,9 @@ def draw_episode(
         abs_name = "drive_fault" if u[9] < 0.5 else abs_name  # the tandem the retarder brakes
     if scenario == "hazard_in_bend" and abs_name == "none" and mu < cfg.bend_no_abs_mu_min:
         # no ABS at all, braking in a bend on snow or ice: no stability system sees a wheel lock
-        # there and the oracle stops none of them (docs/env_v3.md); a fault of one group instead,
-        # in the faults' shares, with the same uniform (its place within the class's interval)
-        k = ABS_NAMES.index("none")
-        within = min(max((u[8] - sum(abs_mix[:k])) / abs_mix[k], 0.0), 1.0 - 1e-12)
-        faults = [
-            q if n in ("trailer_fault", "drive_fault") else 0.0
-            for n, q in zip(ABS_NAMES, abs_mix, strict=True)
-        ]
-        abs_name = ABS_NAMES[_choice(within, [q / sum(faults) for q in faults])]
+        # there and the oracle stops none of them (docs/env_v3.md); a fault of one group instead
+        faults = [n in ("trailer_fault", "drive_fault") for n in ABS_NAMES]
+        abs_name = ABS_NAMES[_redraw(u[8], abs_mix, ABS_NAMES.index("none"), faults)]
     abs_name = _opt_choice(fx, "abs_state", ABS_NAMES) or abs_name
     abs_ok = ABS_STATES[abs_name]
     left_share = _uniform(u[10], 0.15, 0.4) if scenario == "split_mu_stop" else 1.0
