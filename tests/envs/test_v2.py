@@ -343,3 +343,15 @@ def test_bend_hazard_check_lengthens_only_the_hazards_on_curved_lanes():
 def test_v3_draw_settings_name_their_range(kw):
     with pytest.raises((ValueError, TypeError), match=next(iter(kw))):
         gym.make(NL, **kw)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{"rear_load_mu_min": 0.4}, {"bend_no_abs_mu_min": 0.4}, {"hazard_check_bends": True},
+     {"trailer_offset": "lane"}, {"forward_sensor": True}],
+)  # fmt: skip
+def test_yawroll_draw_settings_are_refused_on_the_other_plants(kw):
+    """A setting of the yaw-roll draw or observation on a v0 or v1 id is an error naming it,
+    not a setting silently ignored."""
+    with pytest.raises(ValueError, match=rf"{next(iter(kw))}=.* needs plant='yawroll'"):
+        gym.make("trailer_env/TractorTrailerNonlinear-v1", **kw)

@@ -368,21 +368,21 @@ class TrailerEnvConfig:
                 f"drawn) or within [{LANE_CHANGE_DEMAND_MIN:g}, 2]: a lane change stretched further on ice "
                 "would not end within the episode's road"
             )
-        if self.trailer_offset != "tangent" and self.plant != "yawroll":
-            raise ValueError(
-                f"trailer_offset={self.trailer_offset!r} needs plant='yawroll' (the v2 ids); "
-                f"plant={self.plant!r} measures the trailer's offset with the tangent rule only"
-            )
-        if self.hazard_check_bends and self.plant != "yawroll":
-            raise ValueError(
-                f"hazard_check_bends={self.hazard_check_bends!r} needs plant='yawroll' (the v2 ids); "
-                f"plant={self.plant!r} draws no hazard"
-            )
-        if self.forward_sensor and self.plant != "yawroll":
-            raise ValueError(
-                f"forward_sensor={self.forward_sensor!r} needs plant='yawroll' (the v2 ids); "
-                f"plant={self.plant!r} has no hazard ahead to sense"
-            )
+        # the yaw-roll draw's and observation's settings: an error on another plant, never ignored
+        yawroll_only = (
+            ("trailer_offset", self.trailer_offset != "tangent",
+             "measures the trailer's offset with the tangent rule only"),
+            ("hazard_check_bends", self.hazard_check_bends, "draws no hazard"),
+            ("bend_no_abs_mu_min", self.bend_no_abs_mu_min > 0.0, "draws no ABS state"),
+            ("rear_load_mu_min", self.rear_load_mu_min > 0.0, "draws no rear load class"),
+            ("forward_sensor", self.forward_sensor, "has no hazard ahead to sense"),
+        )  # fmt: skip
+        for name, active, why in yawroll_only:
+            if active and self.plant != "yawroll":
+                raise ValueError(
+                    f"{name}={getattr(self, name)!r} needs plant='yawroll' (the v2 ids); "
+                    f"plant={self.plant!r} {why}"
+                )
         pt = self.preview_times
         if not isinstance(pt, tuple) or not all(is_real(t) for t in pt):
             raise InputTypeError(f"preview_times={pt!r} must be a tuple of numbers, each in [0, 10] s")
