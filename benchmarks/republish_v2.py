@@ -1,5 +1,5 @@
-"""Re-publish every stored v2 result, in dependency order, after the shipped v2 models, ``esc``
-or the env change.
+"""Re-publish every stored result of a task version (v2, or v3 with ``--task v3``), in
+dependency order, after its shipped models, ``esc`` or the env change.
 
 Usage::
 
@@ -7,6 +7,7 @@ Usage::
     python benchmarks/republish_v2.py --run all --after models --replace-stale
     python benchmarks/republish_v2.py --run bench,leaderboard  # some steps, in the table's order
     python benchmarks/republish_v2.py --run curves --curves-runs RUN1,RUN2,RUN3,RUN4
+    python benchmarks/republish_v2.py --task v3 --run all --curves-runs RUN1,RUN2,RUN3,RUN4
 
 The v2 oracle plans over ``esc``, the probes and the first v2 release's PPO policies, pinned
 in ``agents/models/oracle_v2/`` (``docs/oracle.md``), and its behaviour key hashes their
@@ -24,6 +25,8 @@ first that fails stops the run (the linear id's bench exits 3 by design: its pro
 fails, ``docs/benchmark.md``). The learning curves need the four shipped nonlinear runs'
 directories with their 0.5M-step checkpoints (``--curves-runs``, in the order ``ppo``,
 ``ppo_seed2``, ``ppo_seed3``, ``ppo_lagrangian``); without them the step is skipped and says so.
+:data:`V3_STEPS` is the same for the v3 task: its oracle (about 32 minutes) plans over the first
+v3 release's PPO policies, pinned in ``agents/models/oracle_v3/``; its tables take about 14.
 
 What no step does: the numbers quoted in the prose of ``README.md`` and ``docs/`` are edited by
 hand afterwards (``tests/agents/test_bench_v2.py`` checks that ``docs/benchmark.md`` quotes
@@ -44,6 +47,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # a checkout's agents, for the oracle's key (stale_oracle)
 NL2 = "docs/benchmark/TractorTrailerNonlinear-v2"
+NL3 = "docs/benchmark/TractorTrailerNonlinear-v3"
+V3 = "trailer_env/TractorTrailerNonlinear-v3"
 L2 = "docs/benchmark/TractorTrailer-v2"
 NEXT = '{"trailer_offset": "lane", "lane_change_demand_max": 0.9}'
 NEXT_FOUR = (
@@ -74,6 +79,8 @@ class Step:
     #: the oracle's settings where the step writes an oracle file (None: not an oracle step)
     oracle: dict[str, object] | None = None
     every: int = 20
+    #: the id whose oracle key an oracle step's file must hold
+    env: str = "trailer_env/TractorTrailerNonlinear-v2"
 
 
 def _oracle(
@@ -83,10 +90,41 @@ def _oracle(
     settings: dict[str, object] | None = None,
     every: int = 20,
     minutes: float = 0.0,
+    env: str = "trailer_env/TractorTrailerNonlinear-v2",
 ) -> Step:
-    argv = ("-m", "agents.benchmark.oracle_v2", *args, "--jobs", "2", "--out", out)
+    argv = ("-m", "agents.benchmark.oracle_v2", "--env", env, *args, "--jobs", "2", "--out", out)
     # the portfolio's learned policies are pinned (docs/oracle.md): a retrained model leaves it
-    return Step(name, argv, (out,), minutes=minutes, models=False, oracle=settings or {}, every=every)
+    return Step(
+        name, argv, (out,), minutes=minutes, models=False, oracle=settings or {}, every=every, env=env
+    )
+
+
+def _curves(results: str, version: int) -> Step:
+    """The learning curves of the four shipped nonlinear runs of a task version."""
+    curves = (f"docs/training/curves_v{version}.json", f"docs/figures/learning_curves_v{version}.png")
+    return Step(
+        "curves",
+        (
+            "benchmarks/checkpoint_curves.py",
+            "RUNS",
+            *(a for lb in CURVE_LABELS for a in ("--label", lb)),
+            "--episodes",
+            "200",
+            "--levels",
+            "esc,abs_only",
+            "--oracle",
+            f"{results}/oracle_clairvoyant_validation.json",
+            "--json",
+            curves[0],
+            "--out",
+            curves[1],
+            "--jobs",
+            "2",
+        ),
+        curves,
+        (f"{results}/oracle_clairvoyant_validation.json",),
+        minutes=8,
+    )
 
 
 STEPS: tuple[Step, ...] = (
@@ -242,30 +280,79 @@ STEPS: tuple[Step, ...] = (
         minutes=0.5,
         models=False,
     ),
+    _curves(NL2, 2),
+)
+
+
+#: the v3 task's stored results (``docs/env_v3.md``): its oracle's portfolio is the first v3
+#: release's PPO policies, pinned in ``agents/models/oracle_v3/``
+V3_STEPS: tuple[Step, ...] = (
+    _oracle("oracle_test", f"{NL3}/oracle_clairvoyant.json", "--episodes", "1000", minutes=26, env=V3),
+    _oracle(
+        "oracle_validation",
+        f"{NL3}/oracle_clairvoyant_validation.json",
+        "--split",
+        "validation",
+        "--episodes",
+        "200",
+        minutes=6,
+        env=V3,
+    ),
     Step(
-        "curves",
+        "bench",
         (
-            "benchmarks/checkpoint_curves.py",
-            "RUNS",
-            *(a for lb in CURVE_LABELS for a in ("--label", lb)),
+            "-m",
+            "agents.cli",
+            "bench",
+            "--env",
+            V3,
+            "--controllers",
+            BENCH_ROWS,
             "--episodes",
-            "200",
-            "--levels",
-            "esc,abs_only",
-            "--oracle",
-            f"{NL2}/oracle_clairvoyant_validation.json",
-            "--json",
-            "docs/training/curves_v2.json",
-            "--out",
-            "docs/figures/learning_curves_v2.png",
+            "1000",
             "--jobs",
             "2",
+            "--no-oracle-run",
+            "--no-plots",
+            "--no-progress",
+            "--out",
+            NL3,
         ),
-        ("docs/training/curves_v2.json", "docs/figures/learning_curves_v2.png"),
-        (f"{NL2}/oracle_clairvoyant_validation.json",),
-        minutes=8,
+        tuple(f"{NL3}/{f}" for f in TABLE),
+        (f"{NL3}/oracle_clairvoyant.json",),
+        minutes=4.2,
     ),
+    Step(
+        "leaderboard",
+        ("-m", "agents.benchmark.leaderboard", "--results", NL3, "--out", "docs/leaderboard_v3.md"),
+        ("docs/leaderboard_v3.md",),
+        (f"{NL3}/aggregate.json", f"{NL3}/checks.json"),
+    ),
+    Step(
+        "regulatory",
+        (
+            "-m",
+            "agents.benchmark.regulatory_v2",
+            "--env",
+            V3,
+            "--oracle",
+            "--jobs",
+            "2",
+            "--out",
+            f"{NL3}/regulatory",
+        ),
+        (f"{NL3}/regulatory/regulatory.json", f"{NL3}/regulatory/regulatory.md"),
+        minutes=1.5,
+    ),
+    _curves(NL3, 3),
 )
+#: the re-publication of each task version (``--task``)
+TASKS = ("v2", "v3")
+
+
+def steps_of(task: str) -> tuple[Step, ...]:
+    """The steps of ``--task`` (looked up when called, so that a test can replace a table)."""
+    return STEPS if task == "v2" else V3_STEPS
 
 
 def command(step: Step, curves_runs: tuple[str, ...] = ()) -> list[str]:
@@ -276,19 +363,20 @@ def command(step: Step, curves_runs: tuple[str, ...] = ()) -> list[str]:
     return [sys.executable, *argv]
 
 
-def select(names: str, after: str) -> list[Step]:
-    """The steps named (comma-separated, or ``all``), in the table's order; ``after="models"``
-    drops the steps no PPO model enters from ``all``."""
-    known = {s.name for s in STEPS}
+def select(names: str, after: str, task: str = "v2") -> list[Step]:
+    """The steps of ``task`` named (comma-separated, or ``all``), in the table's order;
+    ``after="models"`` drops the steps no PPO model enters from ``all``."""
+    table = steps_of(task)
+    known = {s.name for s in table}
     if names == "all":
-        return [s for s in STEPS if s.models or after == "esc"]
+        return [s for s in table if s.models or after == "esc"]
     want = [n for n in names.split(",") if n]
     unknown = sorted(set(want) - known)
     if unknown or not want:
         raise ValueError(
-            f"unknown step(s) {unknown or names!r}; the steps: {', '.join(s.name for s in STEPS)}"
+            f"unknown step(s) {unknown or names!r}; the {task} steps: {', '.join(s.name for s in table)}"
         )
-    return [s for s in STEPS if s.name in want]
+    return [s for s in table if s.name in want]
 
 
 def stale_oracle(step: Step) -> bool:
@@ -298,12 +386,18 @@ def stale_oracle(step: Step) -> bool:
         return False
     from agents.benchmark import oracle_v2
 
-    key = oracle_v2.current_key("trailer_env/TractorTrailerNonlinear-v2", step.every, step.oracle)
+    key = oracle_v2.current_key(step.env, step.every, step.oracle)
     return json.loads(path.read_text()).get("key") != key
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument(
+        "--task",
+        choices=TASKS,
+        default="v2",
+        help="the task version whose stored results to re-make (default v2)",
+    )
     ap.add_argument("--list", action="store_true", help="print the steps and exit")
     ap.add_argument("--run", default=None, metavar="STEPS", help="comma-separated step names, or all")
     ap.add_argument(
@@ -332,9 +426,10 @@ def main(argv: list[str] | None = None) -> int:
             f"--curves-runs needs {len(CURVE_LABELS)} run directories "
             f"({', '.join(CURVE_LABELS)}), got {len(runs)}"
         )
+    table = steps_of(args.task)
     if args.list or args.run is None:
         total = 0.0
-        for s in STEPS:
+        for s in table:
             total += s.minutes
             needs = f"  reads: {', '.join(s.inputs)}\n" if s.inputs else ""
             when = "" if s.models else " (after a change of esc or the env only)"
@@ -343,14 +438,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"  python {shlex.join(command(s, runs or ('RUNS',))[1:])}\n"
                 f"  writes: {', '.join(s.outputs)}\n{needs}"
             )
-        after_models = sum(s.minutes for s in STEPS if s.models)
+        after_models = sum(s.minutes for s in table if s.models)
         print(
             f"about {total:g} min on 2 cores in all; "
             f"{after_models:g} min after a retrained model (--after models)"
         )
         return 0
     try:
-        steps = select(args.run, args.after)
+        steps = select(args.run, args.after, args.task)
     except ValueError as exc:
         ap.error(str(exc))
     for s in steps:

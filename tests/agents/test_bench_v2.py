@@ -538,27 +538,36 @@ def test_curves_oracle_level_reads_the_v2_rows(tmp_path):
         mod._oracle_level(str(path), [10_000_000], argparse.ArgumentParser(), NL)
 
 
-def test_republish_steps_cover_every_stored_v2_file_in_dependency_order():
-    """benchmarks/republish_v2.py: every stored v2 result (both ids' directories, the
-    leaderboard, the v2 learning curves) is written by exactly one step; a step reads only files
-    that no step writes or that an earlier step wrote; every script and module it names exists."""
+@pytest.mark.parametrize("task", ["v2", "v3"])
+def test_republish_steps_cover_every_stored_file_in_dependency_order(task):
+    """benchmarks/republish_v2.py: every stored result of the task version (v2: both ids'
+    directories; v3: the nonlinear id's; the leaderboard, the learning curves) is written by
+    exactly one step; a step reads only files that no step writes or that an earlier step wrote;
+    an oracle step keys its file on the version's id; every script and module it names exists."""
     import importlib.util
     from pathlib import Path
 
     mod = _script("republish_v2")
     root = Path(mod.ROOT)
+    dirs, page = (
+        ((mod.NL2, mod.L2), "docs/leaderboard.md") if task == "v2" else ((mod.NL3,), "docs/leaderboard_v3.md")
+    )
     stored = {
         str(p.relative_to(root))
-        for d in (mod.NL2, mod.L2)
+        for d in dirs
         for p in (root / d).rglob("*")
         if p.is_file() and not p.name.endswith(".stale.json")
     }
-    stored |= {"docs/leaderboard.md", "docs/training/curves_v2.json", "docs/figures/learning_curves_v2.png"}
-    written = [o for s in mod.STEPS for o in s.outputs]
+    stored |= {page, f"docs/training/curves_{task}.json", f"docs/figures/learning_curves_{task}.png"}
+    steps = mod.steps_of(task)
+    written = [o for s in steps for o in s.outputs]
     assert len(written) == len(set(written)), "a file written by two steps"
     assert stored == set(written), (sorted(stored - set(written)), sorted(set(written) - stored))
+    for s in steps:
+        if s.oracle is not None:
+            assert s.env == f"trailer_env/TractorTrailerNonlinear-{task}" and s.env in s.argv, s.name
     done: set[str] = set()
-    for s in mod.STEPS:
+    for s in steps:
         assert all(i in done or i not in written for i in s.inputs), s.name
         done |= set(s.outputs)
         target = s.argv[1] if s.argv[0] == "-m" else s.argv[0]
@@ -578,6 +587,13 @@ def test_republish_selects_runs_in_order_and_stops_at_a_failure(monkeypatch, cap
     assert not any(s.oracle is not None for s in mod.select("all", "models"))  # pinned portfolio
     assert [s.name for s in mod.select("all", "esc")] == [s.name for s in mod.STEPS]
     assert [s.name for s in mod.select("leaderboard,bench", "models")] == ["bench", "leaderboard"]
+    assert [s.name for s in mod.select("all", "models", "v3")] == [
+        "bench",
+        "leaderboard",
+        "regulatory",
+        "curves",
+    ]
+    assert mod.select("oracle_test", "models", "v3")[0].env == "trailer_env/TractorTrailerNonlinear-v3"
     with pytest.raises(ValueError, match="unknown step.*'nope'.*oracle_test"):
         mod.select("bench,nope", "models")
     ran = []
