@@ -22,7 +22,10 @@ by stratum, a union of scenarios cut so that none is saturated: in every stratum
 ``abs_only`` probe (the truck's own ABS and the LQR's steering) fails in more than 5 % of the
 episodes, so every stratum can separate controllers.  ``cruise``, ``gust`` and ``sway`` are
 survived by ``abs_only`` in at least 96 % of their episodes and join ``lane_change`` as
-``lateral``; ``slow_vehicle`` (97 %) joins ``hazard_stop`` as ``straight_stop``.
+``lateral``; ``slow_vehicle`` (97 %) joins ``hazard_stop`` as ``straight_stop``.  On the v3 task
+(:data:`V3_STRATA`, :func:`strata_of`) ``lateral`` is saturated (``abs_only`` 96.0 %: its lane
+changes are within 0.9 ``mu g``), and it joins ``exit_ramp``, the other scenario whose hazard
+is lateral (a bend entered too fast: rollover), as ``lateral_and_ramp``.
 :func:`saturated` says which strata of a run break the rule, :func:`headroom` what the oracle
 leaves above ``esc`` and above the best learned row in each.
 
@@ -56,6 +59,8 @@ __all__ = [
     "REFERENCE",
     "episode_metrics",
     "STRATA",
+    "V3_STRATA",
+    "strata_of",
     "stratum",
     "aggregate",
     "saturated",
@@ -84,14 +89,35 @@ STRATA: dict[str, tuple[str, ...]] = {
     "exit_ramp": ("exit_ramp",),
     "retarder_ice": ("retarder_ice",),
 }
-_STRATUM = {scen: name for name, scens in STRATA.items() for scen in scens}
+#: the strata of the v3 random suite (module docstring): v2's, with ``lateral`` and
+#: ``exit_ramp`` one stratum
+V3_STRATA: dict[str, tuple[str, ...]] = {
+    "lateral_and_ramp": ("cruise", "gust", "sway", "lane_change", "exit_ramp"),
+    "straight_stop": ("slow_vehicle", "hazard_stop"),
+    "hazard_in_bend": ("hazard_in_bend",),
+    "split_mu_stop": ("split_mu_stop",),
+    "retarder_ice": ("retarder_ice",),
+}
 #: a stratum in which ``abs_only`` succeeds more often than this separates no controller
 SATURATION = 0.95
+Strata = dict[str, tuple[str, ...]]
 
 
-def stratum(scenario: str) -> str:
-    """The stratum of an episode of ``scenario`` (:data:`STRATA`)."""
-    return _STRATUM.get(scenario, scenario)
+def strata_of(env_id: str) -> Strata:
+    """The strata of ``env_id``'s random suite: :data:`V3_STRATA` on a v3 (or later) id,
+    :data:`STRATA` on v2."""
+    from trailer_env.tasks import task_version
+
+    return V3_STRATA if task_version(env_id) >= 3 else STRATA
+
+
+def stratum(scenario: str, strata: Strata = STRATA) -> str:
+    """The stratum of an episode of ``scenario`` in ``strata`` (a scenario not named there is a
+    stratum of its own)."""
+    for name, scens in strata.items():
+        if scenario in scens:
+            return name
+    return scenario
 
 
 CSV_KEYS = (
@@ -106,9 +132,9 @@ def _rate(rows: Sequence[dict[str, Any]], key: str) -> tuple[float, list[float]]
     return (k / n if n else math.nan), wilson_ci(k, n)
 
 
-def aggregate(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def aggregate(rows: Sequence[dict[str, Any]], strata: Strata = STRATA) -> dict[str, Any]:
     """Mean return (bootstrap CI), rates (Wilson CIs), decel_delivered, peak_ltr and cost, the
-    terminations, and the same per scenario (``strata``)."""
+    terminations, and the same per scenario (``scenarios``) and per stratum of ``strata``."""
     ret = np.array([r["return"] for r in rows], dtype=np.float64)
     out: dict[str, Any] = {
         "episodes": len(rows),
@@ -125,7 +151,7 @@ def aggregate(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["terminations"] = dict(sorted(Counter(r["termination"] for r in rows).items()))
     if rows and "scenario" in rows[0]:
         out["scenarios"] = _groups(rows, lambda r: str(r["scenario"]))
-        out["strata"] = _groups(rows, lambda r: stratum(str(r["scenario"])))
+        out["strata"] = _groups(rows, lambda r: stratum(str(r["scenario"]), strata))
     return out
 
 
@@ -167,7 +193,9 @@ def learned(names: Sequence[str]) -> list[str]:
     return [n for n in names if n not in (REFERENCE, ORACLE, *PROBES)]
 
 
-def headroom(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> dict[str, Any]:
+def headroom(
+    per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE, strata: Strata = STRATA
+) -> dict[str, Any]:
     """Per stratum (and ``all``), on the seeds the oracle's rows cover: the success and mean
     return of the oracle, of ``esc`` and of the best learned row (by success, then return), and
     the oracle's margins over both: ``{stratum: {"episodes", "oracle", "esc", "best_learned",
@@ -179,7 +207,7 @@ def headroom(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> dict
 
     def figures(name: str) -> dict[str, dict[str, float]]:
         rows = [r for r in per[name] if int(r["seed"]) in seeds]
-        groups = _groups(rows, lambda r: stratum(str(r["scenario"]))) | _groups(rows, lambda r: "all")
+        groups = _groups(rows, lambda r: stratum(str(r["scenario"]), strata)) | _groups(rows, lambda r: "all")
         return {g: {"success": e["success_rate"], "return": e["return_mean"], "episodes": e["episodes"]}
                 for g, e in groups.items()}  # fmt: skip
 
@@ -226,7 +254,9 @@ def _oracle_pairs(
     }
 
 
-def bound_violations(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE) -> tuple[list[str], dict]:
+def bound_violations(
+    per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE, strata: Strata = STRATA
+) -> tuple[list[str], dict]:
     """Where a controller beats the oracle: on the seeds the oracle's rows cover, overall and
     in every scenario and stratum, the paired difference ``controller - oracle`` in return and in success
     with its 95 % bootstrap CI; a CI above zero is a violation (said in words).  Also returns
@@ -239,8 +269,9 @@ def bound_violations(per: dict[str, list[dict[str, Any]]], oracle: str = ORACLE)
         groups: dict[str, list[tuple[dict, dict]]] = {"all": common}
         for a, b in common:
             groups.setdefault(str(b["scenario"]), []).append((a, b))
-            if stratum(str(b["scenario"])) != str(b["scenario"]):  # a stratum of several scenarios
-                groups.setdefault(stratum(str(b["scenario"])), []).append((a, b))
+            g = stratum(str(b["scenario"]), strata)
+            if g != str(b["scenario"]):  # a stratum of several scenarios
+                groups.setdefault(g, []).append((a, b))
         margins[c] = {}
         for g, pairs in sorted(groups.items()):
             if not pairs:
@@ -439,7 +470,8 @@ def markdown(
         )
     present = {s for e in result.values() for s in e.get("strata", {})}
     if present:
-        order = [g for g in STRATA if g in present] + sorted(present - set(STRATA))
+        strata = strata_of(env_id)
+        order = [g for g in strata if g in present] + sorted(present - set(strata))
         lines += _success_table(result, "strata", "stratum", order)
         if "abs_only" in result:
             lines += ["", *(f"- **saturated** {v}" for v in saturated(result))] if saturated(result) else [
@@ -492,7 +524,8 @@ def run(
     per = _run_all(env_id, controllers, seeds, jobs, env_kwargs)
     for name, rows in (stored or {}).items():
         per[name] = [{k: v for k, v in r.items() if k != "decisions"} | {"controller": name} for r in rows]
-    result: dict[str, Any] = {c: {"env_id": env_id, **aggregate(rows)} for c, rows in per.items()}
+    strata = strata_of(env_id)
+    result: dict[str, Any] = {c: {"env_id": env_id, **aggregate(rows, strata)} for c, rows in per.items()}
     if REFERENCE in per:  # on the seeds both ran (all of them, but for the stored rows)
         ref_ret = {int(r["seed"]): r["return"] for r in per[REFERENCE]}
         for c, rows in per.items():
@@ -500,8 +533,8 @@ def run(
                 pairs = [(r["return"], ref_ret[int(r["seed"])]) for r in rows if int(r["seed"]) in ref_ret]
                 result[c]["vs_" + REFERENCE] = paired_comparison([a for a, _ in pairs], [b for _, b in pairs])
     violations = probe_violations(result)
-    bound, margins = bound_violations(per)
-    room = headroom(per)
+    bound, margins = bound_violations(per, strata=strata)
+    room = headroom(per, strata=strata)
     wins = episode_wins(per)
     violations = violations + bound
     result = json_ready(result)

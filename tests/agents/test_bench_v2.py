@@ -143,12 +143,21 @@ def _row(seed, scenario, success, ret):
 
 
 def test_strata_merge_scenarios_and_headroom_is_paired_on_the_oracles_seeds():
-    """A merged stratum holds its scenarios; saturation is said per stratum; the headroom
+    """A merged stratum holds its scenarios (v2 and v3); saturation is said per stratum; the headroom
     compares the oracle, esc and the best learned row on the oracle's seeds only."""
     assert bench_v2.stratum("gust") == bench_v2.stratum("lane_change") == "lateral"
     assert bench_v2.stratum("exit_ramp") == "exit_ramp" and bench_v2.stratum("new_one") == "new_one"
     scen = [s for scens in bench_v2.STRATA.values() for s in scens]
     assert len(scen) == len(set(scen))  # a scenario is in one stratum
+    # v3: lateral and the exit ramp are one stratum; the same scenarios, each in one stratum
+    v3 = bench_v2.strata_of("trailer_env/TractorTrailerNonlinear-v3")
+    assert v3 is bench_v2.V3_STRATA and bench_v2.strata_of(NL) is bench_v2.STRATA
+    assert bench_v2.stratum("exit_ramp", v3) == bench_v2.stratum("gust", v3) == "lateral_and_ramp"
+    scen3 = [s for scens in v3.values() for s in scens]
+    assert len(scen3) == len(set(scen3)) and set(scen3) == set(scen)
+    from trailer_env.envs.v2.draw import SCENARIOS
+
+    assert set(scen) == set(SCENARIOS)  # every drawn scenario has its stratum
     base = {
         "return_mean": 0.0,
         "return_ci95": [0, 0],
