@@ -29,7 +29,7 @@ PAGE = ROOT / "docs" / "leaderboard.md"
 PAGES = {ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3": ROOT / "docs" / "leaderboard_v3.md",
          PUBLISHED: PAGE}  # fmt: skip
 #: the oracle's portfolio's learned members, per task version (docs/oracle.md)
-ORACLE_LEARNED = {2: "the first v2 release's PPO policies", 3: "the v3 PPO policies"}
+ORACLE_LEARNED = {2: "the first v2 release's PPO policies", 3: "the first v3 release's PPO policies"}
 KIND = {
     "esc": "classical: the truck makers' stability system",
     "lqr": "classical", "pd": "classical",

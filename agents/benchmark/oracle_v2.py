@@ -57,15 +57,19 @@ DOCS = Path(__file__).resolve().parents[2] / "docs" / "benchmark"
 #: pinned here so that the stored bound does not move when the shipped baselines are retrained
 #: (``docs/oracle.md``, "The portfolio")
 PORTFOLIO_MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "oracle_v2"
-#: per task version, the directory of the portfolio's learned members: v2's pinned copies; v3's
-#: are its shipped models (the first v3 release's), to be pinned here when those are retrained
-PORTFOLIO_MODEL_DIRS: dict[int, Path] = {2: PORTFOLIO_MODEL_DIR}
+#: per task version, the directory of the portfolio's learned members: the first release's
+#: models of that version, pinned (v3's were the shipped v3 baselines until they were retrained
+#: with the steering correction held to 0.02 rad)
+PORTFOLIO_MODEL_DIRS: dict[int, Path] = {
+    2: PORTFOLIO_MODEL_DIR,
+    3: PORTFOLIO_MODEL_DIR.with_name("oracle_v3"),
+}
 
 
 def portfolio_member(name: str, env_id: str) -> Any:
     """The policy ``name`` of the oracle's portfolio on ``env_id``: a learned member (``ppo``,
-    ``ppo_seed2``, ...) of the id's version from :data:`PORTFOLIO_MODEL_DIRS` (default: the
-    shipped models), any other by its registered name."""
+    ``ppo_seed2``, ...) of the id's version from :data:`PORTFOLIO_MODEL_DIRS` (a version without
+    an entry: the shipped models), any other by its registered name."""
     from agents.controllers.ppo import SHIPPED_MODELS, load_shipped
     from agents.loading import load_controller
     from trailer_env.tasks import task_version

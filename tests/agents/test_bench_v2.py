@@ -98,12 +98,15 @@ def test_bench_command_on_v2_exits_3_when_a_probe_wins(tmp_path, monkeypatch, ca
     assert np.isfinite(json.loads((tmp_path / "aggregate.json").read_text())["esc"]["return_mean"])
 
 
-def test_published_v2_run_is_current_and_passes_the_probe_check():
-    """docs/benchmark/TractorTrailerNonlinear-v2: aggregate.md is what markdown() makes of
-    aggregate.json, no probe beats esc there, and docs/benchmark.md quotes its figures."""
+@pytest.mark.parametrize("version", [2, 3])
+def test_published_run_is_current_and_passes_the_probe_check(version):
+    """docs/benchmark/TractorTrailerNonlinear-v2 (-v3): aggregate.md is what markdown() makes of
+    aggregate.json, no probe beats esc there, no stratum is saturated, the oracle bounds every
+    row, and docs/benchmark.md quotes its figures."""
     from pathlib import Path
 
-    d = Path(__file__).resolve().parents[2] / "docs" / "benchmark" / "TractorTrailerNonlinear-v2"
+    env_id = trailer_env.ids(version, "nonlinear")[0]
+    d = Path(__file__).resolve().parents[2] / "docs" / "benchmark" / env_id.split("/")[-1]
     agg = json.loads((d / "aggregate.json").read_text())
     checks = json.loads((d / "checks.json").read_text())
     assert checks["probe_violations"] == [] and bench_v2.probe_violations(agg) == []
@@ -120,7 +123,7 @@ def test_published_v2_run_is_current_and_passes_the_probe_check():
     violations = checks["probe_violations"] + checks["bound_violations"]
     wins = checks["episodes_beating_oracle"]
     assert (d / "aggregate.md").read_text() == bench_v2.markdown(
-        agg, NL, violations, room=checks["headroom"], wins=wins
+        agg, env_id, violations, room=checks["headroom"], wins=wins
     )
     # per episode: the rows of the portfolio are bounded by construction, and no shipped row
     # (the retrained PPO ones are not in it) succeeds where the oracle fails
@@ -130,7 +133,7 @@ def test_published_v2_run_is_current_and_passes_the_probe_check():
     # the oracle's rows are the stored ones, current (same behaviour key), on every test seed
     from agents.benchmark import oracle_v2
 
-    rows, note = oracle_v2.load_rows(NL, list(range(20_000_000, 20_001_000)))
+    rows, note = oracle_v2.load_rows(env_id, list(range(20_000_000, 20_001_000)))
     assert note == "" and len(rows) == agg[bench_v2.ORACLE]["episodes"] == 1000
     doc = (d.parents[1] / "benchmark.md").read_text()
     for name, e in agg.items():
@@ -644,10 +647,10 @@ def test_republish_finds_a_stale_oracle_file(tmp_path):
 
 def test_published_learned_rows_replay():
     """The stored tables were made with the shipped models as they are: every learned row's first
-    test episode of the v2 table and of the linear id's table, and every learned row's runs of
-    the ISO 14791 lane change in the regulatory suite, replay to the stored return (1e-6
-    relative) and end. (The oracle's key covers the models for the files it reads; these do not
-    read it.)"""
+    test episode of the v2 and v3 tables and of the linear v2 id's table, and every learned row's
+    runs of the ISO 14791 lane change in the v2 and v3 regulatory suites, replay to the stored
+    return (1e-6 relative) and end. (The oracle's key covers the models for the files it reads;
+    these do not read it.)"""
     import csv
     from pathlib import Path
 
@@ -660,6 +663,7 @@ def test_published_learned_rows_replay():
     tables = (
         (NL, "TractorTrailerNonlinear-v2", learned),
         (trailer_env.ids(2, "linear")[0], "TractorTrailer-v2", ("ppo_linear",)),
+        (trailer_env.ids(3, "nonlinear")[0], "TractorTrailerNonlinear-v3", learned),
     )
     for env_id, folder, names in tables:
         rows = {
@@ -672,14 +676,14 @@ def test_published_learned_rows_replay():
             got = episode_metrics(run_episode(env, load_controller(name, env_id), 20_000_000))
             assert got["termination"] == stored["termination"], (folder, name)
             assert got["return"] == pytest.approx(float(stored["return"]), rel=1e-6), (folder, name)
-    published = json.loads(
-        (docs / "TractorTrailerNonlinear-v2" / "regulatory" / "regulatory.json").read_text()
-    )
     test = next(t for t in reg.TESTS if t.name == "iso14791_lane_change")
-    for name in learned:
-        got = reg.run_test(test, load_controller(name, NL))
-        want = published[name][test.name]["runs"]
-        assert [r["termination"] for r in got["runs"]] == [r["termination"] for r in want], name
-        assert [r["return"] for r in got["runs"]] == pytest.approx([r["return"] for r in want], rel=1e-6), (
-            name
-        )
+    for env_id in (NL, trailer_env.ids(3, "nonlinear")[0]):
+        folder = env_id.split("/")[-1]
+        published = json.loads((docs / folder / "regulatory" / "regulatory.json").read_text())
+        for name in learned:
+            got = reg.run_test(test, load_controller(name, env_id), env_id=env_id)
+            want = published[name][test.name]["runs"]
+            assert [r["termination"] for r in got["runs"]] == [r["termination"] for r in want], name
+            assert [r["return"] for r in got["runs"]] == pytest.approx(
+                [r["return"] for r in want], rel=1e-6
+            ), (folder, name)

@@ -180,24 +180,37 @@ def test_portfolio_learned_policies_are_the_pinned_models_not_the_shipped_ones()
     assert type(oracle_v2.portfolio_member("esc", V2)).__name__ == "StabilityV2"
 
 
-def test_v3_portfolio_learned_policies_are_the_v3_models():
-    """On v3 the learned members are the v3 models (the first v3 release's, the shipped ones
-    until those are retrained), acting on v3's observation with the radar; v2's pinned models
-    stay v2's."""
+def test_v3_portfolio_learned_policies_are_the_pinned_first_v3_release():
+    """On v3 the learned members are the first v3 release's models, pinned in
+    PORTFOLIO_MODEL_DIRS[3] (steering correction at 0.2 of 0.15 rad), not the retrained shipped
+    v3 baselines (0.13333: 0.02 rad); they act on v3's observation with the radar, v2's pinned
+    models stay v2's, and the stored v3 oracle files hold the key the pinned portfolio makes:
+    retraining the baselines left the stored bound current."""
+    import hashlib
+
     import numpy as np
 
-    from agents.controllers.ppo import SHIPPED_MODEL_DIR
-    from agents.loading import load_controller
+    from agents.controllers.ppo import SHIPPED_MODEL_DIR, SHIPPED_MODELS
 
     v3 = "trailer_env/TractorTrailerNonlinear-v3"
-    assert 3 not in oracle_v2.PORTFOLIO_MODEL_DIRS
+    pinned_dir = oracle_v2.PORTFOLIO_MODEL_DIRS[3]
+    assert pinned_dir != oracle_v2.PORTFOLIO_MODEL_DIRS[2] == oracle_v2.PORTFOLIO_MODEL_DIR
+    digest = lambda p: hashlib.sha256(p.read_bytes()).hexdigest()  # noqa: E731
     env = gym.make(v3)
     obs, _ = env.reset(seed=3)
+    assert obs.shape == (33,)
     for name in ("ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear"):
-        pol = oracle_v2.portfolio_member(name, v3)
-        shipped = load_controller(name, v3)
-        a, _ = pol.predict(obs, deterministic=True)
-        b, _ = shipped.predict(obs, deterministic=True)
-        assert np.array_equal(a, b), name
-    assert (SHIPPED_MODEL_DIR / "ppo_v3_nonlinear.zip").is_file()
+        stem = SHIPPED_MODELS[3][name]
+        pinned = pinned_dir / f"{stem}.zip"
+        args = json.loads(pinned.with_suffix(".json").read_text())["args"]
+        assert args["residual_scale"] == 0.2 and args["residual"] == "esc", name
+        shipped_args = json.loads((SHIPPED_MODEL_DIR / f"{stem}.json").read_text())["args"]
+        assert shipped_args["residual_scale"] == 0.13333, name
+        assert digest(pinned) != digest(SHIPPED_MODEL_DIR / f"{stem}.zip"), name
+        a, _ = oracle_v2.portfolio_member(name, v3).predict(obs, deterministic=True)
+        assert a.shape == env.action_space.shape and np.all(np.isfinite(a)), name
     env.close()
+    key = oracle_v2.current_key(v3)
+    for stored in ("oracle_clairvoyant.json", "oracle_clairvoyant_validation.json"):
+        data = json.loads(oracle_v2.stored_path(v3).with_name(stored).read_text())
+        assert data["key"] == key, f"{stored} is stale"
