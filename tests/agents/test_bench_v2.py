@@ -687,3 +687,20 @@ def test_published_learned_rows_replay():
             assert [r["return"] for r in got["runs"]] == pytest.approx(
                 [r["return"] for r in want], rel=1e-6
             ), (folder, name)
+
+
+def test_checkpoint_suites_counts_feasible_runs_and_needs_checkpoints(tmp_path, capsys):
+    """benchmarks/checkpoint_suites.py: a suite result's passes count only its feasible runs
+    (an infeasible case is never in the rate), jackknifes and spin-outs among them; a run
+    directory without checkpoints is refused before anything runs."""
+    mod = _script("checkpoint_suites")
+    run = lambda ok, term, feasible=True: {"pass": ok, "termination": term, "feasible": feasible}  # noqa: E731
+    result = {
+        "jk": {"runs": [run(True, "stopped"), run(False, "jackknife"), run(True, "stopped", False)]},
+        "iso": {"runs": [run(False, "spin_out"), run(True, "time_limit")]},
+    }
+    assert mod.passes(result) == (2, 4, 2)
+    (tmp_path / "checkpoints").mkdir()
+    with pytest.raises(SystemExit):
+        mod.main([str(tmp_path), "--label", "x"])
+    assert "no checkpoints" in capsys.readouterr().err
