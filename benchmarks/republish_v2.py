@@ -26,7 +26,7 @@ fails, ``docs/benchmark.md``). The learning curves need the four shipped nonline
 directories with their 0.5M-step checkpoints (``--curves-runs``, in the order ``ppo``,
 ``ppo_seed2``, ``ppo_seed3``, ``ppo_lagrangian``); without them the step is skipped and says so.
 :data:`V3_STEPS` is the same for the v3 task: its oracle (about 32 minutes) plans over the first
-v3 release's PPO policies, pinned in ``agents/models/oracle_v3/``; its tables take about 14.
+v3 release's PPO policies, pinned in ``agents/models/oracle_v3/``; its tables take about 13.
 
 What no step does: the numbers quoted in the prose of ``README.md`` and ``docs/`` are edited by
 hand afterwards (``tests/agents/test_bench_v2.py`` checks that ``docs/benchmark.md`` quotes
@@ -97,6 +97,20 @@ def _oracle(
     return Step(
         name, argv, (out,), minutes=minutes, models=False, oracle=settings or {}, every=every, env=env
     )
+
+
+def _bench(env_id: str, results: str, minutes: float) -> Step:
+    """The benchmark's 1000 test seeds on ``env_id``, the oracle's stored rows reused."""
+    argv = ("-m", "agents.cli", "bench", "--env", env_id, "--controllers", BENCH_ROWS, "--episodes", "1000",
+            "--jobs", "2", "--no-oracle-run", "--no-plots", "--no-progress", "--out", results)  # fmt: skip
+    outputs = tuple(f"{results}/{f}" for f in TABLE)
+    return Step("bench", argv, outputs, (f"{results}/oracle_clairvoyant.json",), minutes=minutes)
+
+
+def _leaderboard(results: str, page: str) -> Step:
+    """The leaderboard page made from a benchmark's results."""
+    argv = ("-m", "agents.benchmark.leaderboard", "--results", results, "--out", page)
+    return Step("leaderboard", argv, (page,), (f"{results}/aggregate.json", f"{results}/checks.json"))
 
 
 def _curves(results: str, version: int) -> Step:
@@ -170,36 +184,8 @@ STEPS: tuple[Step, ...] = (
         settings={"trailer_offset": "lane"},
         minutes=12,
     ),
-    Step(
-        "bench",
-        (
-            "-m",
-            "agents.cli",
-            "bench",
-            "--env",
-            "trailer_env/TractorTrailerNonlinear-v2",
-            "--controllers",
-            BENCH_ROWS,
-            "--episodes",
-            "1000",
-            "--jobs",
-            "2",
-            "--no-oracle-run",
-            "--no-plots",
-            "--no-progress",
-            "--out",
-            NL2,
-        ),
-        tuple(f"{NL2}/{f}" for f in TABLE),
-        (f"{NL2}/oracle_clairvoyant.json",),
-        minutes=3,
-    ),
-    Step(
-        "leaderboard",
-        ("-m", "agents.benchmark.leaderboard", "--results", NL2, "--out", "docs/leaderboard.md"),
-        ("docs/leaderboard.md",),
-        (f"{NL2}/aggregate.json", f"{NL2}/checks.json"),
-    ),
+    _bench("trailer_env/TractorTrailerNonlinear-v2", NL2, minutes=3),
+    _leaderboard(NL2, "docs/leaderboard.md"),
     Step(
         "survivability",
         ("benchmarks/survivability_v2.py",),
@@ -298,36 +284,8 @@ V3_STEPS: tuple[Step, ...] = (
         minutes=6,
         env=V3,
     ),
-    Step(
-        "bench",
-        (
-            "-m",
-            "agents.cli",
-            "bench",
-            "--env",
-            V3,
-            "--controllers",
-            BENCH_ROWS,
-            "--episodes",
-            "1000",
-            "--jobs",
-            "2",
-            "--no-oracle-run",
-            "--no-plots",
-            "--no-progress",
-            "--out",
-            NL3,
-        ),
-        tuple(f"{NL3}/{f}" for f in TABLE),
-        (f"{NL3}/oracle_clairvoyant.json",),
-        minutes=4.2,
-    ),
-    Step(
-        "leaderboard",
-        ("-m", "agents.benchmark.leaderboard", "--results", NL3, "--out", "docs/leaderboard_v3.md"),
-        ("docs/leaderboard_v3.md",),
-        (f"{NL3}/aggregate.json", f"{NL3}/checks.json"),
-    ),
+    _bench(V3, NL3, minutes=3.5),
+    _leaderboard(NL3, "docs/leaderboard_v3.md"),
     Step(
         "regulatory",
         (
