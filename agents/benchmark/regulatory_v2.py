@@ -280,14 +280,14 @@ def run_test(
     return {"runs": runs, "passed": passed, "of": len(runs), "need": test.need, "pass": passed >= test.need}
 
 
-_POOL: dict[str, Any] = {}
-_SETTINGS: dict[str, Any] = {}
-_ENV: list[str] = [ENV_ID]
+#: what the forked workers of :func:`run_suite` read: the controllers, the env id, its settings
+_WORKER: dict[str, Any] = {"pool": {}, "env_id": ENV_ID, "settings": {}}
 
 
 def _job(name: str, test_name: str) -> tuple[str, str, dict[str, Any]]:
     test = next(t for t in (*TESTS, *JACKKNIFE) if t.name == test_name)
-    return name, test_name, run_test(test, _POOL[name], env_kwargs=_SETTINGS, env_id=_ENV[0])
+    w = _WORKER
+    return name, test_name, run_test(test, w["pool"][name], env_kwargs=w["settings"], env_id=w["env_id"])
 
 
 def run_suite(
@@ -301,11 +301,7 @@ def run_suite(
     :data:`JACKKNIFE`) on the env with ``env_kwargs`` (none: the registered task)."""
     tests = (*TESTS, *JACKKNIFE) if tests is None else tests
     tasks = [(c, t.name) for c in controllers for t in tests]
-    _POOL.clear()
-    _POOL.update(controllers)
-    _ENV[0] = env_id
-    _SETTINGS.clear()
-    _SETTINGS.update(env_kwargs or {})
+    _WORKER.update(pool=dict(controllers), env_id=env_id, settings=dict(env_kwargs or {}))
     if jobs > 1 and "fork" in mp.get_all_start_methods():
         with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
             done = list(pool.map(_job, *zip(*tasks, strict=True)))
