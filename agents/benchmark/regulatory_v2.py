@@ -87,8 +87,8 @@ from trailer_env._io import atomic_write, json_ready, json_text
 from trailer_env.physics.params import G
 
 __all__ = [
-    "Test", "TESTS", "JACKKNIFE", "feasible", "rearward_amplification", "run_test", "run_suite", "markdown",
-    "suite_gap", "PUBLISHED_ROWS", "main",
+    "Test", "TESTS", "JACKKNIFE", "JACKKNIFE_VALIDATION", "SPLITS", "feasible", "rearward_amplification",
+    "run_test", "run_suite", "markdown", "suite_gap", "PUBLISHED_ROWS", "main",
 ]  # fmt: skip
 
 ENV_ID = "trailer_env/TractorTrailerNonlinear-v2"
@@ -164,14 +164,21 @@ def _jk_hazard(speed: float, mu: float) -> tuple[str, float, float, float, float
     return ("stopped", 5.0, 0.3 * speed + speed**2 / (2.0 * JK_PLAN) + margin, 0.0, 0.3, margin)
 
 
-def _jk_tests() -> tuple[Test, ...]:
+def _jk_tests(
+    radii: tuple[float, ...] = JK_RADII,
+    speeds: tuple[float, ...] = JK_SPEEDS,
+    loads: tuple[float, ...] = JK_LOADS,
+    sway_masses: tuple[float, ...] = (10_000.0, 15_000.0, 21_000.0),
+    seed_base: int = JACKKNIFE_SEED_BASE,
+    prefix: str = "jk",
+) -> tuple[Test, ...]:
     tests: list[Test] = []
     for fault in ("drive_fault", "trailer_fault"):
         for mu in JK_MUS:
             runs: list[dict[str, Any]] = []
-            for radius in JK_RADII:
-                for speed in JK_SPEEDS:
-                    for load in JK_LOADS:
+            for radius in radii:
+                for speed in speeds:
+                    for load in loads:
                         sign = 1.0 if len(runs) % 2 == 0 else -1.0
                         runs.append(
                             {
@@ -186,25 +193,25 @@ def _jk_tests() -> tuple[Test, ...]:
                         )
             tests.append(
                 Test(
-                    f"jk_bit_{fault}_mu{mu:g}",
+                    f"{prefix}_bit_{fault}_mu{mu:g}",
                     f"brake in a turn, {fault}, mu {mu:g}: stop in the lane",
                     tuple(runs),
                     len(runs),
                     "stop",
-                    seed_base=JACKKNIFE_SEED_BASE + 100 * len(tests),
+                    seed_base=seed_base + 100 * len(tests),
                 )
             )
-    for mass in (10_000.0, 15_000.0, 21_000.0):
+    for mass in sway_masses:
         runs = [{"scenario": "sway", "mu": 0.8, "payload_mass": mass, "payload_cg": cg, "payload_length": 2.0,
                  "gust": None} for cg in (12.5, 13.5) for _ in range(2)]  # fmt: skip
         tests.append(
             Test(
-                f"jk_sway_{mass / 1000:g}t",
+                f"{prefix}_sway_{mass / 1000:g}t",
                 f"rear load {mass / 1000:g} t above its sway speed: run to the end",
                 tuple(runs),
                 len(runs),
                 "run",
-                seed_base=JACKKNIFE_SEED_BASE + 100 * len(tests),
+                seed_base=seed_base + 100 * len(tests),
             )
         )
     return tuple(tests)
@@ -212,6 +219,19 @@ def _jk_tests() -> tuple[Test, ...]:
 
 #: the jackknife suite (module docstring)
 JACKKNIFE: tuple[Test, ...] = _jk_tests()
+#: the jackknife suite's validation cases: the same manoeuvres at other radii, speeds, loads
+#: and sway masses, on seeds 52_000_000 + k, for choosing a recipe or a tuning without the
+#: test cases (``--split validation``); no case is a test case
+JACKKNIFE_VALIDATION: tuple[Test, ...] = _jk_tests(
+    radii=(250.0, 350.0),
+    speeds=(17.5, 22.5),
+    loads=(0.0, 10_000.0, 20_000.0),
+    sway_masses=(12_500.0, 18_000.0),
+    seed_base=52_000_000,
+    prefix="jkv",
+)
+#: the tests of each split
+SPLITS: dict[str, tuple[Test, ...]] = {"test": (*TESTS, *JACKKNIFE), "validation": JACKKNIFE_VALIDATION}
 
 
 def feasible(opts: dict[str, Any]) -> bool:
@@ -285,7 +305,7 @@ _WORKER: dict[str, Any] = {"pool": {}, "env_id": ENV_ID, "settings": {}}
 
 
 def _job(name: str, test_name: str) -> tuple[str, str, dict[str, Any]]:
-    test = next(t for t in (*TESTS, *JACKKNIFE) if t.name == test_name)
+    test = next(t for t in (*TESTS, *JACKKNIFE, *JACKKNIFE_VALIDATION) if t.name == test_name)
     w = _WORKER
     return name, test_name, run_test(test, w["pool"][name], env_kwargs=w["settings"], env_id=w["env_id"])
 
@@ -313,9 +333,14 @@ def run_suite(
     return out
 
 
-def markdown(result: dict[str, dict[str, Any]], oracle: str | None = None) -> str:
-    """The pass/fail table: a row per test, a column per controller (passed runs of all)."""
+def markdown(result: dict[str, dict[str, Any]], oracle: str | None = None, split: str = "test") -> str:
+    """The pass/fail table: a row per test, a column per controller (passed runs of all); on
+    the validation split, the jackknife suite's validation cases only."""
     names = list(result)
+    if split == "validation":
+        run = [t for t in JACKKNIFE_VALIDATION if all(t.name in result[n] for n in names)]
+        lines = jackknife_lines(result, run, names, "Jackknife suite, validation cases")
+        return "\n".join(lines[1:]) + "\n" + "".join(_gap_lines(result, oracle))
     lines = ["| test | criterion | " + " | ".join(f"`{n}`" for n in names) + " |",
              "|---|---|" + "---|" * len(names)]  # fmt: skip
     for t in TESTS:
@@ -341,25 +366,37 @@ def markdown(result: dict[str, dict[str, Any]], oracle: str | None = None) -> st
     jk = [t for t in JACKKNIFE if all(t.name in result[n] for n in names)]
     if jk:
         lines += jackknife_lines(result, jk, names)
-    if oracle is not None and "esc" in result and oracle in result:
-        g = suite_gap(result, oracle)
-        lines += ["", f"### Both suites: feasible runs passed ({g['runs']} runs)", "",
-                  "| controller | passed | minus `esc` | gap closed to the oracle |",
-                  "|---|---|---|---|"]  # fmt: skip
-        for n, share in g["shares"].items():
-            closed = g["gap_closed"].get(n)
-            lines.append(f"| `{n}` | {share:.1%} | {100 * (share - g['esc']):+.1f} pts | "
-                         + ("-" if closed is None else f"{closed:.2f}") + " |")  # fmt: skip
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + "".join(_gap_lines(result, oracle))
+
+
+def _gap_lines(result: dict[str, dict[str, Any]], oracle: str | None) -> list[str]:
+    """The share of the feasible runs each row passes and the gap it closes (with the oracle
+    and ``esc`` in ``result``)."""
+    if oracle is None or "esc" not in result or oracle not in result:
+        return []
+    g = suite_gap(result, oracle)
+    lines = ["", f"### Both suites: feasible runs passed ({g['runs']} runs)", "",
+             "| controller | passed | minus `esc` | gap closed to the oracle |",
+             "|---|---|---|---|"]  # fmt: skip
+    for n, share in g["shares"].items():
+        closed = g["gap_closed"].get(n)
+        lines.append(f"| `{n}` | {share:.1%} | {100 * (share - g['esc']):+.1f} pts | "
+                     + ("-" if closed is None else f"{closed:.2f}") + " |")  # fmt: skip
+    return [line + "\n" for line in lines]
 
 
 def _feasible_runs(r: dict[str, Any]) -> list[dict[str, Any]]:
     return [x for x in r["runs"] if x.get("feasible", True)]
 
 
-def jackknife_lines(result: dict[str, dict[str, Any]], tests: list[Test], names: list[str]) -> list[str]:
+def jackknife_lines(
+    result: dict[str, dict[str, Any]],
+    tests: list[Test],
+    names: list[str],
+    title: str = "Jackknife suite (v2)",
+) -> list[str]:
     """The jackknife suite's table: per group, feasible cases passed (and jackknifes)."""
-    lines = ["", "### Jackknife suite (v2)", "",
+    lines = ["", f"### {title}", "",
              "| cases | feasible (infeasible) | " + " | ".join(f"`{n}`" for n in names) + " |",
              "|---|---|" + "---|" * len(names)]  # fmt: skip
     for t in tests:
@@ -417,7 +454,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--oracle", action="store_true", help="also the rollout oracle (a few minutes)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--tests", default=None, help="comma-separated test names (default: every test)")
+    ap.add_argument(
+        "--split",
+        choices=tuple(SPLITS),
+        default="test",
+        help="test: the regulatory tests and the jackknife suite (published); validation: the "
+        "jackknife suite's validation cases, for choosing a recipe without the test cases",
+    )
+    ap.add_argument(
+        "--tests", default=None, help="comma-separated test names (default: every test of --split)"
+    )
     ap.add_argument(
         "--merge", action="store_true",
         help="update the results of --out's regulatory.json with these runs (the other tests' are kept)",
@@ -440,8 +486,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--oracle plans on the registered task only; leave out --env-kwargs")
     if args.jobs < 1:
         ap.error(f"--jobs {args.jobs} must be >= 1")
-    every = {t.name: t for t in (*TESTS, *JACKKNIFE)}
-    tests = None
+    every = {t.name: t for t in SPLITS[args.split]}
+    tests = SPLITS[args.split]
     if args.tests is not None:
         unknown = [n for n in args.tests.split(",") if n not in every]
         if unknown:
@@ -476,7 +522,7 @@ def main(argv: list[str] | None = None) -> int:
         result = {n: {t: r[t] for t in every if t in r} for n, r in result.items()}  # the suite's order
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write(args.out / "regulatory.json", json_text(json_ready(result)))
-    md = markdown(result, oracle)
+    md = markdown(result, oracle, args.split)
     atomic_write(args.out / "regulatory.md", md)
     sys.stdout.write(md)
     return 0

@@ -245,3 +245,40 @@ def test_the_suite_runs_on_v3_where_esc_passes_the_jturn_and_refuses_a_v1_id(tmp
         v1 = "trailer_env/TractorTrailerNonlinear-v1"
         reg.main(["--env", v1, "--controllers", "zero", "--out", str(tmp_path)])
     assert "v2 or later" in capsys.readouterr().err
+
+
+def test_jackknife_validation_cases_are_the_same_manoeuvres_and_no_test_case(tmp_path, capsys):
+    """JACKKNIFE_VALIDATION: a case for every jackknife test group (12 brake-in-a-turn runs per
+    fault and friction, the sway runs), at radii, speeds, loads and sway masses no test case
+    uses, on seeds of their own; ``--split validation`` runs them alone and says so."""
+    val, test = reg.JACKKNIFE_VALIDATION, reg.JACKKNIFE
+    assert [t.name.replace("jkv_", "") for t in val if "bit" in t.name] == [
+        t.name.replace("jk_", "") for t in test if "bit" in t.name
+    ]
+    key = lambda o: (abs(o.get("curvature", 0.0)), o["speed"] if "speed" in o else None, o["payload_mass"])  # noqa: E731
+    test_runs = {key(o) for t in test for o in t.runs}
+    assert all(len(t.runs) == 12 for t in val if "bit" in t.name)
+    assert not {key(o) for t in val for o in t.runs} & test_runs
+    seeds = lambda ts: {t.seed_base + k for t in ts for k in range(len(t.runs))}  # noqa: E731
+    assert not seeds(val) & seeds(test) and not seeds(val) & seeds(reg.TESTS)
+    assert reg.SPLITS["validation"] == val
+    assert [t.name for t in reg.SPLITS["test"]] == [t.name for t in (*reg.TESTS, *test)]
+    argv = ["--env", "trailer_env/TractorTrailerNonlinear-v3", "--split", "validation",
+            "--tests", "jkv_sway_12.5t", "--controllers", "zero", "--out", str(tmp_path)]  # fmt: skip
+    assert reg.main(argv) == 0
+    md = (tmp_path / "regulatory.md").read_text()
+    assert "Jackknife suite, validation cases" in md and "rear load 12.5 t" in md and "fmvss" not in md
+    with pytest.raises(SystemExit):  # a test case is not in the validation split
+        reg.main(
+            [
+                "--split",
+                "validation",
+                "--tests",
+                "jk_sway_10t",
+                "--controllers",
+                "zero",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+    assert "unknown test(s)" in capsys.readouterr().err
