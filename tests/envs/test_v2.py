@@ -337,9 +337,37 @@ def test_bend_hazard_check_lengthens_only_the_hazards_on_curved_lanes():
         assert d2["gap_ratio"] == d1["gap_ratio"] and d2["bend_radius"] == d1["bend_radius"]
 
 
+def test_bend_settings_widen_the_bends_of_hazard_in_bend_only():
+    """``bend_radius_range`` and ``bend_lateral_max`` (a training distribution's settings): at
+    their defaults the draw is the registered task's; widened, the bends are as tight as the cap
+    allows, never above ``bend_lateral_max`` of ``mu g``, and the hazard stays beyond the stop."""
+    v3 = "trailer_env/TractorTrailerNonlinear-v3"
+    same = gym.make(v3, bend_radius_range=(250.0, 600.0), bend_lateral_max=0.5)
+    plain = gym.make(v3)
+    wide = gym.make(v3, bend_radius_range=(150.0, 600.0), bend_lateral_max=0.75)
+    demand = []
+    for seed in range(60):
+        opts = {"scenario": "hazard_in_bend"}
+        d0 = plain.reset(seed=seed, options=opts)[1]["episode_draw"]
+        assert same.reset(seed=seed, options=opts)[1]["episode_draw"] == d0
+        d = wide.reset(seed=seed, options=opts)[1]["episode_draw"]
+        lat = d["speed"] ** 2 / d["bend_radius"] / (d["mu"] * 9.81)
+        assert 150.0 - 1e-9 <= d["bend_radius"] and lat <= 0.75 + 1e-9
+        assert d["hazard_gap"] > d["stop_distance"] - 1e-9 and d["decel_capacity"] > 0.0
+        demand.append(lat)
+        for other in ("hazard_stop", "gust"):  # the other scenarios draw as before
+            o = {"scenario": other}
+            drawn = wide.reset(seed=seed, options=o)[1]["episode_draw"]
+            assert drawn == plain.reset(seed=seed, options=o)[1]["episode_draw"]
+    assert max(demand) > 0.6  # beyond the registered cap of 0.5
+
+
 @pytest.mark.parametrize(
-    "kw", [{"bend_no_abs_mu_min": 0.9}, {"bend_no_abs_mu_min": -0.1}, {"hazard_check_bends": 1}]
-)
+    "kw",
+    [{"bend_no_abs_mu_min": 0.9}, {"bend_no_abs_mu_min": -0.1}, {"hazard_check_bends": 1},
+     {"bend_lateral_max": 0.8}, {"bend_lateral_max": 0.0}, {"bend_radius_range": (600.0, 150.0)},
+     {"bend_radius_range": (10.0, 600.0)}],
+)  # fmt: skip
 def test_v3_draw_settings_name_their_range(kw):
     with pytest.raises((ValueError, TypeError), match=next(iter(kw))):
         gym.make(NL, **kw)
@@ -348,7 +376,8 @@ def test_v3_draw_settings_name_their_range(kw):
 @pytest.mark.parametrize(
     "kw",
     [{"rear_load_mu_min": 0.4}, {"bend_no_abs_mu_min": 0.4}, {"hazard_check_bends": True},
-     {"trailer_offset": "lane"}, {"forward_sensor": True}],
+     {"trailer_offset": "lane"}, {"forward_sensor": True}, {"bend_lateral_max": 0.7},
+     {"bend_radius_range": (150.0, 600.0)}],
 )  # fmt: skip
 def test_yawroll_draw_settings_are_refused_on_the_other_plants(kw):
     """A setting of the yaw-roll draw or observation on a v0 or v1 id is an error naming it,

@@ -263,6 +263,21 @@ class TrailerEnvConfig:
         "a truck with no ABS at all brakes for a hazard in a bend only on roads of at least this "
         "peak friction, else one group's ABS is faulty instead (0: on any, v2; docs/env_v3.md) (v2)",
     )
+    bend_radius_range: tuple[float, float] = _f(
+        (250.0, 600.0),
+        "m",
+        50.0,
+        5000.0,
+        "radius drawn for the bend of a hazard_in_bend episode, before bend_lateral_max caps it (v2)",
+    )
+    bend_lateral_max: float = _f(
+        0.5,
+        "mu g",
+        0.05,
+        0.75,
+        "a hazard_in_bend episode's bend asks at most this share of mu g at the drawn speed (at most "
+        "0.75: the friction circle at the ABS's 0.85 of mu must leave room to brake) (v2)",
+    )
     forward_sensor: bool = _other(
         False, "-", "bool", "observation adds the forward radar's hazard_range and hazard_closing_speed (v2)"
     )
@@ -376,6 +391,8 @@ class TrailerEnvConfig:
             ("bend_no_abs_mu_min", self.bend_no_abs_mu_min > 0.0, "draws no ABS state"),
             ("rear_load_mu_min", self.rear_load_mu_min > 0.0, "draws no rear load class"),
             ("forward_sensor", self.forward_sensor, "has no hazard ahead to sense"),
+            ("bend_radius_range", self.bend_radius_range != (250.0, 600.0), "draws no hazard in a bend"),
+            ("bend_lateral_max", self.bend_lateral_max != 0.5, "draws no hazard in a bend"),
         )  # fmt: skip
         for name, active, why in yawroll_only:
             if active and self.plant != "yawroll":

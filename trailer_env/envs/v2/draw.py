@@ -268,8 +268,8 @@ def draw_episode(
         u_lead = speed * _uniform(u[16], 0.3, 0.7) if scenario == "slow_vehicle" else 0.0
         if scenario == "hazard_in_bend":  # a bend from where the braking starts
             s_brake = speed * (t0 + react * _uniform(u[17], 0.0, 1.0))
-            radius = _uniform(u[18], 250.0, 600.0)
-            kappa = min(1.0 / radius, 0.5 * mu * G / speed**2)
+            radius = _uniform(u[18], *cfg.bend_radius_range)
+            kappa = min(1.0 / radius, cfg.bend_lateral_max * mu * G / speed**2)
             sign = 1.0 if u[19] < 0.5 else -1.0
             k0 = int(s_brake / ds)
             road[k0:] = sign * kappa
