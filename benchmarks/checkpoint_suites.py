@@ -4,12 +4,16 @@ share of the feasible suite runs passed moves with training, against ``esc`` and
 Usage::
 
     python benchmarks/checkpoint_suites.py RUN_DIR [RUN_DIR ...] --label NAME [--label ...] \\
-        --env trailer_env/TractorTrailerNonlinear-v3 --jobs 2 --json OUT.json
+        --env trailer_env/TractorTrailerNonlinear-v3 --jobs 2 --json OUT.json [--split validation]
 
 Each run directory is ``train.py``'s (its ``checkpoints/`` saved with ``--checkpoint-freq``).
-The levels are read from the published suite (``docs/benchmark/<env>/regulatory/
-regulatory.json``: ``esc`` and ``oracle_clairvoyant``), so ``gap_closed`` is the suite's own.
-The suites are test cases: this measures, it chooses nothing (``docs/training.md``).
+The levels are read from the published results of the split (``esc`` and
+``oracle_clairvoyant``), so ``gap_closed`` is the split's own: ``--split test`` (default) runs
+the regulatory tests and the jackknife suite against ``docs/benchmark/<env>/regulatory/
+regulatory.json``; these are test cases, so it measures and chooses nothing
+(``docs/training.md``). ``--split validation`` runs the jackknife suite's validation cases
+(``regulatory_v2.JACKKNIFE_VALIDATION``) against ``docs/benchmark/<env>/regulatory_validation/
+regulatory.json``: for choosing a recipe or a checkpoint without the test cases.
 """
 
 from __future__ import annotations
@@ -26,6 +30,14 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from checkpoint_curves import checkpoint_steps  # noqa: E402
 
+#: the published results each split's levels are read from, under ``docs/benchmark/<env>/``
+SPLIT_DIRS = {"test": "regulatory", "validation": "regulatory_validation"}
+
+
+def levels_path(env_id: str, split: str) -> Path:
+    """The published suite results (``esc`` and the oracle) of ``split`` on ``env_id``."""
+    return ROOT / "docs" / "benchmark" / env_id.split("/")[-1] / SPLIT_DIRS[split] / "regulatory.json"
+
 
 def passes(result: dict[str, Any]) -> tuple[int, int, int]:
     """Feasible runs passed, feasible runs, jackknifes and spin-outs among them, over both suites."""
@@ -41,6 +53,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env", default="trailer_env/TractorTrailerNonlinear-v3", help="the suites' env id")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here")
+    ap.add_argument(
+        "--split",
+        choices=tuple(SPLIT_DIRS),
+        default="test",
+        help="test: the regulatory tests and the jackknife suite (measures only); validation: the "
+        "jackknife suite's validation cases (for choosing)",
+    )
     args = ap.parse_args(argv)
     if args.label and len(args.label) != len(args.runs):
         ap.error(f"--label given {len(args.label)} times for {len(args.runs)} runs")
@@ -54,9 +73,12 @@ def main(argv: list[str] | None = None) -> int:
     from agents.loading import load_checkpoint
     from trailer_env._io import atomic_write, json_text
 
-    published = ROOT / "docs" / "benchmark" / args.env.split("/")[-1] / "regulatory" / "regulatory.json"
+    published = levels_path(args.env, args.split)
     if not published.is_file():
-        ap.error(f"no published suite for {args.env} ({published.relative_to(ROOT)})")
+        ap.error(
+            f"no published {args.split} suite for {args.env} ({published.relative_to(ROOT)}; "
+            "benchmarks/republish_v2.py --task v3 writes it)"
+        )
     levels = json.loads(published.read_text())
     e_ok, n, _ = passes(levels["esc"])
     o_ok = passes(levels["oracle_clairvoyant"])[0]
@@ -65,9 +87,10 @@ def main(argv: list[str] | None = None) -> int:
         for lb, run in zip(labels, args.runs, strict=True)
         for s in checkpoint_steps(run)
     }
-    result = reg.run_suite(pool, jobs=args.jobs, env_id=args.env)
-    print(f"feasible suite runs passed, of {n}: esc {e_ok}, oracle {o_ok}")
-    out: dict[str, Any] = {"env_id": args.env, "runs": n, "esc": e_ok, "oracle": o_ok, "checkpoints": {}}
+    result = reg.run_suite(pool, jobs=args.jobs, tests=reg.SPLITS[args.split], env_id=args.env)
+    print(f"feasible {args.split} suite runs passed, of {n}: esc {e_ok}, oracle {o_ok}")
+    out: dict[str, Any] = {"env_id": args.env, "split": args.split, "runs": n, "esc": e_ok, "oracle": o_ok,
+                           "checkpoints": {}}  # fmt: skip
     for name, r in result.items():
         ok, m, jk = passes(r)
         closed = (ok - e_ok) / (o_ok - e_ok) if o_ok != e_ok else None

@@ -302,6 +302,26 @@ V3_STEPS: tuple[Step, ...] = (
         (f"{NL3}/regulatory/regulatory.json", f"{NL3}/regulatory/regulatory.md"),
         minutes=1.5,
     ),
+    Step(
+        "regulatory_validation",
+        (
+            "-m",
+            "agents.benchmark.regulatory_v2",
+            "--env",
+            V3,
+            "--split",
+            "validation",
+            "--controllers",
+            "esc,ppo,ppo_seed2,ppo_seed3,ppo_lagrangian",
+            "--oracle",
+            "--jobs",
+            "2",
+            "--out",
+            f"{NL3}/regulatory_validation",
+        ),
+        (f"{NL3}/regulatory_validation/regulatory.json", f"{NL3}/regulatory_validation/regulatory.md"),
+        minutes=1.0,
+    ),
     _curves(NL3, 3),
 )
 #: the re-publication of each task version (``--task``)

@@ -340,7 +340,7 @@ def markdown(result: dict[str, dict[str, Any]], oracle: str | None = None, split
     if split == "validation":
         run = [t for t in JACKKNIFE_VALIDATION if all(t.name in result[n] for n in names)]
         lines = jackknife_lines(result, run, names, "Jackknife suite, validation cases")
-        return "\n".join(lines[1:]) + "\n" + "".join(_gap_lines(result, oracle))
+        return "\n".join(lines[1:]) + "\n" + "".join(_gap_lines(result, oracle, "The validation cases"))
     lines = ["| test | criterion | " + " | ".join(f"`{n}`" for n in names) + " |",
              "|---|---|" + "---|" * len(names)]  # fmt: skip
     for t in TESTS:
@@ -369,13 +369,13 @@ def markdown(result: dict[str, dict[str, Any]], oracle: str | None = None, split
     return "\n".join(lines) + "\n" + "".join(_gap_lines(result, oracle))
 
 
-def _gap_lines(result: dict[str, dict[str, Any]], oracle: str | None) -> list[str]:
+def _gap_lines(result: dict[str, dict[str, Any]], oracle: str | None, what: str = "Both suites") -> list[str]:
     """The share of the feasible runs each row passes and the gap it closes (with the oracle
-    and ``esc`` in ``result``)."""
+    and ``esc`` in ``result``), under the heading ``what``."""
     if oracle is None or "esc" not in result or oracle not in result:
         return []
     g = suite_gap(result, oracle)
-    lines = ["", f"### Both suites: feasible runs passed ({g['runs']} runs)", "",
+    lines = ["", f"### {what}: feasible runs passed ({g['runs']} runs)", "",
              "| controller | passed | minus `esc` | gap closed to the oracle |",
              "|---|---|---|---|"]  # fmt: skip
     for n, share in g["shares"].items():

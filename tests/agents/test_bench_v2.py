@@ -603,6 +603,7 @@ def test_republish_selects_runs_in_order_and_stops_at_a_failure(monkeypatch, cap
         "bench",
         "leaderboard",
         "regulatory",
+        "regulatory_validation",
         "curves",
     ]
     assert mod.select("oracle_test", "models", "v3")[0].env == "trailer_env/TractorTrailerNonlinear-v3"
@@ -701,6 +702,22 @@ def test_checkpoint_suites_counts_feasible_runs_and_needs_checkpoints(tmp_path, 
     }
     assert mod.passes(result) == (2, 4, 2)
     (tmp_path / "checkpoints").mkdir()
-    with pytest.raises(SystemExit):
-        mod.main([str(tmp_path), "--label", "x"])
-    assert "no checkpoints" in capsys.readouterr().err
+    for split in ("test", "validation"):
+        with pytest.raises(SystemExit):
+            mod.main([str(tmp_path), "--label", "x", "--split", split])
+        assert "no checkpoints" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("split", ["test", "validation"])
+def test_checkpoint_suites_levels_are_the_published_runs_of_their_split(split):
+    """Each split's levels file holds ``esc`` and the oracle on exactly that split's tests (the
+    validation cases never on the test suites' levels, nor the other way round)."""
+    from agents.benchmark.regulatory_v2 import SPLITS
+
+    mod = _script("checkpoint_suites")
+    levels = json.loads(mod.levels_path("trailer_env/TractorTrailerNonlinear-v3", split).read_text())
+    want = {t.name for t in SPLITS[split]}
+    for row in ("esc", "oracle_clairvoyant"):
+        assert set(levels[row]) == want, (split, row)
+    esc, oracle = mod.passes(levels["esc"])[0], mod.passes(levels["oracle_clairvoyant"])[0]
+    assert esc < oracle  # room for a gap to close
