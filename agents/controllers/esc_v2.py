@@ -43,6 +43,14 @@ Steering
     It only adds pressure (the driver's own braking passes in full).  Without the radar's
     entries in the observation this function is off and ``esc`` is as it always was.
 
+(e) Degraded mode under an ABS lamp (off in ``esc``; ``lamp_curve_ay``)
+    While either ABS malfunction lamp is lit, the predictive curve-speed control of (b) aims at
+    ``lamp_curve_ay`` instead of ``curve_ay``: a group without ABS locks under the driver's
+    full application, so a bend is entered at the speed from which a stop in it keeps the
+    lane.  No shipped truck ESC does this (an ABS fault switches the stability functions that
+    rely on it off); it is the rule a driver is told to follow with the lamp on, measured as a
+    classical reference in ``benchmarks/esc_lamp_v3.py`` (``docs/benchmark.md``).
+
 Tuning: thresholds from ``docs/sources.md`` (RSC trigger, yaw deadband), gains chosen on the
 tuning seeds ``1_000_000 + k`` of ``trailer_env/TractorTrailerNonlinear-v2`` only.
 """
@@ -84,6 +92,12 @@ DEFAULTS: dict[str, float] = {
 }
 
 
+#: [m/s^2] the reference ``esc_lamp``'s curve-speed target while an ABS lamp is lit (module
+#: docstring, (e)): the best mean return of 0.15 / 0.1 / 0.05 / 0.03 g on 300 tuning seeds of
+#: ``trailer_env/TractorTrailerNonlinear-v3`` (``benchmarks/esc_lamp_v3.py``)
+LAMP_CURVE_AY = 0.05 * G
+
+
 class StabilityV2(Controller):
     """LQR steering plus yaw, roll and sway control on the v2 channels (module docstring).
 
@@ -93,6 +107,8 @@ class StabilityV2(Controller):
     :param ysc: yaw stability control on
     :param sway: trailer sway damping on
     :param cm: collision mitigation on (it acts only where the observation has the radar's entries)
+    :param lamp_curve_ay: [m/s^2] the curve-speed target while an ABS lamp is lit (module
+        docstring, (e)); ``None`` (``esc``): ``curve_ay`` always
     """
 
     def __init__(
@@ -103,6 +119,7 @@ class StabilityV2(Controller):
         sway: bool = True,
         cm: bool = True,
         lqr_kwargs: dict[str, Any] | None = None,
+        lamp_curve_ay: float | None = None,
         **kwargs: float,
     ):
         super().__init__(env_config)
@@ -116,6 +133,11 @@ class StabilityV2(Controller):
             raise ValueError(f"StabilityV2 settings must be finite and >= 0: {self.p}")
         if "decel_request" not in self.action_index:
             raise ValueError("StabilityV2 needs the v2 channels (a trailer_env/...-v2 id)")
+        if lamp_curve_ay is not None and not (0.0 < float(lamp_curve_ay) <= self.p["curve_ay"]):
+            raise ValueError(
+                f"lamp_curve_ay={lamp_curve_ay!r} m/s^2 must be in (0, curve_ay = {self.p['curve_ay']:.3f}]"
+            )
+        self.lamp_curve_ay = None if lamp_curve_ay is None else float(lamp_curve_ay)
         self.functions = {"rsc": rsc, "ysc": ysc, "sway": sway, "cm": cm and "hazard_range" in self.idx}
         self.lqr = LQRController(self.config, **(lqr_kwargs or {}))
         from trailer_env.physics.linear import steady_state_gains
@@ -161,11 +183,15 @@ class StabilityV2(Controller):
             cut = np.maximum(cut, (over > 0.0) * 1.0)
             # predictive: the deceleration to each previewed curvature's speed for curve_ay
             need = np.zeros(obs.shape[0])
+            target: float | np.ndarray = p["curve_ay"]
+            if self.lamp_curve_ay is not None:
+                lit = (obs[:, i["abs_lamp_tractor"]] > 0.5) | (obs[:, i["abs_lamp_trailer"]] > 0.5)
+                target = np.where(lit, self.lamp_curve_ay, p["curve_ay"])
             for k, t in enumerate(self.config.preview_times):
                 if t <= 0.0:
                     continue
                 kap = np.abs(obs[:, i[f"kappa_{k}"]])
-                v2 = p["curve_ay"] / np.maximum(kap, 1e-6)
+                v2 = target / np.maximum(kap, 1e-6)
                 dist = np.maximum(u * t, 1.0)
                 need = np.maximum(need, p["curve_margin"] * (u * u - v2) / (2.0 * dist))
             auto = self.config.auto_decel_max
@@ -204,3 +230,11 @@ def stability_system(env_config: TrailerEnvConfig, env_id: str | None = None) ->
     if env_config.plant == "yawroll":
         return StabilityV2(env_config)
     return ESCController(env_config)
+
+
+def lamp_rule(env_config: TrailerEnvConfig, env_id: str | None = None) -> StabilityV2:
+    """The registry's ``esc_lamp``: ``esc`` slowing for bends to :data:`LAMP_CURVE_AY` while an
+    ABS lamp is lit (module docstring, (e)); a classical reference, not a shipped ESC."""
+    if env_config.plant != "yawroll":
+        raise ValueError("esc_lamp needs the v2 plant and channels (a trailer_env/...-v2 or later id)")
+    return StabilityV2(env_config, lamp_curve_ay=LAMP_CURVE_AY)

@@ -86,6 +86,9 @@ CONTROLLERS: dict[str, ControllerSpec] = {
     "esc": ControllerSpec("agents.controllers.esc_v2:stability_system",
                           "LQR + stability braking (v2: yaw, roll, sway control on the ABS)",
                           residual_base=True, evaluated_on=(1, 2, 3), needs_brakes=True),
+    "esc_lamp": ControllerSpec("agents.controllers.esc_v2:lamp_rule",
+                               "reference: esc slowing for bends while an ABS lamp is lit (no shipped "
+                               "ESC does)", plants=YAWROLL, residual_base=True, needs_brakes=True),
     "abs_only": ControllerSpec("agents.controllers.probes:ABSOnly.for_env",
                                "probe: the LQR's steering, the truck's own ABS, no other channel",
                                plants=YAWROLL, evaluated_on=(2, 3)),

@@ -64,14 +64,16 @@ def test_every_entry_point_resolves():
 
 def test_names_read_from_the_registry():
     assert list(CONTROLLERS)[:4] == ["zero", "pd", "lqr", "esc"]
-    assert residual_bases() == ("none", "lqr", "esc")
+    assert residual_bases() == ("none", "lqr", "esc", "esc_lamp")
     assert make_base("none", None) is None  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match=r"residual base 'pd'; choose one of \('none', 'lqr', 'esc'\)"):
+    with pytest.raises(
+        ValueError, match=r"residual base 'pd'; choose one of \('none', 'lqr', 'esc', 'esc_lamp'\)"
+    ):
         make_base("pd", gym.make(trailer_env.V0_IDS[0]).unwrapped.config)
     # training's eval.json: the classical ones of the task version, esc where it has brake channels
     assert evaluated_in_training(ids(0, "nonlinear")[0]) == ["zero", "pd", "lqr"]
     assert evaluated_in_training(ids(1, "nonlinear")[0]) == ["zero", "pd", "lqr", "esc"]
-    with pytest.raises(KeyError, match="unknown controller 'nope'; known: zero, pd, lqr, esc"):
+    with pytest.raises(KeyError, match="unknown controller 'nope'; known: zero, pd, lqr, esc, esc_lamp"):
         make_controller("nope")
     with pytest.raises(ValueError, match="needs the env id"):
         make_controller("ppo")
