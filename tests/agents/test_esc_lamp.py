@@ -1,0 +1,132 @@
+"""``StabilityV2(lamp_curve_ay=...)``: the curve-speed target under an ABS lamp (off in ``esc``),
+and the published measurement of ``benchmarks/esc_lamp_v3.py``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trailer_env
+from agents.benchmark import regulatory_v2 as reg
+from agents.benchmark.evaluation import run_episode
+from agents.controllers.esc_v2 import LAMP_CURVE_AY, StabilityV2
+from agents.controllers.registry import make_base, make_controller
+from trailer_env.physics.params import G
+
+V3 = trailer_env.ids(3, "nonlinear")[0]
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def env():
+    return gym.make(V3)
+
+
+def _bit_case(fault: str) -> tuple[int, dict]:
+    test = next(t for t in reg.JACKKNIFE_VALIDATION if t.name == f"jkv_bit_{fault}_mu0.5")
+    return test.seed_base, dict(test.runs[0])
+
+
+def _actions(env, ctrl, seed, options, steps=60):
+    obs, _ = env.reset(seed=seed, options=options)
+    out = []
+    for _ in range(steps):
+        a, _ = ctrl.predict(obs, deterministic=True)
+        out.append(a)
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            break
+    return np.array(out)
+
+
+def test_without_a_lamp_it_is_esc_bit_for_bit(env):
+    """With both ABS working no lamp is lit: every action equals esc's, in a bend with a stop."""
+    cfg = env.unwrapped.config
+    seed, opts = _bit_case("drive_fault")
+    opts["abs_state"] = "ok"
+    a = _actions(env, StabilityV2(cfg), seed, opts, steps=120)
+    b = _actions(env, StabilityV2(cfg, lamp_curve_ay=0.05 * G), seed, opts, steps=120)
+    assert a.shape == b.shape and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("fault", ["drive_fault", "trailer_fault"])
+def test_with_a_lamp_it_slows_for_the_bend_where_esc_does_not(env, fault):
+    """A lit lamp (either unit's), a bend ahead: on the straight before it the rule asks an
+    automatic deceleration, esc none (its target is 0.2 g; the bend asks about 0.12 g)."""
+    cfg = env.unwrapped.config
+    j = StabilityV2(cfg).action_index["decel_request"]
+    seed, opts = _bit_case(fault)
+    a = _actions(env, StabilityV2(cfg), seed, opts, steps=40)  # the driver brakes at 5.4 s
+    b = _actions(env, StabilityV2(cfg, lamp_curve_ay=0.05 * G), seed, opts, steps=40)
+    assert opts["speed"] ** 2 * abs(opts["curvature"]) < 0.2 * G
+    straight = int(30.0 / opts["speed"] / 0.1)  # steps on the 30 m before the bend
+    assert np.all(a[:straight, j] == 0.0)
+    assert np.all(b[:straight, j] > 0.5)
+    assert b[:, j].sum() > 5.0 * a[:, j].sum()
+
+
+def test_the_rule_stops_in_the_lane_where_esc_jackknifes(env):
+    """The validation case of the drive-tandem fault at mu 0.5: esc jackknifes, the rule stops."""
+    cfg = env.unwrapped.config
+    seed, opts = _bit_case("drive_fault")
+    terms = [
+        str(run_episode(env, c, seed, options=opts)["infos"][-1]["termination"])
+        for c in (StabilityV2(cfg), StabilityV2(cfg, lamp_curve_ay=0.05 * G))
+    ]
+    assert terms == ["jackknife", "stopped"]
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, 0.3 * G])
+def test_bad_targets_name_the_value_and_the_range(env, bad):
+    with pytest.raises(ValueError, match=r"lamp_curve_ay=.*must be in \(0, curve_ay"):
+        StabilityV2(env.unwrapped.config, lamp_curve_ay=bad)
+
+
+def test_it_runs_on_v2_whose_observation_has_the_lamps_too():
+    cfg = gym.make(trailer_env.ids(2, "nonlinear")[0]).unwrapped.config
+    assert StabilityV2(cfg, lamp_curve_ay=0.05 * G).lamp_curve_ay == pytest.approx(0.05 * G)
+
+
+def test_the_registry_entry_is_the_rule_and_a_residual_base(env):
+    cfg = env.unwrapped.config
+    ctrl = make_controller("esc_lamp", cfg, V3)
+    assert isinstance(ctrl, StabilityV2) and ctrl.lamp_curve_ay == LAMP_CURVE_AY
+    assert isinstance(make_base("esc_lamp", cfg, V3), StabilityV2)
+    planar = gym.make(trailer_env.ids(1, "nonlinear")[0]).unwrapped.config
+    with pytest.raises(ValueError, match="esc_lamp"):
+        make_controller("esc_lamp", planar)
+
+
+def test_published_measurement_is_what_its_script_makes_of_its_json():
+    """docs/benchmark/TractorTrailerNonlinear-v3/esc_lamp: the table is markdown() of the JSON,
+    the chosen level is the best tuning return, and the figures the docs quote are there."""
+    import importlib.util
+    import sys
+
+    folder = ROOT / "benchmarks"
+    sys.path.insert(0, str(folder))
+    try:
+        spec = importlib.util.spec_from_file_location("esc_lamp_v3", folder / "esc_lamp_v3.py")
+        assert spec is not None and spec.loader is not None
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(folder))
+    d = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3" / "esc_lamp"
+    res = json.loads((d / "esc_lamp.json").read_text())
+    assert (d / "esc_lamp.md").read_text() == mod.markdown(res)
+    rules = {k: v for k, v in res["choice"].items() if k != "esc"}
+    best = max(rules, key=lambda k: rules[k]["return_mean"])
+    assert best == f"lamp {res['chosen_level_g']:g} g"
+    assert res["chosen_level_g"] * G == LAMP_CURVE_AY  # the registry's esc_lamp is the chosen rule
+    assert res["tuning_episodes"] == 300 and res["test_episodes"] == 1000
+    published = json.loads((d.parent / "regulatory" / "regulatory.json").read_text())
+    esc_runs = [
+        x["pass"] for t in sorted(published["esc"]) for x in published["esc"][t]["runs"] if x["feasible"]
+    ]
+    assert res["report"]["suites"]["passed"]["esc"] == sum(esc_runs)
