@@ -105,18 +105,7 @@ def test_the_registry_entry_is_the_rule_and_a_residual_base(env):
 def test_published_measurement_is_what_its_script_makes_of_its_json():
     """docs/benchmark/TractorTrailerNonlinear-v3/esc_lamp: the table is markdown() of the JSON,
     the chosen level is the best tuning return, and the figures the docs quote are there."""
-    import importlib.util
-    import sys
-
-    folder = ROOT / "benchmarks"
-    sys.path.insert(0, str(folder))
-    try:
-        spec = importlib.util.spec_from_file_location("esc_lamp_v3", folder / "esc_lamp_v3.py")
-        assert spec is not None and spec.loader is not None
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-    finally:
-        sys.path.remove(str(folder))
+    mod = _script("esc_lamp_v3")
     d = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3" / "esc_lamp"
     res = json.loads((d / "esc_lamp.json").read_text())
     assert (d / "esc_lamp.md").read_text() == mod.markdown(res)
@@ -130,3 +119,65 @@ def test_published_measurement_is_what_its_script_makes_of_its_json():
         x["pass"] for t in sorted(published["esc"]) for x in published["esc"][t]["runs"] if x["feasible"]
     ]
     assert res["report"]["suites"]["passed"]["esc"] == sum(esc_runs)
+
+
+def _script(name: str):
+    import importlib.util
+    import sys
+
+    folder = ROOT / "benchmarks"
+    spec = importlib.util.spec_from_file_location(name, folder / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(folder))
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(folder))
+    return mod
+
+
+def test_oracle_candidate_counts_the_runs_a_row_passes_and_an_oracle_fails():
+    """benchmarks/oracle_candidate_v3.py's comparison on a hand-made result: infeasible runs do
+    not count, and each row's passes over either oracle are counted run by run."""
+    mod = _script("oracle_candidate_v3")
+
+    def row(*passes):
+        runs = [{"pass": p, "feasible": f} for p, f in passes]
+        return {"t": {"runs": runs}}
+
+    result = {
+        "oracle_candidate": row((True, True), (False, True), (True, True), (False, False)),
+        "mine": row((True, True), (True, True), (False, True), (True, False)),
+    }
+    published = {"oracle_clairvoyant": row((False, True), (False, True), (True, True), (False, False))}
+    c = mod.compare(result, published)
+    assert c["runs"] == 3 and c["published_oracle"] == 1
+    assert c["mine"] == {"passed": 2, "over_candidate": 1, "over_published": 2}
+    assert c["oracle_candidate"] == {"passed": 2, "over_candidate": 0, "over_published": 1}
+
+
+def test_oracle_candidate_needs_a_member_to_add_and_refuses_a_duplicate(tmp_path):
+    mod = _script("oracle_candidate_v3")
+    with pytest.raises(SystemExit):
+        mod.main(["--out", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        mod.main(["--add", "esc", "--out", str(tmp_path)])
+    assert not any(tmp_path.iterdir())
+
+
+def test_published_oracle_candidate_is_what_its_script_makes_of_its_json():
+    """docs/benchmark/TractorTrailerNonlinear-v3/oracle_candidate: the table is markdown() of the
+    JSON, the counts are the stored passes', and no added member passes a run the candidate fails."""
+    mod = _script("oracle_candidate_v3")
+    d = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3" / "oracle_candidate"
+    res = json.loads((d / "oracle_candidate.json").read_text())
+    assert (d / "oracle_candidate.md").read_text() == mod.markdown(res)
+    cand = res["passes"]["oracle_candidate"]
+    for name in res["added"]:
+        mine = res["passes"][name]
+        assert sum(mine.values()) == res["compare"][name]["passed"]
+        assert not any(p and not cand[k] for k, p in mine.items()), name
+    from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO
+
+    assert res["portfolio"] == [*DEFAULT_PORTFOLIO, *res["added"]]
