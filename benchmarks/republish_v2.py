@@ -322,6 +322,13 @@ V3_STEPS: tuple[Step, ...] = (
         (f"{NL3}/regulatory_validation/regulatory.json", f"{NL3}/regulatory_validation/regulatory.md"),
         minutes=1.0,
     ),
+    Step(
+        "esc_lamp",
+        ("benchmarks/esc_lamp_v3.py",),
+        (f"{NL3}/esc_lamp/esc_lamp.json", f"{NL3}/esc_lamp/esc_lamp.md"),
+        inputs=(f"{NL3}/episodes.csv", f"{NL3}/regulatory/regulatory.json"),
+        minutes=4.0,
+    ),
     _curves(NL3, 3),
 )
 #: the re-publication of each task version (``--task``)

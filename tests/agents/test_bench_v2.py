@@ -9,6 +9,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from bench_scripts import load_script
 
 import trailer_env
 from agents.benchmark import bench_v2
@@ -18,22 +19,7 @@ from agents.controllers.registry import make_controller
 NL = trailer_env.ids(2, "nonlinear")[0]
 
 
-def _script(name: str):
-    """The module of ``benchmarks/<name>.py`` (the folder on the path for the scripts' own imports)."""
-    import importlib.util
-    import sys
-    from pathlib import Path
-
-    folder = Path(__file__).resolve().parents[2] / "benchmarks"
-    spec = importlib.util.spec_from_file_location(name, folder / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # a dataclass of the script looks its module up there
-    sys.path.insert(0, str(folder))
-    try:
-        spec.loader.exec_module(mod)
-    finally:
-        sys.path.remove(str(folder))
-    return mod
+_script = load_script
 
 
 def _ctrl(name):
@@ -604,6 +590,7 @@ def test_republish_selects_runs_in_order_and_stops_at_a_failure(monkeypatch, cap
         "leaderboard",
         "regulatory",
         "regulatory_validation",
+        "esc_lamp",
         "curves",
     ]
     assert mod.select("oracle_test", "models", "v3")[0].env == "trailer_env/TractorTrailerNonlinear-v3"
