@@ -3,7 +3,7 @@ before the v3 results are re-made with it.
 
 Usage::
 
-    python benchmarks/oracle_candidate_v3.py [--add NAME[=PATH] ...] [--jobs 2] [--out DIR]
+    python benchmarks/oracle_candidate_v3.py [--add NAME[=PATH] ...] [--episodes N] [--jobs 2] [--out DIR]
 
 The candidate is the published v3 portfolio (``rollout_oracle.DEFAULT_PORTFOLIO``, its learned
 members pinned in ``agents/models/oracle_v3/``) plus each ``--add``. That is a registered
@@ -12,8 +12,13 @@ the 80 validation cases (``regulatory_v2.JACKKNIFE_VALIDATION``) beside every ad
 Every run is compared with the published oracle's (``docs/benchmark/
 TractorTrailerNonlinear-v3/regulatory_validation/regulatory.json``). The question: does the
 candidate pass every run any of its members passes, as a bound must? It runs on validation
-cases only, so it chooses nothing on a test case. Writes ``oracle_candidate.json`` and
-``oracle_candidate.md`` to ``--out``.
+cases only, so it chooses nothing on a test case. With ``--episodes N`` the candidate and the
+added members also run on the first ``N`` validation seeds of the random suite (``10_000_000 +
+k``). There each member is paired with the candidate, and the candidate with the published
+oracle's stored validation rows (``oracle_clairvoyant_validation.json``). Writes
+``oracle_candidate.json`` and ``oracle_candidate.md`` to ``--out``. The measurement published
+in ``docs/training/oracle_candidate_v3/`` added ``esc_lamp`` and three PPO runs on it, which
+are not shipped (``docs/training.md``), with ``--episodes 200``: 19 min on 2 cores.
 """
 
 from __future__ import annotations
@@ -29,9 +34,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 ENV_ID = "trailer_env/TractorTrailerNonlinear-v3"
-PUBLISHED = (
-    ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3" / "regulatory_validation" / "regulatory.json"
-)
+STORED = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3"
+PUBLISHED = STORED / "regulatory_validation" / "regulatory.json"
 
 
 def feasible_runs(result: dict[str, Any]) -> dict[tuple[str, int], bool]:
@@ -60,6 +64,78 @@ def compare(result: dict[str, dict[str, Any]], published: dict[str, dict[str, An
     return out
 
 
+#: the controllers the forked workers of :func:`episodes_in_chunks` read
+_FORKED: dict[str, Any] = {}
+
+
+def _chunk(name: str, seeds: list[int]) -> list[dict[str, Any]]:
+    from agents.benchmark import bench_v2
+
+    return bench_v2._episodes(ENV_ID, name, _FORKED[name], seeds)
+
+
+def episodes_in_chunks(controllers: dict[str, Any], seeds: list[int], jobs: int) -> dict[str, list]:
+    """Every controller's episode metrics on ``seeds``, the seeds of each split over ``jobs``
+    forked workers (the oracle is most of the time: one worker per controller would leave it on
+    one core)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from agents.benchmark import bench_v2
+
+    if jobs <= 1 or "fork" not in mp.get_all_start_methods():
+        return {n: bench_v2._episodes(ENV_ID, n, c, seeds) for n, c in controllers.items()}
+    chunks = [seeds[k::jobs] for k in range(jobs)]
+    _FORKED.clear()
+    _FORKED.update(controllers)
+    with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+        futures = {(n, k): pool.submit(_chunk, n, c) for n in controllers for k, c in enumerate(chunks)}
+        out: dict[str, list] = {}
+        for n in controllers:
+            rows = [r for k in range(jobs) for r in futures[(n, k)].result()]
+            out[n] = sorted(rows, key=lambda r: int(r["seed"]))
+    return out
+
+
+def random_suite(oracle: Any, added: dict[str, Any], episodes: int, jobs: int) -> dict[str, Any]:
+    """The candidate and the added members on the first ``episodes`` validation seeds, paired
+    with the candidate; the candidate paired with the published oracle's stored rows."""
+    import numpy as np
+
+    from agents.benchmark.metrics import paired_comparison
+    from agents.benchmark.scenarios import EVAL_SEED_BASE
+
+    seeds = [EVAL_SEED_BASE + k for k in range(episodes)]
+    per = episodes_in_chunks({"oracle_candidate": oracle, **added}, seeds, jobs)
+    stored = json.loads((STORED / "oracle_clairvoyant_validation.json").read_text())["episodes"]
+    pub = {int(e["seed"]): e for e in stored}
+    pub_rows = [pub[s] for s in seeds]
+    cand = per["oracle_candidate"]
+    rows: dict[str, Any] = {}
+    for name, eps in per.items():
+        e: dict[str, Any] = {
+            "return_mean": float(np.mean([r["return"] for r in eps])),
+            "success_rate": float(np.mean([bool(r["success"]) for r in eps])),
+        }
+        if name != "oracle_candidate":
+            e["vs_candidate"] = paired_comparison([r["return"] for r in eps], [r["return"] for r in cand])
+            pairs = list(zip(eps, cand, strict=True))
+            e["success_only_it"] = sum(bool(a["success"]) and not b["success"] for a, b in pairs)
+            e["success_only_candidate"] = sum(bool(b["success"]) and not a["success"] for a, b in pairs)
+        rows[name] = e
+    rows["oracle_candidate"]["vs_published"] = paired_comparison(
+        [r["return"] for r in cand], [float(r["return"]) for r in pub_rows]
+    )
+    return {
+        "episodes": episodes,
+        "rows": rows,
+        "published_oracle": {
+            "return_mean": float(np.mean([float(r["return"]) for r in pub_rows])),
+            "success_rate": float(np.mean([bool(r["success"]) for r in pub_rows])),
+        },
+    }
+
+
 def markdown(res: dict[str, Any]) -> str:
     """The table of :func:`compare` with the candidate's members."""
     c = res["compare"]
@@ -75,6 +151,27 @@ def markdown(res: dict[str, Any]) -> str:
     for name in res["rows"]:
         e = c[name]
         lines.append(f"| `{name}` | {e['passed']} | {e['over_candidate']} | {e['over_published']} |")
+    rnd = res.get("random")
+    if rnd:
+        lines += [
+            "",
+            f"On the first {rnd['episodes']} validation seeds of the random suite (the published oracle: "
+            f"{rnd['published_oracle']['return_mean']:.1f}, {rnd['published_oracle']['success_rate']:.1%}):",
+            "",
+            "| row | return | success | - the candidate, paired | successes only it / only the candidate |",
+            "|---|---|---|---|---|",
+        ]
+        for name, e in rnd["rows"].items():
+            if "vs_candidate" in e:
+                v = e["vs_candidate"]
+                lo, hi = v["mean_diff_ci95"]
+                paired = f"{v['mean_diff']:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+                only = f"{e['success_only_it']} / {e['success_only_candidate']}"
+            else:
+                paired = only = ""
+            lines.append(
+                f"| `{name}` | {e['return_mean']:.1f} | {e['success_rate']:.1%} | {paired} | {only} |"
+            )
     lines += ["", f"{res['seconds'] / 60:.1f} min on {res['jobs']} processes."]
     return "\n".join(lines) + "\n"
 
@@ -88,11 +185,19 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME[=PATH]",
         help="a member to add: a registered controller, or LABEL=PATH of a run directory or model zip",
     )
+    ap.add_argument(
+        "--episodes",
+        type=int,
+        default=0,
+        help="validation seeds of the random suite too (0: none; at most 200)",
+    )
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs {args.jobs} must be >= 1")
+    if not 0 <= args.episodes <= 200:
+        ap.error(f"--episodes {args.episodes} must be in [0, 200] (the published oracle's validation rows)")
     if not args.add:
         ap.error("--add at least one member (without one the candidate is the published oracle)")
     from agents.benchmark import regulatory_v2 as reg
@@ -123,6 +228,9 @@ def main(argv: list[str] | None = None) -> int:
         "seconds": time.perf_counter() - t0,
         "jobs": args.jobs,
     }
+    if args.episodes:
+        res["random"] = random_suite(oracle, added, args.episodes, args.jobs)
+        res["seconds"] = time.perf_counter() - t0
     from trailer_env._io import atomic_write, json_ready, json_text
 
     args.out.mkdir(parents=True, exist_ok=True)

@@ -10,6 +10,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from bench_scripts import load_script as _script
 
 import trailer_env
 from agents.benchmark import regulatory_v2 as reg
@@ -121,22 +122,6 @@ def test_published_measurement_is_what_its_script_makes_of_its_json():
     assert res["report"]["suites"]["passed"]["esc"] == sum(esc_runs)
 
 
-def _script(name: str):
-    import importlib.util
-    import sys
-
-    folder = ROOT / "benchmarks"
-    spec = importlib.util.spec_from_file_location(name, folder / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.path.insert(0, str(folder))
-    try:
-        spec.loader.exec_module(mod)
-    finally:
-        sys.path.remove(str(folder))
-    return mod
-
-
 def test_oracle_candidate_counts_the_runs_a_row_passes_and_an_oracle_fails():
     """benchmarks/oracle_candidate_v3.py's comparison on a hand-made result: infeasible runs do
     not count, and each row's passes over either oracle are counted run by run."""
@@ -167,10 +152,10 @@ def test_oracle_candidate_needs_a_member_to_add_and_refuses_a_duplicate(tmp_path
 
 
 def test_published_oracle_candidate_is_what_its_script_makes_of_its_json():
-    """docs/benchmark/TractorTrailerNonlinear-v3/oracle_candidate: the table is markdown() of the
+    """docs/training/oracle_candidate_v3: the table is markdown() of the
     JSON, the counts are the stored passes', and no added member passes a run the candidate fails."""
     mod = _script("oracle_candidate_v3")
-    d = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3" / "oracle_candidate"
+    d = ROOT / "docs" / "training" / "oracle_candidate_v3"
     res = json.loads((d / "oracle_candidate.json").read_text())
     assert (d / "oracle_candidate.md").read_text() == mod.markdown(res)
     cand = res["passes"]["oracle_candidate"]
@@ -181,3 +166,28 @@ def test_published_oracle_candidate_is_what_its_script_makes_of_its_json():
     from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO
 
     assert res["portfolio"] == [*DEFAULT_PORTFOLIO, *res["added"]]
+
+
+def test_oracle_candidate_random_suite_pairs_each_member_with_the_candidate():
+    """A planner whose only member is esc drives as esc does: paired with it, esc differs by
+    exactly 0 on every validation seed; the candidate is paired with the stored oracle rows."""
+    from agents.controllers.rollout_oracle import RolloutOracle
+
+    mod = _script("oracle_candidate_v3")
+    cfg = gym.make(V3).unwrapped.config
+    res = mod.random_suite(RolloutOracle({"esc": StabilityV2(cfg)}), {"esc": StabilityV2(cfg)}, 2, 1)
+    e = res["rows"]["esc"]
+    assert e["vs_candidate"]["mean_diff"] == 0.0 and e["success_only_it"] == e["success_only_candidate"] == 0
+    assert res["rows"]["oracle_candidate"]["return_mean"] == e["return_mean"]
+    assert res["rows"]["oracle_candidate"]["vs_published"]["mean_diff"] < 0.0  # esc is below the oracle
+
+
+def test_oracle_candidate_episodes_split_over_workers_are_the_sequential_ones():
+    """The seeds split over two forked workers give every episode's row exactly as one process."""
+    mod = _script("oracle_candidate_v3")
+    cfg = gym.make(V3).unwrapped.config
+    seeds = [10_000_000 + k for k in range(3)]
+    ctrls = {"esc": StabilityV2(cfg), "esc_lamp": StabilityV2(cfg, lamp_curve_ay=LAMP_CURVE_AY)}
+    split, one = mod.episodes_in_chunks(ctrls, seeds, 2), mod.episodes_in_chunks(ctrls, seeds, 1)
+    assert [r["seed"] for r in split["esc"]] == seeds
+    assert json.dumps(split, sort_keys=True) == json.dumps(one, sort_keys=True)  # NaN-safe: its text
