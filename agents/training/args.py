@@ -67,8 +67,9 @@ class Args:
     """Hidden layer sizes of the policy and value MLPs, comma separated (the v0/v1 baselines: 64,64)."""
     residual: str = "esc"
     """Base controller under a residual policy: "none" (plain PPO), "lqr" (PPO learns a
-    bounded correction to the LQR's action, see agents/controllers/residual.py) or "esc" (to the classical
-    stability system's action on every channel of a v1 id)."""
+    bounded correction to the LQR's action, see agents/controllers/residual.py), "esc" (to the classical
+    stability system's action on every channel of a v1 or later id) or "esc_lamp" (to esc_lamp's,
+    v2 and later ids: esc slowing for bends while an ABS lamp is lit; docs/training.md)."""
     residual_scale: float = DEFAULT_SCALE
     """Authority of the residual correction: action = clip(base + scale * ppo, -1, 1)."""
     residual_brake_scale: float = DEFAULT_BRAKE_SCALE
