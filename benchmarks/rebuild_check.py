@@ -1,6 +1,11 @@
 """Does a ``train.py`` run rebuild a shipped model?  Weights, VecNormalize statistics, eval returns.
 
-Usage: ``python benchmarks/rebuild_check.py RUN_DIR [--shipped ppo_v1_nonlinear | --against RUN_DIR2]``
+Usage: ``python benchmarks/rebuild_check.py RUN_DIR [--shipped STEM | --against RUN_DIR2]``
+
+Without either, the shipped model is the one the run's ``args.json`` names: its env id's
+version, the linear or nonlinear model, PPO-Lagrangian when it had a cost limit, else its seed
+(1: ``ppo``, 2: ``ppo_seed2``, 3: ``ppo_seed3``). So after ``make run``,
+``python benchmarks/rebuild_check.py runs/<run>`` checks it against ``ppo_v2_nonlinear``.
 
 Compares the run's ``model.zip`` (every policy tensor), ``vecnormalize.pkl`` (observation mean
 and variance, return variance, counts) and ``eval.json`` (every controller's per-episode
@@ -58,10 +63,25 @@ def eval_diff(a: Path, b: Path) -> float:
     )
 
 
+def shipped_name(args: dict) -> str | None:
+    """The shipped model's name (``ppo``, ``ppo_seed2``, ...) a run's ``args.json`` stands for,
+    or ``None`` when it stands for none (another seed, or a linear run with a cost limit)."""
+    from trailer_env.tasks import task
+
+    linear = task(str(args["env_id"])).model == "linear"
+    if float(args.get("cost_limit", -1.0)) >= 0.0:
+        return None if linear else "ppo_lagrangian"
+    if linear:
+        return "ppo_linear" if int(args["seed"]) == 1 else None
+    return {1: "ppo", 2: "ppo_seed2", 3: "ppo_seed3"}.get(int(args["seed"]))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
-    ap.add_argument("--shipped", default="ppo_v1_nonlinear", help="stem under agents/models/")
+    ap.add_argument(
+        "--shipped", default=None, help="stem under agents/models/ (default: the one its args.json names)"
+    )
     ap.add_argument("--against", type=Path, default=None, help="another run directory instead")
     args = ap.parse_args(argv)
     run = args.run_dir
@@ -70,6 +90,20 @@ def main(argv: list[str] | None = None) -> int:
         files = (other / "model.zip", other / "vecnormalize.pkl", other / "eval.json")
         target = other.name
     else:
+        if args.shipped is None:
+            from agents.controllers.ppo import shipped_model_stem
+
+            path = run / "args.json"
+            if not path.is_file():
+                ap.error(f"{run} has no args.json to name its shipped model; pass --shipped STEM")
+            recorded = json.loads(path.read_text()).get("args", {})
+            name = shipped_name(recorded)
+            if name is None:
+                ap.error(f"{run}: no shipped model was trained with its arguments; pass --shipped STEM")
+            try:
+                args.shipped = shipped_model_stem(name, str(recorded["env_id"]))
+            except ValueError as exc:
+                ap.error(f"{run}: {exc}; pass --shipped STEM")
         stem = ROOT / "agents" / "models" / args.shipped
         files = (stem.with_suffix(".zip"), Path(f"{stem}.vecnormalize.pkl"), Path(f"{stem}.eval.json"))
         target = f"agents/models/{args.shipped}"

@@ -494,3 +494,29 @@ def test_adapter_passes_the_cost_on_every_step():
         _, _, _, infos = venv.step(a)
         _, _, _, _, info = native.step(a)
         assert [d["cost"] for d in infos] == list(np.asarray(info["cost"], float))
+
+
+def test_rebuild_check_names_the_shipped_model_a_run_stands_for(tmp_path):
+    """benchmarks/rebuild_check.py without --shipped: the model from the run's args.json (id
+    version, model, seed, cost limit); a run that stands for none, or has no args.json, is an
+    error that says to pass --shipped."""
+    from bench_scripts import load_script
+
+    mod = load_script("rebuild_check")
+    nl2, nl3, lin3 = (
+        "trailer_env/TractorTrailerNonlinear-v2",
+        "trailer_env/TractorTrailerNonlinear-v3",
+        "trailer_env/TractorTrailer-v3",
+    )
+    assert mod.shipped_name({"env_id": nl2, "seed": 1}) == "ppo"
+    assert mod.shipped_name({"env_id": nl3, "seed": 3, "cost_limit": -1.0}) == "ppo_seed3"
+    assert mod.shipped_name({"env_id": nl3, "seed": 1, "cost_limit": 2.0}) == "ppo_lagrangian"
+    assert mod.shipped_name({"env_id": lin3, "seed": 1}) == "ppo_linear"
+    assert mod.shipped_name({"env_id": nl3, "seed": 7}) is None
+    run = tmp_path / "run"
+    run.mkdir()
+    with pytest.raises(SystemExit):
+        mod.main([str(run)])
+    (run / "args.json").write_text(json.dumps({"args": {"env_id": nl3, "seed": 7}}))
+    with pytest.raises(SystemExit):
+        mod.main([str(run)])
