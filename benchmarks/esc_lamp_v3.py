@@ -69,10 +69,6 @@ def _stored_episodes(n: int) -> dict[str, dict[int, dict[str, Any]]]:
     return out
 
 
-def _feasible_passes(result: dict[str, Any]) -> list[bool]:
-    return [bool(x["pass"]) for t in sorted(result) for x in result[t]["runs"] if x["feasible"]]
-
-
 def _brief(a: dict[str, Any]) -> dict[str, Any]:
     keys = (
         "return_mean",
@@ -103,8 +99,8 @@ def run(tuning: int, test: int, jobs: int) -> dict[str, Any]:
     val_tests = tuple(t for t in reg.JACKKNIFE_VALIDATION if "_bit_" in t.name)
     val = reg.run_suite({"esc": StabilityV2(cfg), **rules}, jobs, val_tests, None, ENV_ID)
     for name in choice:
-        p = _feasible_passes(val[name])
-        choice[name]["validation_bit_passed"] = [sum(p), len(p)]
+        p = reg.feasible_passes(val[name])
+        choice[name]["validation_bit_passed"] = [sum(p.values()), len(p)]
     best = max(rules, key=lambda n: choice[n]["return_mean"])
     level = LEVELS[list(rules).index(best)]
 
@@ -144,21 +140,20 @@ def run(tuning: int, test: int, jobs: int) -> dict[str, Any]:
     report["gap_closed_random"] = (report["esc_lamp"]["return_mean"] - e) / (o - e)
     suites = reg.run_suite({"esc_lamp": chosen}, jobs, reg.SPLITS["test"], None, ENV_ID)["esc_lamp"]
     published = json.loads((STORED / "regulatory" / "regulatory.json").read_text())
-    mine_p = _feasible_passes(suites)
+    mine_p = reg.feasible_passes(suites)
+    oracle_p = reg.feasible_passes(published["oracle_clairvoyant"])
     report["suites"] = {
         "feasible_runs": len(mine_p),
-        "passed": {"esc_lamp": sum(mine_p), **{n: sum(_feasible_passes(published[n])) for n in ROWS}},
+        "passed": {
+            "esc_lamp": sum(mine_p.values()),
+            **{n: sum(reg.feasible_passes(published[n]).values()) for n in ROWS},
+        },
         "tests_passed": {t: bool(r["pass"]) for t, r in suites.items() if not t.startswith("jk")},
         "cells": {t: [r["passed"], r["of"]] for t, r in suites.items() if t.startswith("jk_bit")},
-        "only_esc_lamp_vs_oracle": int(
-            sum(
-                a and not b
-                for a, b in zip(mine_p, _feasible_passes(published["oracle_clairvoyant"]), strict=True)
-            )
-        ),
+        "only_esc_lamp_vs_oracle": sum(p and not oracle_p[k] for k, p in mine_p.items()),
     }
     pe, po = report["suites"]["passed"]["esc"], report["suites"]["passed"]["oracle_clairvoyant"]
-    report["suites"]["gap_closed"] = (sum(mine_p) - pe) / (po - pe)
+    report["suites"]["gap_closed"] = (sum(mine_p.values()) - pe) / (po - pe)
     return {
         "env_id": ENV_ID,
         "levels_g": list(LEVELS),

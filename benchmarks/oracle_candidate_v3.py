@@ -33,29 +33,21 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from agents.benchmark import regulatory_v2 as reg  # noqa: E402
+
 ENV_ID = "trailer_env/TractorTrailerNonlinear-v3"
 STORED = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3"
 PUBLISHED = STORED / "regulatory_validation" / "regulatory.json"
 
 
-def feasible_runs(result: dict[str, Any]) -> dict[tuple[str, int], bool]:
-    """``{(test, run index): passed}`` over the feasible runs of one row's results."""
-    return {
-        (t, k): bool(x["pass"])
-        for t in sorted(result)
-        for k, x in enumerate(result[t]["runs"])
-        if x["feasible"]
-    }
-
-
 def compare(result: dict[str, dict[str, Any]], published: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """Per row: feasible runs passed, and the runs it passes that the candidate oracle fails
     (``over_candidate``) and that the published oracle fails (``over_published``)."""
-    cand = feasible_runs(result["oracle_candidate"])
-    pub = feasible_runs(published["oracle_clairvoyant"])
+    cand = reg.feasible_passes(result["oracle_candidate"])
+    pub = reg.feasible_passes(published["oracle_clairvoyant"])
     out: dict[str, Any] = {"runs": len(cand), "published_oracle": sum(pub.values())}
     for name, r in result.items():
-        mine = feasible_runs(r)
+        mine = reg.feasible_passes(r)
         out[name] = {
             "passed": sum(mine.values()),
             "over_candidate": sum(p and not cand[k] for k, p in mine.items()),
@@ -64,49 +56,17 @@ def compare(result: dict[str, dict[str, Any]], published: dict[str, dict[str, An
     return out
 
 
-#: the controllers the forked workers of :func:`episodes_in_chunks` read
-_FORKED: dict[str, Any] = {}
-
-
-def _chunk(name: str, seeds: list[int]) -> list[dict[str, Any]]:
-    from agents.benchmark import bench_v2
-
-    return bench_v2._episodes(ENV_ID, name, _FORKED[name], seeds)
-
-
-def episodes_in_chunks(controllers: dict[str, Any], seeds: list[int], jobs: int) -> dict[str, list]:
-    """Every controller's episode metrics on ``seeds``, the seeds of each split over ``jobs``
-    forked workers (the oracle is most of the time: one worker per controller would leave it on
-    one core)."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    from agents.benchmark import bench_v2
-
-    if jobs <= 1 or "fork" not in mp.get_all_start_methods():
-        return {n: bench_v2._episodes(ENV_ID, n, c, seeds) for n, c in controllers.items()}
-    chunks = [seeds[k::jobs] for k in range(jobs)]
-    _FORKED.clear()
-    _FORKED.update(controllers)
-    with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
-        futures = {(n, k): pool.submit(_chunk, n, c) for n in controllers for k, c in enumerate(chunks)}
-        out: dict[str, list] = {}
-        for n in controllers:
-            rows = [r for k in range(jobs) for r in futures[(n, k)].result()]
-            out[n] = sorted(rows, key=lambda r: int(r["seed"]))
-    return out
-
-
 def random_suite(oracle: Any, added: dict[str, Any], episodes: int, jobs: int) -> dict[str, Any]:
     """The candidate and the added members on the first ``episodes`` validation seeds, paired
     with the candidate; the candidate paired with the published oracle's stored rows."""
     import numpy as np
 
+    from agents.benchmark import bench_v2
     from agents.benchmark.metrics import paired_comparison
     from agents.benchmark.scenarios import EVAL_SEED_BASE
 
     seeds = [EVAL_SEED_BASE + k for k in range(episodes)]
-    per = episodes_in_chunks({"oracle_candidate": oracle, **added}, seeds, jobs)
+    per = bench_v2._run_all(ENV_ID, {"oracle_candidate": oracle, **added}, seeds, jobs)
     stored = json.loads((STORED / "oracle_clairvoyant_validation.json").read_text())["episodes"]
     pub = {int(e["seed"]): e for e in stored}
     pub_rows = [pub[s] for s in seeds]
@@ -200,7 +160,6 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--episodes {args.episodes} must be in [0, 200] (the published oracle's validation rows)")
     if not args.add:
         ap.error("--add at least one member (without one the candidate is the published oracle)")
-    from agents.benchmark import regulatory_v2 as reg
     from agents.benchmark.oracle_v2 import portfolio_member
     from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, RolloutOracle
     from agents.loading import load_controller
@@ -224,7 +183,9 @@ def main(argv: list[str] | None = None) -> int:
         "portfolio": list(members),
         "rows": ["oracle_candidate", *added],
         "compare": compare(result, published),
-        "passes": {n: {f"{t}#{k}": p for (t, k), p in feasible_runs(r).items()} for n, r in result.items()},
+        "passes": {
+            n: {f"{t}#{k}": p for (t, k), p in reg.feasible_passes(r).items()} for n, r in result.items()
+        },
         "seconds": time.perf_counter() - t0,
         "jobs": args.jobs,
     }

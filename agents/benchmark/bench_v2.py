@@ -382,15 +382,26 @@ def _run_all(
     env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, list]:
     """Every controller's episode metrics on ``seeds`` of ``gym.make(env_id, **env_kwargs)``
-    (the registered settings without ``env_kwargs``), one process per controller up to ``jobs``."""
-    workers = min(max(int(jobs), 1), len(controllers))
+    (the registered settings without ``env_kwargs``), in the order of ``seeds``.  Up to ``jobs``
+    forked workers, each controller's seeds split over them: a slow controller (an oracle)
+    uses every worker, not one.  Every episode depends on its seed only, so the rows are the
+    same with any ``jobs``."""
+    workers = min(max(int(jobs), 1), len(controllers) * len(seeds))
     if workers <= 1 or "fork" not in mp.get_all_start_methods():
         return {c: _episodes(env_id, c, ctrl, seeds, env_kwargs) for c, ctrl in controllers.items()}
+    chunks = [seeds[k::workers] for k in range(min(workers, len(seeds)))]
     _FORKED.clear()
     _FORKED.update(controllers)
     with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
-        futures = {c: pool.submit(_forked, env_id, c, seeds, env_kwargs) for c in controllers}
-        return {c: f.result() for c, f in futures.items()}
+        futures = {
+            c: [pool.submit(_forked, env_id, c, part, env_kwargs) for part in chunks] for c in controllers
+        }
+        out: dict[str, list] = {}
+        for c, parts in futures.items():
+            rows = [r for f in parts for r in f.result()]
+            order = {int(s): k for k, s in enumerate(seeds)}
+            out[c] = sorted(rows, key=lambda r: order[int(r["seed"])])
+        return out
 
 
 def _num(x: Any, fmt: str) -> str:

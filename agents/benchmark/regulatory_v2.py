@@ -88,7 +88,7 @@ from trailer_env.physics.params import G
 
 __all__ = [
     "Test", "TESTS", "JACKKNIFE", "JACKKNIFE_VALIDATION", "SPLITS", "feasible", "rearward_amplification",
-    "run_test", "run_suite", "markdown", "suite_gap", "PUBLISHED_ROWS", "main",
+    "run_test", "run_suite", "markdown", "suite_gap", "feasible_passes", "PUBLISHED_ROWS", "main",
 ]  # fmt: skip
 
 ENV_ID = "trailer_env/TractorTrailerNonlinear-v2"
@@ -387,6 +387,17 @@ def _gap_lines(result: dict[str, dict[str, Any]], oracle: str | None, what: str 
 
 def _feasible_runs(r: dict[str, Any]) -> list[dict[str, Any]]:
     return [x for x in r["runs"] if x.get("feasible", True)]
+
+
+def feasible_passes(result: dict[str, Any]) -> dict[tuple[str, int], bool]:
+    """``{(test, run index): passed}`` over the feasible runs of one row's results
+    (``{test: run_test(...)}``), the tests in name order: for comparing rows run by run."""
+    return {
+        (t, k): bool(x["pass"])
+        for t in sorted(result)
+        for k, x in enumerate(result[t]["runs"])
+        if x["feasible"]
+    }
 
 
 def jackknife_lines(

@@ -182,12 +182,14 @@ def test_oracle_candidate_random_suite_pairs_each_member_with_the_candidate():
     assert res["rows"]["oracle_candidate"]["vs_published"]["mean_diff"] < 0.0  # esc is below the oracle
 
 
-def test_oracle_candidate_episodes_split_over_workers_are_the_sequential_ones():
-    """The seeds split over two forked workers give every episode's row exactly as one process."""
-    mod = _script("oracle_candidate_v3")
+def test_episodes_split_over_workers_are_the_sequential_ones():
+    """bench_v2._run_all: each controller's seeds split over two forked workers give every
+    episode's row exactly as one process, in the seeds' order."""
+    from agents.benchmark import bench_v2
+
     cfg = gym.make(V3).unwrapped.config
-    seeds = [10_000_000 + k for k in range(3)]
+    seeds = [10_000_002, 10_000_000, 10_000_001]
     ctrls = {"esc": StabilityV2(cfg), "esc_lamp": StabilityV2(cfg, lamp_curve_ay=LAMP_CURVE_AY)}
-    split, one = mod.episodes_in_chunks(ctrls, seeds, 2), mod.episodes_in_chunks(ctrls, seeds, 1)
+    split, one = bench_v2._run_all(V3, ctrls, seeds, 2), bench_v2._run_all(V3, ctrls, seeds, 1)
     assert [r["seed"] for r in split["esc"]] == seeds
     assert json.dumps(split, sort_keys=True) == json.dumps(one, sort_keys=True)  # NaN-safe: its text
