@@ -5,8 +5,8 @@ Usage::
 
     python benchmarks/oracle_candidate_v3.py [--add NAME[=PATH] ...] [--episodes N] [--jobs 2] [--out DIR]
 
-The candidate is the published v3 portfolio (``rollout_oracle.DEFAULT_PORTFOLIO``, its learned
-members pinned in ``agents/models/oracle_v3/``) plus each ``--add``. That is a registered
+The candidate is the published v3 portfolio (``oracle_v2.portfolio``, its learned members
+pinned in ``agents/models/oracle_v3/``) plus each ``--add``. That is a registered
 controller (``esc_lamp``) or a ``train.py`` run directory or model zip under a label. It runs on
 the 80 validation cases (``regulatory_v2.JACKKNIFE_VALIDATION``) beside every added member alone.
 Every run is compared with the published oracle's (``docs/benchmark/
@@ -17,8 +17,10 @@ added members also run on the first ``N`` validation seeds of the random suite (
 k``). There each member is paired with the candidate, and the candidate with the published
 oracle's stored validation rows (``oracle_clairvoyant_validation.json``). Writes
 ``oracle_candidate.json`` and ``oracle_candidate.md`` to ``--out``. The measurement published
-in ``docs/training/oracle_candidate_v3/`` added ``esc_lamp`` and three PPO runs on it, which
-are not shipped (``docs/training.md``), with ``--episodes 200``: 19 min on 2 cores.
+in ``docs/training/oracle_candidate_v3/`` added ``esc_lamp`` and three PPO runs on it to the
+first v3 portfolio (v2's names, ``rollout_oracle.DEFAULT_PORTFOLIO``, over the first v3
+release's models), with ``--episodes 200``: 19 min on 2 cores.  It led to the published v3
+portfolio, which holds ``esc_lamp`` and those runs, shipped (``docs/oracle.md``).
 """
 
 from __future__ import annotations
@@ -160,17 +162,17 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--episodes {args.episodes} must be in [0, 200] (the published oracle's validation rows)")
     if not args.add:
         ap.error("--add at least one member (without one the candidate is the published oracle)")
-    from agents.benchmark.oracle_v2 import portfolio_member
-    from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, RolloutOracle
+    from agents.benchmark.oracle_v2 import portfolio, portfolio_member
+    from agents.controllers.rollout_oracle import RolloutOracle
     from agents.loading import load_controller
 
     added: dict[str, Any] = {}
     for item in args.add:
         label, _, path = item.partition("=")
-        if label in DEFAULT_PORTFOLIO or label in added:
+        if label in portfolio(ENV_ID) or label in added:
             ap.error(f"--add {item!r}: {label!r} is already a member")
         added[label] = load_controller(path or label, ENV_ID)
-    members = {n: portfolio_member(n, ENV_ID) for n in DEFAULT_PORTFOLIO} | added
+    members = {n: portfolio_member(n, ENV_ID) for n in portfolio(ENV_ID)} | added
     oracle = RolloutOracle(members)
     t0 = time.perf_counter()
     result = reg.run_suite(

@@ -32,7 +32,7 @@ import numpy as np
 from agents.benchmark.evaluation import run_episode
 from agents.benchmark.metrics_v2 import episode_metrics
 from agents.benchmark.scenarios import test_seeds
-from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, RolloutOracle
+from agents.controllers.rollout_oracle import PORTFOLIOS, RolloutOracle
 from trailer_env._io import atomic_write, json_ready, json_text
 from trailer_env.envs.v2.layout import TERMINATION_NAMES, is_success
 
@@ -40,6 +40,7 @@ __all__ = [
     "MODE",
     "PORTFOLIO_MODEL_DIR",
     "PORTFOLIO_MODEL_DIRS",
+    "portfolio",
     "portfolio_member",
     "behaviour_key",
     "current_key",
@@ -57,9 +58,9 @@ DOCS = Path(__file__).resolve().parents[2] / "docs" / "benchmark"
 #: pinned here so that the stored bound does not move when the shipped baselines are retrained
 #: (``docs/oracle.md``, "The portfolio")
 PORTFOLIO_MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "oracle_v2"
-#: per task version, the directory of the portfolio's learned members: the first release's
-#: models of that version, pinned (v3's were the shipped v3 baselines until they were retrained
-#: with the steering correction held to 0.02 rad)
+#: per task version, the directory of the portfolio's learned members, pinned: v2's are the
+#: first v2 release's models; v3's the v3 release on ``esc_lamp`` (the models shipped with it,
+#: copied, so that retraining a shipped baseline leaves the stored bound as it is)
 PORTFOLIO_MODEL_DIRS: dict[int, Path] = {
     2: PORTFOLIO_MODEL_DIR,
     3: PORTFOLIO_MODEL_DIR.with_name("oracle_v3"),
@@ -80,9 +81,20 @@ def portfolio_member(name: str, env_id: str) -> Any:
     return load_controller(name, env_id)
 
 
+def portfolio(env_id: str) -> tuple[str, ...]:
+    """The names of the oracle's portfolio on ``env_id``: ``rollout_oracle.PORTFOLIOS`` of its
+    task version (v2's for a later version without an entry)."""
+    from trailer_env.tasks import task_version
+
+    version = task_version(env_id)
+    if version < 2:
+        raise ValueError(f"{env_id!r}: the rollout oracle plans on a v2 or later id")
+    return PORTFOLIOS.get(version, PORTFOLIOS[2])
+
+
 def build(env_id: str, every: int = 20) -> RolloutOracle:
-    """The v2 oracle with its default portfolio on ``env_id``."""
-    return RolloutOracle({n: portfolio_member(n, env_id) for n in DEFAULT_PORTFOLIO}, every=every)
+    """The oracle with its task version's portfolio (:func:`portfolio`) on ``env_id``."""
+    return RolloutOracle({n: portfolio_member(n, env_id) for n in portfolio(env_id)}, every=every)
 
 
 def behaviour_key(oracle: RolloutOracle, env_id: str, env_kwargs: dict[str, Any] | None = None) -> str:

@@ -34,7 +34,7 @@ import numpy as np
 
 from trailer_env.envs.v2.layout import is_success
 
-__all__ = ["RolloutOracle", "DEFAULT_PORTFOLIO"]
+__all__ = ["RolloutOracle", "DEFAULT_PORTFOLIO", "PORTFOLIOS"]
 
 #: the policies of the v2 oracle: ``esc``, the first v2 release's PPO policies (their models
 #: pinned in ``agents/models/oracle_v2/``: :func:`agents.benchmark.oracle_v2.portfolio_member`),
@@ -43,6 +43,14 @@ __all__ = ["RolloutOracle", "DEFAULT_PORTFOLIO"]
 #: ahead asks it)
 DEFAULT_PORTFOLIO = ("esc", "ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear",
                      "abs_only", "fullbrake", "nobrake", "zero", "slowdown")  # fmt: skip
+#: the oracle's portfolio per task version: v2's is :data:`DEFAULT_PORTFOLIO`; v3's adds
+#: ``esc_lamp`` (the classical rule that passes suite runs no member of v2's portfolio passes:
+#: ``docs/oracle.md``), and its learned members are the v3 release's PPO policies on that rule,
+#: pinned in ``agents/models/oracle_v3/``
+PORTFOLIOS: dict[int, tuple[str, ...]] = {
+    2: DEFAULT_PORTFOLIO,
+    3: ("esc", "esc_lamp", *DEFAULT_PORTFOLIO[1:]),
+}
 
 
 class RolloutOracle:

@@ -96,12 +96,12 @@ def test_published_run_is_current_and_passes_the_probe_check(version):
     agg = json.loads((d / "aggregate.json").read_text())
     checks = json.loads((d / "checks.json").read_text())
     assert checks["probe_violations"] == [] and bench_v2.probe_violations(agg) == []
-    # every published row has its namesake in the oracle's portfolio (the PPO ones: the first
-    # release's models, pinned), and the oracle bounds them all
-    from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO
+    # every published row has its namesake in the oracle's portfolio of that version (the PPO
+    # ones: pinned models), and the oracle bounds them all
+    from agents.benchmark.oracle_v2 import portfolio
 
     assert checks["oracle"] == bench_v2.ORACLE
-    assert set(agg) - {bench_v2.ORACLE} <= set(DEFAULT_PORTFOLIO)
+    assert set(agg) - {bench_v2.ORACLE} <= set(portfolio(env_id))
     assert checks["bound_violations"] == []
     # no stratum is saturated, and the oracle leaves headroom over esc in the whole suite
     assert checks["saturated_strata"] == [] and bench_v2.saturated(agg) == []

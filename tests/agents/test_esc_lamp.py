@@ -153,7 +153,9 @@ def test_oracle_candidate_needs_a_member_to_add_and_refuses_a_duplicate(tmp_path
 
 def test_published_oracle_candidate_is_what_its_script_makes_of_its_json():
     """docs/training/oracle_candidate_v3: the table is markdown() of the
-    JSON, the counts are the stored passes', and no added member passes a run the candidate fails."""
+    JSON, the counts are the stored passes', and no added member passes a run the candidate fails;
+    its portfolio was the first v3 one (v2's names) with the added members, which the published
+    v3 portfolio now holds (esc_lamp by name, the runs as the shipped seeds)."""
     mod = _script("oracle_candidate_v3")
     d = ROOT / "docs" / "training" / "oracle_candidate_v3"
     res = json.loads((d / "oracle_candidate.json").read_text())
@@ -163,9 +165,10 @@ def test_published_oracle_candidate_is_what_its_script_makes_of_its_json():
         mine = res["passes"][name]
         assert sum(mine.values()) == res["compare"][name]["passed"]
         assert not any(p and not cand[k] for k, p in mine.items()), name
-    from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO
+    from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, PORTFOLIOS
 
     assert res["portfolio"] == [*DEFAULT_PORTFOLIO, *res["added"]]
+    assert "esc_lamp" in res["added"] and "esc_lamp" in PORTFOLIOS[3]
 
 
 def test_oracle_candidate_random_suite_pairs_each_member_with_the_candidate():

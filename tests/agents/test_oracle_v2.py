@@ -180,34 +180,34 @@ def test_portfolio_learned_policies_are_the_pinned_models_not_the_shipped_ones()
     assert type(oracle_v2.portfolio_member("esc", V2)).__name__ == "StabilityV2"
 
 
-def test_v3_portfolio_learned_policies_are_the_pinned_first_v3_release():
-    """On v3 the learned members are the first v3 release's models, pinned in
-    PORTFOLIO_MODEL_DIRS[3] (steering correction at 0.2 of 0.15 rad), not the retrained shipped
-    v3 baselines (0.13333: 0.02 rad); they act on v3's observation with the radar, v2's pinned
-    models stay v2's, and the stored v3 oracle files hold the key the pinned portfolio makes:
-    retraining the baselines left the stored bound current."""
-    import hashlib
-
+def test_v3_portfolio_holds_esc_lamp_and_the_pinned_v3_release_on_it():
+    """On v3 the portfolio is v2's with ``esc_lamp`` after ``esc``; its learned members are the
+    v3 release's models on esc_lamp (steering correction 0.13333 of 0.15 rad), pinned in
+    PORTFOLIO_MODEL_DIRS[3], other files than v2's pinned ones; they act on v3's observation with
+    the radar, and the stored v3 oracle files hold the key the pinned portfolio makes."""
     import numpy as np
 
-    from agents.controllers.ppo import SHIPPED_MODEL_DIR, SHIPPED_MODELS
+    from agents.controllers.ppo import SHIPPED_MODELS
+    from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, PORTFOLIOS
 
     v3 = "trailer_env/TractorTrailerNonlinear-v3"
+    assert oracle_v2.portfolio(v3) == PORTFOLIOS[3] == ("esc", "esc_lamp", *DEFAULT_PORTFOLIO[1:])
+    assert oracle_v2.portfolio(V2) == DEFAULT_PORTFOLIO
+    with pytest.raises(ValueError, match="v2 or later"):
+        oracle_v2.portfolio("trailer_env/TractorTrailerNonlinear-v1")
+    assert oracle_v2.build(v3).names == PORTFOLIOS[3]
     pinned_dir = oracle_v2.PORTFOLIO_MODEL_DIRS[3]
     assert pinned_dir != oracle_v2.PORTFOLIO_MODEL_DIRS[2] == oracle_v2.PORTFOLIO_MODEL_DIR
-    digest = lambda p: hashlib.sha256(p.read_bytes()).hexdigest()  # noqa: E731
     env = gym.make(v3)
     obs, _ = env.reset(seed=3)
     assert obs.shape == (33,)
     for name in ("ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "ppo_linear"):
         stem = SHIPPED_MODELS[3][name]
-        pinned = pinned_dir / f"{stem}.zip"
-        args = json.loads(pinned.with_suffix(".json").read_text())["args"]
-        assert args["residual_scale"] == 0.2 and args["residual"] == "esc", name
-        shipped_args = json.loads((SHIPPED_MODEL_DIR / f"{stem}.json").read_text())["args"]
-        assert shipped_args["residual_scale"] == 0.13333, name
-        assert digest(pinned) != digest(SHIPPED_MODEL_DIR / f"{stem}.zip"), name
-        a, _ = oracle_v2.portfolio_member(name, v3).predict(obs, deterministic=True)
+        args = json.loads((pinned_dir / f"{stem}.json").read_text())["args"]
+        assert args["residual_scale"] == 0.13333 and args["residual"] == "esc_lamp", name
+        member = oracle_v2.portfolio_member(name, v3)
+        assert type(member.base).__name__ == "StabilityV2" and member.base.lamp_curve_ay > 0, name
+        a, _ = member.predict(obs, deterministic=True)
         assert a.shape == env.action_space.shape and np.all(np.isfinite(a)), name
     env.close()
     key = oracle_v2.current_key(v3)
