@@ -171,9 +171,11 @@ TASK_DEFAULTS: dict[int, dict[str, Any]] = {
     0: {"residual": "none", "total_timesteps": 16_000_000, "net_arch": "64,64", "update_threads": 2},
     1: {"residual": "none", "total_timesteps": 16_000_000, "net_arch": "64,64", "update_threads": 2},
     2: {},
-    # v3: the steering correction held to v2's 0.02 rad road-wheel angle (0.13333 of v3's
-    # 0.15 rad), the six brake and throttle channels at 0.2 as on v2 (docs/training.md, "v3")
-    3: {"residual_scale": 0.13333, "residual_brake_scale": 0.2},
+    # v3: the correction is to esc_lamp's action (esc slowing for bends while an ABS lamp is
+    # lit: a correction of 0.2 cannot reach that deceleration from esc's); the steering
+    # correction held to v2's 0.02 rad road-wheel angle (0.13333 of v3's 0.15 rad), the six
+    # brake and throttle channels at 0.2 as on v2 (docs/training.md, "v3")
+    3: {"residual": "esc_lamp", "residual_scale": 0.13333, "residual_brake_scale": 0.2},
 }
 
 #: ``(field, min, max)`` of the integer fields (seed: sub-env seeds seed * 1000 + i < 2**32)
