@@ -20,8 +20,10 @@ task and its baseline, answered here with a rule chosen without a test seed or a
    (``docs/benchmark/TractorTrailerNonlinear-v3/episodes.csv``, ``regulatory/regulatory.json``:
    the PPO rows and the oracle), paired on the same seeds and runs.  ``esc`` is re-run too and
    must reproduce its stored rows exactly (else the stored tables are stale and the script
-   stops).  The oracle's portfolio does not hold this rule, so whether the oracle bounds it is
-   measured (its paired CI and the episodes the rule succeeds in and the oracle fails).
+   stops), and so must the chosen rule where the table holds an ``esc_lamp`` row.  The rule is a
+   member of v3's oracle portfolio (``docs/oracle.md``), so the oracle bounds it episode by
+   episode; the paired CI and the episodes the rule succeeds in and the oracle fails are
+   reported all the same.
 
 Writes ``esc_lamp.json`` and ``esc_lamp.md`` to ``--out`` (default
 ``docs/benchmark/TractorTrailerNonlinear-v3/esc_lamp``).  Nothing here changes ``esc``.
@@ -64,7 +66,7 @@ def _stored_episodes(n: int) -> dict[str, dict[int, dict[str, Any]]]:
     with open(STORED / "episodes.csv", newline="") as f:
         for row in csv.DictReader(f):
             seed = int(row["seed"])
-            if row["controller"] in ROWS and seed < TEST_SEED_BASE + n:
+            if row["controller"] in (*ROWS, "esc_lamp") and seed < TEST_SEED_BASE + n:
                 out.setdefault(row["controller"], {})[seed] = row
     return out
 
@@ -109,13 +111,14 @@ def run(tuning: int, test: int, jobs: int) -> dict[str, Any]:
     seeds = [TEST_SEED_BASE + k for k in range(test)]
     per = bench_v2._run_all(ENV_ID, {"esc": StabilityV2(cfg), "esc_lamp": chosen}, seeds, jobs)
     stored = _stored_episodes(test)
-    for k, r in enumerate(per["esc"]):
-        old = stored["esc"][seeds[k]]
-        if float(old["return"]) != r["return"] or old["termination"] != r["termination"]:
-            raise SystemExit(
-                f"esc on seed {seeds[k]} does not reproduce the stored row ({r['return']!r} against "
-                f"{old['return']}): the stored v3 tables are stale; re-make them first"
-            )
+    for name in ("esc", "esc_lamp"):
+        for k, r in enumerate(per[name] if name in stored else ()):
+            old = stored[name][seeds[k]]
+            if float(old["return"]) != r["return"] or old["termination"] != r["termination"]:
+                raise SystemExit(
+                    f"{name} on seed {seeds[k]} does not reproduce the stored row ({r['return']!r} "
+                    f"against {old['return']}): the stored v3 tables are stale; re-make them first"
+                )
     mine = per["esc_lamp"]
     report: dict[str, Any] = {"esc_lamp": _brief(bench_v2.aggregate(mine, strata))}
     report["esc_lamp"]["rms_lane_offset"] = float(np.mean([r["rms_lane_offset"] for r in mine]))

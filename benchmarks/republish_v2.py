@@ -57,6 +57,10 @@ NEXT_FOUR = (
 BENCH_ROWS = (
     "esc,abs_only,nobrake,fullbrake,zero,ppo,ppo_seed2,ppo_seed3,ppo_lagrangian,ppo_linear,oracle_clairvoyant"
 )
+#: v3's rows: v2's and ``esc_lamp`` (a member of v3's oracle portfolio)
+BENCH_ROWS_V3 = BENCH_ROWS.replace("esc,", "esc,esc_lamp,", 1)
+#: v3's suite rows: the regulatory module's published ones and ``esc_lamp``
+REG_ROWS_V3 = "esc,esc_lamp,ppo,ppo_seed2,ppo_seed3,ppo_lagrangian,ppo_linear,abs_only,nobrake,fullbrake,zero"
 TABLE = ("aggregate.json", "aggregate.md", "episodes.csv", "checks.json")
 CURVE_LABELS = ("ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian")
 
@@ -99,9 +103,9 @@ def _oracle(
     )
 
 
-def _bench(env_id: str, results: str, minutes: float) -> Step:
+def _bench(env_id: str, results: str, minutes: float, rows: str = BENCH_ROWS) -> Step:
     """The benchmark's 1000 test seeds on ``env_id``, the oracle's stored rows reused."""
-    argv = ("-m", "agents.cli", "bench", "--env", env_id, "--controllers", BENCH_ROWS, "--episodes", "1000",
+    argv = ("-m", "agents.cli", "bench", "--env", env_id, "--controllers", rows, "--episodes", "1000",
             "--jobs", "2", "--no-oracle-run", "--no-plots", "--no-progress", "--out", results)  # fmt: skip
     outputs = tuple(f"{results}/{f}" for f in TABLE)
     return Step("bench", argv, outputs, (f"{results}/oracle_clairvoyant.json",), minutes=minutes)
@@ -284,7 +288,7 @@ V3_STEPS: tuple[Step, ...] = (
         minutes=6,
         env=V3,
     ),
-    _bench(V3, NL3, minutes=3.5),
+    _bench(V3, NL3, minutes=4.0, rows=BENCH_ROWS_V3),
     _leaderboard(NL3, "docs/leaderboard_v3.md"),
     Step(
         "regulatory",
@@ -293,6 +297,8 @@ V3_STEPS: tuple[Step, ...] = (
             "agents.benchmark.regulatory_v2",
             "--env",
             V3,
+            "--controllers",
+            REG_ROWS_V3,
             "--oracle",
             "--jobs",
             "2",
@@ -312,7 +318,7 @@ V3_STEPS: tuple[Step, ...] = (
             "--split",
             "validation",
             "--controllers",
-            "esc,ppo,ppo_seed2,ppo_seed3,ppo_lagrangian",
+            "esc,esc_lamp,ppo,ppo_seed2,ppo_seed3,ppo_lagrangian",
             "--oracle",
             "--jobs",
             "2",
