@@ -329,6 +329,12 @@ V3_STEPS: tuple[Step, ...] = (
         minutes=1.0,
     ),
     Step(
+        "targets",
+        ("benchmarks/targets_v3.py",),
+        (f"{NL3}/targets.json", f"{NL3}/targets.md"),
+        inputs=(f"{NL3}/episodes.csv", f"{NL3}/aggregate.json", f"{NL3}/regulatory/regulatory.json"),
+    ),
+    Step(
         "esc_lamp",
         ("benchmarks/esc_lamp_v3.py",),
         (f"{NL3}/esc_lamp/esc_lamp.json", f"{NL3}/esc_lamp/esc_lamp.md"),

@@ -29,9 +29,13 @@ PAGE = ROOT / "docs" / "leaderboard.md"
 PAGES = {ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3": ROOT / "docs" / "leaderboard_v3.md",
          PUBLISHED: PAGE}  # fmt: skip
 #: the oracle's portfolio's learned members, per task version (docs/oracle.md)
-ORACLE_LEARNED = {2: "the first v2 release's PPO policies", 3: "the first v3 release's PPO policies"}
+ORACLE_LEARNED = {
+    2: "the first v2 release's PPO policies",
+    3: "`esc_lamp` and the shipped v3 PPO policies (pinned copies)",
+}
 KIND = {
     "esc": "classical: the truck makers' stability system",
+    "esc_lamp": "classical reference: `esc` slowing for bends while an ABS lamp is lit",
     "lqr": "classical", "pd": "classical",
     "abs_only": "probe", "nobrake": "probe", "fullbrake": "probe", "zero": "probe",
 }  # fmt: skip

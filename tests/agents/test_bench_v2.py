@@ -590,6 +590,7 @@ def test_republish_selects_runs_in_order_and_stops_at_a_failure(monkeypatch, cap
         "leaderboard",
         "regulatory",
         "regulatory_validation",
+        "targets",
         "esc_lamp",
         "curves",
     ]

@@ -464,6 +464,11 @@ def test_task_version_sets_the_defaults_below_the_flags():
     a = train_args.parse_args(["--env-id", v1, "--residual", "lqr", "--total-timesteps", "5"])
     assert (a.residual, a.total_timesteps) == ("lqr", 5)
     assert train_args.defaults_for(v1)["residual"] == "none"
+    # v3: the correction is to esc_lamp's action, held to 0.02 rad of steering
+    v3 = "trailer_env/TractorTrailerNonlinear-v3"
+    a = train_args.parse_args(["--env-id", v3])
+    assert (a.residual, a.residual_scale, a.residual_brake_scale) == ("esc_lamp", 0.13333, 0.2)
+    assert train_args.parse_args(["--env-id", v3, "--residual", "esc"]).residual == "esc"
 
 
 @pytest.mark.parametrize(
