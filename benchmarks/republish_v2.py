@@ -25,8 +25,9 @@ first that fails stops the run (the linear id's bench exits 3 by design: its pro
 fails, ``docs/benchmark.md``). The learning curves need the four shipped nonlinear runs'
 directories with their 0.5M-step checkpoints (``--curves-runs``, in the order ``ppo``,
 ``ppo_seed2``, ``ppo_seed3``, ``ppo_lagrangian``); without them the step is skipped and says so.
-:data:`V3_STEPS` is the same for the v3 task: its oracle (about 32 minutes) plans over the first
-v3 release's PPO policies, pinned in ``agents/models/oracle_v3/``; its tables take about 13.
+:data:`V3_STEPS` is the same for the v3 task: its oracle (about 57 minutes) plans over
+``esc_lamp`` too and copies of the shipped v3 PPO policies, pinned in
+``agents/models/oracle_v3/``; its tables take about 20.
 
 What no step does: the numbers quoted in the prose of ``README.md`` and ``docs/`` are edited by
 hand afterwards (``tests/agents/test_bench_v2.py`` checks that ``docs/benchmark.md`` quotes
@@ -274,10 +275,10 @@ STEPS: tuple[Step, ...] = (
 )
 
 
-#: the v3 task's stored results (``docs/env_v3.md``): its oracle's portfolio is the first v3
-#: release's PPO policies, pinned in ``agents/models/oracle_v3/``
+#: the v3 task's stored results (``docs/env_v3.md``): its oracle's portfolio holds ``esc_lamp``
+#: and copies of the shipped v3 PPO policies, pinned in ``agents/models/oracle_v3/``
 V3_STEPS: tuple[Step, ...] = (
-    _oracle("oracle_test", f"{NL3}/oracle_clairvoyant.json", "--episodes", "1000", minutes=26, env=V3),
+    _oracle("oracle_test", f"{NL3}/oracle_clairvoyant.json", "--episodes", "1000", minutes=47, env=V3),
     _oracle(
         "oracle_validation",
         f"{NL3}/oracle_clairvoyant_validation.json",
@@ -285,10 +286,10 @@ V3_STEPS: tuple[Step, ...] = (
         "validation",
         "--episodes",
         "200",
-        minutes=6,
+        minutes=9,
         env=V3,
     ),
-    _bench(V3, NL3, minutes=4.0, rows=BENCH_ROWS_V3),
+    _bench(V3, NL3, minutes=6.7, rows=BENCH_ROWS_V3),
     _leaderboard(NL3, "docs/leaderboard_v3.md"),
     Step(
         "regulatory",
@@ -306,7 +307,7 @@ V3_STEPS: tuple[Step, ...] = (
             f"{NL3}/regulatory",
         ),
         (f"{NL3}/regulatory/regulatory.json", f"{NL3}/regulatory/regulatory.md"),
-        minutes=1.5,
+        minutes=3.3,
     ),
     Step(
         "regulatory_validation",
@@ -326,7 +327,7 @@ V3_STEPS: tuple[Step, ...] = (
             f"{NL3}/regulatory_validation",
         ),
         (f"{NL3}/regulatory_validation/regulatory.json", f"{NL3}/regulatory_validation/regulatory.md"),
-        minutes=1.0,
+        minutes=1.8,
     ),
     Step(
         "targets",
@@ -339,7 +340,7 @@ V3_STEPS: tuple[Step, ...] = (
         ("benchmarks/esc_lamp_v3.py",),
         (f"{NL3}/esc_lamp/esc_lamp.json", f"{NL3}/esc_lamp/esc_lamp.md"),
         inputs=(f"{NL3}/episodes.csv", f"{NL3}/regulatory/regulatory.json"),
-        minutes=4.0,
+        minutes=2.0,
     ),
     _curves(NL3, 3),
 )

@@ -28,10 +28,10 @@ PAGE = ROOT / "docs" / "leaderboard.md"
 #: every published benchmark and its page
 PAGES = {ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3": ROOT / "docs" / "leaderboard_v3.md",
          PUBLISHED: PAGE}  # fmt: skip
-#: the oracle's portfolio's learned members, per task version (docs/oracle.md)
-ORACLE_LEARNED = {
-    2: "the first v2 release's PPO policies",
-    3: "`esc_lamp` and the shipped v3 PPO policies (pinned copies)",
+#: the oracle's portfolio, per task version (docs/oracle.md)
+ORACLE_MEMBERS = {
+    2: "`esc`, the probes, `slowdown` and the first v2 release's PPO policies",
+    3: "`esc`, `esc_lamp`, the probes, `slowdown` and the shipped v3 PPO policies (pinned copies)",
 }
 KIND = {
     "esc": "classical: the truck makers' stability system",
@@ -84,8 +84,10 @@ def render(aggregate: dict[str, Any], checks: dict[str, Any]) -> str:
 
     env_id = str(next(iter(aggregate.values()))["env_id"])
     name_id = env_id.split("/")[-1]
-    learned = ORACLE_LEARNED.get(task_version(env_id), "the shipped PPO policies")
-    oracle = f"oracle (clairvoyant rollout over `esc`, the probes, `slowdown` and {learned})"
+    members = ORACLE_MEMBERS.get(
+        task_version(env_id), "`esc`, the probes, `slowdown` and the shipped PPO policies"
+    )
+    oracle = f"oracle (clairvoyant rollout over {members})"
     kinds = {"oracle_clairvoyant": oracle, **KIND}
     n = max(e["episodes"] for e in aggregate.values())
     rows = sorted(aggregate.items(), key=lambda kv: (-kv[1]["success_rate"], -kv[1]["return_mean"]))

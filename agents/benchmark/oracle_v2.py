@@ -32,11 +32,13 @@ import numpy as np
 from agents.benchmark.evaluation import run_episode
 from agents.benchmark.metrics_v2 import episode_metrics
 from agents.benchmark.scenarios import test_seeds
-from agents.controllers.rollout_oracle import PORTFOLIOS, RolloutOracle
+from agents.controllers.rollout_oracle import DEFAULT_PORTFOLIO, PORTFOLIOS, RolloutOracle
 from trailer_env._io import atomic_write, json_ready, json_text
 from trailer_env.envs.v2.layout import TERMINATION_NAMES, is_success
 
 __all__ = [
+    "DEFAULT_PORTFOLIO",
+    "PORTFOLIOS",
     "MODE",
     "PORTFOLIO_MODEL_DIR",
     "PORTFOLIO_MODEL_DIRS",
