@@ -148,7 +148,7 @@ def markdown(res: dict[str, Any]) -> str:
     )
     line(
         f"RMS offset at most {RMS_MAX} x `esc`'s ({e['rms_lane_offset']:.3f} m)",
-        lambda r: _mark(f"{r['rms_ratio']:.2f} x", r["met"]["rms"]),
+        lambda r: _mark(f"{r['rms_ratio']:.3f} x", r["met"]["rms"]),
     )
     lead = res["oracle"]["return_mean"] - e["return_mean"]
     line(
