@@ -3,7 +3,7 @@ bends while an ABS malfunction lamp is lit (``StabilityV2(lamp_curve_ay=...)``, 
 docstring, (e)).
 
 Usage: ``python benchmarks/esc_lamp_v3.py [--tuning-episodes 300] [--test-episodes 1000]
-[--jobs 2] [--out DIR]`` (4 min on 2 cores).
+[--jobs 2] [--out DIR]`` (2 min on 2 cores).
 
 Why: on the v3 suites ``fullbrake`` passes more feasible runs than ``esc``, and in the
 jackknife suite's brake-in-a-turn cells with a faulty ABS group ``esc`` jackknifes where a
