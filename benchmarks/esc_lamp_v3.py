@@ -32,7 +32,6 @@ Writes ``esc_lamp.json`` and ``esc_lamp.md`` to ``--out`` (default
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 import time
@@ -46,7 +45,8 @@ import numpy as np
 
 from agents.benchmark import bench_v2
 from agents.benchmark import regulatory_v2 as reg
-from agents.benchmark.metrics import paired_comparison
+from agents.benchmark.metrics import gap_closed, paired_comparison
+from agents.benchmark.report import read_episodes
 from agents.benchmark.scenarios import TEST_SEED_BASE, TUNING_SEED_BASE
 from agents.controllers.esc_v2 import StabilityV2
 from trailer_env._io import atomic_write, json_ready, json_text
@@ -59,16 +59,6 @@ STORED = ROOT / "docs" / "benchmark" / "TractorTrailerNonlinear-v3"
 LEVELS = (0.15, 0.1, 0.05, 0.03)
 #: the published rows compared with the chosen rule
 ROWS = ("esc", "ppo", "ppo_seed2", "ppo_seed3", "ppo_lagrangian", "fullbrake", "oracle_clairvoyant")
-
-
-def _stored_episodes(n: int) -> dict[str, dict[int, dict[str, Any]]]:
-    out: dict[str, dict[int, dict[str, Any]]] = {}
-    with open(STORED / "episodes.csv", newline="") as f:
-        for row in csv.DictReader(f):
-            seed = int(row["seed"])
-            if row["controller"] in (*ROWS, "esc_lamp") and seed < TEST_SEED_BASE + n:
-                out.setdefault(row["controller"], {})[seed] = row
-    return out
 
 
 def _brief(a: dict[str, Any]) -> dict[str, Any]:
@@ -110,9 +100,11 @@ def run(tuning: int, test: int, jobs: int) -> dict[str, Any]:
     chosen = StabilityV2(cfg, lamp_curve_ay=level * G)
     seeds = [TEST_SEED_BASE + k for k in range(test)]
     per = bench_v2._run_all(ENV_ID, {"esc": StabilityV2(cfg), "esc_lamp": chosen}, seeds, jobs)
-    stored = _stored_episodes(test)
+    stored = read_episodes(STORED / "episodes.csv")
     for name in ("esc", "esc_lamp"):
-        for k, r in enumerate(per[name] if name in stored else ()):
+        if name not in stored:  # a table made before esc_lamp was a row
+            continue
+        for k, r in enumerate(per[name]):
             old = stored[name][seeds[k]]
             if float(old["return"]) != r["return"] or old["termination"] != r["termination"]:
                 raise SystemExit(
@@ -140,7 +132,7 @@ def run(tuning: int, test: int, jobs: int) -> dict[str, Any]:
         report["paired"]["esc"]["other_return_mean"],
         report["paired"]["oracle_clairvoyant"]["other_return_mean"],
     )
-    report["gap_closed_random"] = (report["esc_lamp"]["return_mean"] - e) / (o - e)
+    report["gap_closed_random"] = gap_closed(report["esc_lamp"]["return_mean"], e, o)
     suites = reg.run_suite({"esc_lamp": chosen}, jobs, reg.SPLITS["test"], None, ENV_ID)["esc_lamp"]
     published = json.loads((STORED / "regulatory" / "regulatory.json").read_text())
     mine_p = reg.feasible_passes(suites)
@@ -156,7 +148,7 @@ def run(tuning: int, test: int, jobs: int) -> dict[str, Any]:
         "only_esc_lamp_vs_oracle": sum(p and not oracle_p[k] for k, p in mine_p.items()),
     }
     pe, po = report["suites"]["passed"]["esc"], report["suites"]["passed"]["oracle_clairvoyant"]
-    report["suites"]["gap_closed"] = (sum(mine_p.values()) - pe) / (po - pe)
+    report["suites"]["gap_closed"] = gap_closed(sum(mine_p.values()), pe, po)
     return {
         "env_id": ENV_ID,
         "levels_g": list(LEVELS),

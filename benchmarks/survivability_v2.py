@@ -19,7 +19,6 @@ Writes ``survivability.json`` and ``survivability.md`` to ``--out`` (default
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import gymnasium as gym
 import numpy as np
 
+from agents.benchmark.report import read_episodes
 from agents.benchmark.scenarios import TEST_SEED_BASE
 from trailer_env._io import atomic_write, json_ready, json_text
 from trailer_env.physics.params import G
@@ -66,11 +66,8 @@ def _bin(x: float) -> str:
 
 def published_success(path: Path) -> dict[str, dict[int, bool]]:
     """``{controller: {seed: success}}`` of the published ``episodes.csv``."""
-    out: dict[str, dict[int, bool]] = {}
-    with path.open() as f:
-        for r in csv.DictReader(f):
-            out.setdefault(r["controller"], {})[int(r["seed"])] = r["success"] == "True"
-    return out
+    stored = read_episodes(path)
+    return {c: {s: r["success"] == "True" for s, r in rows.items()} for c, rows in stored.items()}
 
 
 def markdown(result: dict[str, Any]) -> str:

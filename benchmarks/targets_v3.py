@@ -20,7 +20,6 @@ Writes ``targets.json`` and ``targets.md`` to ``--out`` (default: the results di
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
@@ -31,7 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 
 from agents.benchmark import regulatory_v2 as reg
-from agents.benchmark.metrics import paired_comparison
+from agents.benchmark.metrics import gap_closed, paired_comparison
+from agents.benchmark.report import read_episodes
 from trailer_env._io import atomic_write, json_ready, json_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,10 +53,7 @@ def _column(rows: dict[int, dict[str, str]], seeds: list[int], key: str) -> np.n
 
 def compute(results: Path) -> dict[str, Any]:
     """The targets of every row of :data:`ROWS` the tables hold."""
-    episodes: dict[str, dict[int, dict[str, str]]] = {}
-    with open(results / "episodes.csv", newline="") as f:
-        for r in csv.DictReader(f):
-            episodes.setdefault(r["controller"], {})[int(r["seed"])] = r
+    episodes = read_episodes(results / "episodes.csv")
     agg = json.loads((results / "aggregate.json").read_text())
     suites = json.loads((results / "regulatory" / "regulatory.json").read_text())
     seeds = sorted(episodes["esc"])
@@ -84,10 +81,8 @@ def compute(results: Path) -> dict[str, Any]:
             _column(episodes[name], seeds, "success"), _column(episodes["esc"], seeds, "success")
         )
         rms_ratio = a["rms_lane_offset"] / esc["rms_lane_offset"]
-        gap = (a["return_mean"] - esc["return_mean"]) / (oracle["return_mean"] - esc["return_mean"])
-        suite_gap = (
-            (passed[name] - passed["esc"]) / (passed[ORACLE] - passed["esc"]) if name in passed else None
-        )
+        gap = gap_closed(a["return_mean"], esc["return_mean"], oracle["return_mean"])
+        suite_gap = gap_closed(passed[name], passed["esc"], passed[ORACLE]) if name in passed else None
         row = {
             "return_vs_esc": [ret["mean_diff"], *ret["mean_diff_ci95"]],
             "success_vs_esc_points": [100 * suc["mean_diff"], *(100 * x for x in suc["mean_diff_ci95"])],
@@ -104,7 +99,7 @@ def compute(results: Path) -> dict[str, Any]:
             "rates": all(a[k] <= esc[k] for k in RATES),
             "decel_delivered": a["decel_delivered"] >= DECEL_MIN,
             "rms": rms_ratio <= RMS_MAX,
-            "gap_closed_random": gap >= GAP_MIN,
+            "gap_closed_random": gap is not None and gap >= GAP_MIN,
             "gap_closed_suites": suite_gap is not None and suite_gap >= GAP_MIN,
         }
         out["rows"][name] = row

@@ -19,7 +19,6 @@ directory).
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ import numpy as np
 import trailer_env  # noqa: F401
 from agents.benchmark import bench_v2
 from agents.benchmark.metrics import paired_comparison
+from agents.benchmark.report import read_episodes
 from agents.benchmark.scenarios import TEST_SEED_BASE
 from agents.loading import load_controller
 from trailer_env._io import atomic_write, json_ready, json_text
@@ -42,17 +42,21 @@ ROWS = ("esc", "abs_only", "nobrake", "fullbrake", "zero", "ppo", "ppo_seed2", "
 
 def published(path: Path, names: tuple[str, ...], episodes: int) -> dict[str, list[dict[str, Any]]]:
     """The published rows of ``names`` on the first ``episodes`` test seeds, in seed order."""
-    out: dict[str, dict[int, dict[str, Any]]] = {n: {} for n in names}
-    with path.open() as f:
-        for r in csv.DictReader(f):
-            if r["controller"] in out and int(r["seed"]) < TEST_SEED_BASE + episodes:
-                out[r["controller"]][int(r["seed"])] = {
-                    "scenario": r["scenario"],
-                    "return": float(r["return"]),
-                    "termination": r["termination"],
-                    "success": r["success"] == "True",
-                }
-    return {n: [rows[s] for s in sorted(rows)] for n, rows in out.items()}
+    stored = read_episodes(path)
+    out: dict[str, list[dict[str, Any]]] = {}
+    for n in names:
+        rows = stored.get(n, {})
+        out[n] = [
+            {
+                "scenario": r["scenario"],
+                "return": float(r["return"]),
+                "termination": r["termination"],
+                "success": r["success"] == "True",
+            }
+            for s, r in sorted(rows.items())
+            if s < TEST_SEED_BASE + episodes
+        ]
+    return out
 
 
 def compare(tangent: list[dict[str, Any]], lane: list[dict[str, Any]]) -> dict[str, Any]:

@@ -51,6 +51,15 @@ def episodes_csv(rows: list[dict[str, Any]], stratum: bool = False) -> str:
     return buf.getvalue()
 
 
+def read_episodes(path: str | Path) -> dict[str, dict[int, dict[str, str]]]:
+    """A stored ``episodes.csv`` as ``{controller: {seed: row}}`` (each row the file's strings)."""
+    out: dict[str, dict[int, dict[str, str]]] = {}
+    with Path(path).open(newline="") as f:
+        for r in csv.DictReader(f):
+            out.setdefault(r["controller"], {})[int(r["seed"])] = r
+    return out
+
+
 #: aggregate keys that are fractions of episodes, shown in % (not every ``*_rate``: ``steer_rate``
 #: is a mean steer rate in 1/s)
 PERCENT_KEYS = frozenset({"success_rate", "jackknife_rate", "lane_departure_rate", "spin_out_rate"})
