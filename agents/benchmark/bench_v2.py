@@ -396,10 +396,10 @@ def _run_all(
         futures = {
             c: [pool.submit(_forked, env_id, c, part, env_kwargs) for part in chunks] for c in controllers
         }
+        order = {int(s): k for k, s in enumerate(seeds)}
         out: dict[str, list] = {}
         for c, parts in futures.items():
             rows = [r for f in parts for r in f.result()]
-            order = {int(s): k for k, s in enumerate(seeds)}
             out[c] = sorted(rows, key=lambda r: order[int(r["seed"])])
         return out
 

@@ -396,7 +396,7 @@ def feasible_passes(result: dict[str, Any]) -> dict[tuple[str, int], bool]:
         (t, k): bool(x["pass"])
         for t in sorted(result)
         for k, x in enumerate(result[t]["runs"])
-        if x["feasible"]
+        if x.get("feasible", True)
     }
 
 
