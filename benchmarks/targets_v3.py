@@ -14,6 +14,11 @@ on the same 1000 test seeds and the same suite runs:
 - ``gap_closed`` at least 0.5 towards the oracle: on the random suite in mean return, on the
   regulatory + jackknife suites in feasible runs passed.
 
+Beside them, where the lane target stands per scenario: each row's mean RMS lane offset in
+each scenario against ``esc``'s, and the scenario's share of the row's excess over the bound
+(``n_s / N (rms_s - 1.2 esc_s)``, in mm: they add up to the row's margin to the bound, so a
+positive total is a miss, and the scenarios that carry it are the large positive ones).
+
 Writes ``targets.json`` and ``targets.md`` to ``--out`` (default: the results directory).
 """
 
@@ -103,6 +108,25 @@ def compute(results: Path) -> dict[str, Any]:
             "gap_closed_suites": suite_gap is not None and suite_gap >= GAP_MIN,
         }
         out["rows"][name] = row
+        out["rows"][name]["rms_by_scenario"] = _rms_by_scenario(episodes, name, seeds)
+    return out
+
+
+def _rms_by_scenario(episodes: dict[str, dict[int, dict[str, str]]], name: str, seeds: list[int]) -> dict:
+    """Per scenario: episodes, mean RMS lane offset of ``esc`` and of the row [m], their ratio,
+    and the scenario's share of the row's excess over :data:`RMS_MAX` x ``esc`` [mm]."""
+    out: dict[str, dict[str, float]] = {}
+    for scenario in sorted({episodes["esc"][s]["scenario"] for s in seeds}):
+        ss = [s for s in seeds if episodes["esc"][s]["scenario"] == scenario]
+        e = float(_column(episodes["esc"], ss, "rms_lane_offset").mean())
+        r = float(_column(episodes[name], ss, "rms_lane_offset").mean())
+        out[scenario] = {
+            "episodes": len(ss),
+            "esc": e,
+            "row": r,
+            "ratio": r / e,
+            "excess_mm": 1000.0 * len(ss) / len(seeds) * (r - RMS_MAX * e),
+        }
     return out
 
 
@@ -159,6 +183,30 @@ def markdown(res: dict[str, Any]) -> str:
             else _mark(f"{r['gap_closed_suites']:.2f} ({r['suites_passed']})", r["met"]["gap_closed_suites"])
         ),
     )
+    scenarios = list(res["rows"][names[0]]["rms_by_scenario"]) if names else []
+    lines += [
+        "",
+        f"### RMS lane offset per scenario: ratio to `esc`, and the scenario's share of the excess over "
+        f"{RMS_MAX} x `esc` [mm]",
+        "",
+        "A row meets the lane target when its shares add up to at most 0; the large positive shares",
+        "are the scenarios that stand in the way.",
+        "",
+        "| scenario | episodes | `esc` [m] | " + " | ".join(f"`{n}`" for n in names) + " |",
+        "|---|---|---|" + "---|" * len(names),
+    ]
+    for sc in scenarios:
+        first = res["rows"][names[0]]["rms_by_scenario"][sc]
+        cells = [
+            f"{res['rows'][n]['rms_by_scenario'][sc]['ratio']:.2f} x, "
+            f"{res['rows'][n]['rms_by_scenario'][sc]['excess_mm']:+.2f}"
+            for n in names
+        ]
+        lines.append(f"| {sc} | {first['episodes']} | {first['esc']:.3f} | " + " | ".join(cells) + " |")
+    totals = [
+        f"{sum(v['excess_mm'] for v in res['rows'][n]['rms_by_scenario'].values()):+.2f}" for n in names
+    ]
+    lines.append("| **total** | | | " + " | ".join(totals) + " |")
     return "\n".join(lines) + "\n"
 
 
