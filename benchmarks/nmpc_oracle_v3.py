@@ -295,6 +295,12 @@ def main(argv: list[str] | None = None) -> int:
         if old.get("settings") == settings:
             done = {r["seed"]: r for r in old["episodes"]}
     rows = episodes["oracle_clairvoyant"]
+    # a stored episode whose planner is not the stored table's any more is run again
+    done = {
+        s: r
+        for s, r in done.items()
+        if s in rows and abs(r["planner"]["return"] - float(rows[s]["return"])) <= 1e-9
+    }
 
     def save() -> dict[str, Any]:
         kept = [done[s] for s in seeds if s in done]

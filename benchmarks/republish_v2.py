@@ -342,6 +342,14 @@ V3_STEPS: tuple[Step, ...] = (
         inputs=(f"{NL3}/episodes.csv", f"{NL3}/regulatory/regulatory.json"),
         minutes=2.0,
     ),
+    Step(
+        "nmpc",
+        ("benchmarks/nmpc_oracle_v3.py", "--jobs", "2"),
+        (f"{NL3}/nmpc/nmpc.json", f"{NL3}/nmpc/nmpc.md"),
+        inputs=(f"{NL3}/episodes.csv",),
+        minutes=45.0,
+        models=False,  # the planner's pinned portfolio and esc
+    ),
     _curves(NL3, 3),
 )
 #: the re-publication of each task version (``--task``)
