@@ -232,9 +232,8 @@ class PlanEvaluator:
             done = (terminated | truncated) & alive
             ended = done & terminated
             term[ended] = arrays["termination"][ended]
-            for i in np.nonzero(ended)[
-                0
-            ]:  # a failure's own margin is violated, whatever the last step showed
+            # a failure's own margin is violated, whatever the last step showed
+            for i in np.nonzero(ended)[0]:
                 kind = _FAILED.get(str(term[i]))
                 if kind is not None:
                     margins[i, t, kind] = max(margins[i, t, kind], VIOLATION)
@@ -309,7 +308,8 @@ def optimise(
     """IPOPT over the block corrections of ``warm`` (module docstring); the best plan evaluated.
 
     The problem: maximise the return subject to every block's worst termination margin
-    (:data:`MARGINS`, :data:`SAFETY`) at most 0, the corrections within [-2, 2].
+    (:data:`MARGINS`, :data:`SAFETY`) at most 0, the corrections within ``[-radius, radius]``
+    (and within the action box: ``warm + correction`` is clipped to [-1, 1]).
 
     :param warm: ``(T, n_act)`` actions in [-1, 1]; a plan that ended early (its episode
         terminated) holds its last action to the time limit
