@@ -165,6 +165,46 @@ def action_index() -> dict[str, int]:
     return {a.name: k for k, a in enumerate(ACTIONS)}
 
 
+# ------------------------------------------------------------------------ the mirror image
+#: The left-right reflection about the lane's centre line.  The truck, its brakes and its
+#: sensors are symmetric, so the reflection of a trajectory is a trajectory of the reflected
+#: road, load, event and initial state (``tests/envs/test_mirror.py`` checks it on the plant).
+#: Entries that change sign under it (``kappa``: every preview entry):
+MIRROR_ODD_OBS = ("ey", "epsi", "yaw_rate", "ay", "kappa", "delta", "psi", "psi_rate")
+#: entries that trade places with their other side's; every other entry is unchanged (speed,
+#: longitudinal acceleration, the treadle, the ABS flags and lamps, engine, retarder, radar)
+MIRROR_SWAPPED_OBS = (
+    ("pressure_steer_left", "pressure_steer_right"),
+    ("pressure_drive_left", "pressure_drive_right"),
+    ("pressure_trailer_left", "pressure_trailer_right"),
+)
+#: action channels that change sign (steering; differential braking left <-> right)
+MIRROR_ODD_ACTIONS = ("steer", "yaw_brake")
+
+
+def mirror_maps(names: list[str] | tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reflection of an observation with entry names ``names`` (:func:`obs_names`):
+    ``(perm, sign, action_sign)`` with ``obs[..., perm] * sign`` the reflected observation and
+    ``a * action_sign`` the reflected action (float32 signs)."""
+    at = {n: k for k, n in enumerate(names)}
+    if len(at) != len(names):
+        raise ValueError(f"observation names {list(names)} repeat an entry")
+    known = {e.name for e in OBSERVATION}
+    base = [n.rsplit("_", 1)[0] if n not in known and n.rsplit("_", 1)[0] in known else n for n in names]
+    unknown = sorted(set(base) - known)
+    if unknown:
+        raise ValueError(f"observation entries {unknown} are not v2 entries ({sorted(known)})")
+    perm = np.arange(len(names), dtype=np.int64)
+    sign = np.array([-1.0 if b in MIRROR_ODD_OBS else 1.0 for b in base], dtype=np.float32)
+    for left, right in MIRROR_SWAPPED_OBS:
+        if (left in at) != (right in at):
+            raise ValueError(f"observation has one of {left!r} and {right!r} but not the other")
+        if left in at:
+            perm[at[left]], perm[at[right]] = at[right], at[left]
+    action_sign = np.array([-1.0 if a.name in MIRROR_ODD_ACTIONS else 1.0 for a in ACTIONS], np.float32)
+    return perm, sign, action_sign
+
+
 class Termination(IntEnum):
     """Termination codes (``info["termination"]``); the first five are the v0/v1 codes."""
 
