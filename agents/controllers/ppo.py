@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from agents.controllers.mirror import MirrorAveraged, mirror_averaged
 from agents.controllers.registry import make_base
 from agents.controllers.residual import DEFAULT_BRAKE_SCALE, DEFAULT_SCALE, ResidualPolicy
 from trailer_env.envs.config import TrailerEnvConfig
@@ -252,10 +253,11 @@ def load_ppo(
     env_id: str,
     args_path: Path | None = None,
     env_kwargs: dict[str, Any] | None = None,
-) -> NormalizedPolicy | ResidualPolicy:
+) -> NormalizedPolicy | MirrorAveraged | ResidualPolicy:
     """The policy of an SB3 model ``.zip`` (PPO or any algorithm of :func:`load_sb3`) for
     ``env_id``: with the ``VecNormalize`` statistics at ``vecnorm_path`` (``None``: the model
-    takes raw observations), and composed with its base controller
+    takes raw observations), mirror-averaged (:mod:`agents.controllers.mirror`) when the run's
+    training arguments (:func:`training_args`) say ``mirror``, and composed with its base controller
     (:func:`agents.controllers.registry.make_base`) when the run's training arguments
     (:func:`residual_meta`) name one.  ``env_kwargs``: the settings of the env it will drive.
     Unusable files raise ``ValueError`` naming the file."""
@@ -284,7 +286,10 @@ def load_ppo(
         vn.training, vn.norm_reward = False, False
     else:
         env.close()
-    policy: NormalizedPolicy | ResidualPolicy = NormalizedPolicy(model, vn)
+    policy: NormalizedPolicy | MirrorAveraged | ResidualPolicy = NormalizedPolicy(model, vn)
+    args = training_args(model_path, args_path)
+    if args is not None and bool(args.get("mirror", False)):
+        policy = mirror_averaged(policy, env_id, env_kwargs)
     meta = residual_meta(model_path, args_path)
     if meta is not None:
         base_name, scale, brake_scale = meta
@@ -300,18 +305,31 @@ def residual_meta(model_path: Path, args_path: Path | None = None) -> tuple[str,
     ``args.json`` or ``<stem>.json`` beside the model; a setting the file does not hold is
     training's default (:data:`~agents.controllers.residual.DEFAULT_SCALE`,
     :data:`~agents.controllers.residual.DEFAULT_BRAKE_SCALE`)."""
+    args = training_args(model_path, args_path)
+    if args is None:
+        return None
+    return (
+        str(args.get("residual", "none")),
+        float(args.get("residual_scale", DEFAULT_SCALE)),
+        float(args.get("residual_brake_scale", DEFAULT_BRAKE_SCALE)),
+    )
+
+
+def training_args(model_path: Path, args_path: Path | None = None) -> dict[str, Any] | None:
+    """The ``args`` of a model's training run: from ``args_path``, or the run's ``args.json``
+    or ``<stem>.json`` beside the model; ``None`` where there is none (a model from elsewhere).
+    Their ``mirror`` makes :func:`load_ppo` mirror-average the policy
+    (:mod:`agents.controllers.mirror`)."""
     cands = (args_path,) if args_path is not None else ()
     for cand in (*cands, model_path.with_suffix(".json"), model_path.with_name("args.json")):
         if cand.exists():
             try:
                 args = json.loads(cand.read_text()).get("args", {})
-            except (OSError, ValueError) as exc:
+            except (OSError, ValueError, AttributeError) as exc:
                 raise ValueError(f"cannot read training arguments {cand}: {exc}") from None
-            return (
-                str(args.get("residual", "none")),
-                float(args.get("residual_scale", DEFAULT_SCALE)),
-                float(args.get("residual_brake_scale", DEFAULT_BRAKE_SCALE)),
-            )
+            if not isinstance(args, dict):
+                raise ValueError(f"training arguments {cand}: 'args' is not an object")
+            return args
     return None
 
 
@@ -328,7 +346,9 @@ def shipped_model_stem(name: str, env_id: str) -> str:
         ) from None
 
 
-def load_shipped(name: str, env_id: str, directory: Path | None = None) -> NormalizedPolicy | ResidualPolicy:
+def load_shipped(
+    name: str, env_id: str, directory: Path | None = None
+) -> NormalizedPolicy | MirrorAveraged | ResidualPolicy:
     """The shipped model ``name`` (``ppo``, ``ppo_nonlinear``, ``ppo_linear``) of ``env_id``'s
     task version, with its sibling ``<stem>.vecnormalize.pkl`` and ``<stem>.json``, from
     ``directory`` (default :data:`SHIPPED_MODEL_DIR`; the v2 oracle's pinned models have theirs)."""
@@ -341,7 +361,9 @@ def load_shipped(name: str, env_id: str, directory: Path | None = None) -> Norma
     return load_ppo(zp, zp.with_name(f"{zp.stem}.vecnormalize.pkl"), env_id)
 
 
-def shipped(env_config: TrailerEnvConfig, env_id: str | None, name: str) -> NormalizedPolicy | ResidualPolicy:
+def shipped(
+    env_config: TrailerEnvConfig, env_id: str | None, name: str
+) -> NormalizedPolicy | MirrorAveraged | ResidualPolicy:
     """The registry's factory of the shipped model ``name`` (:func:`load_shipped`; it needs the
     env id, whose version picks the model)."""
     if env_id is None:

@@ -23,7 +23,7 @@ from agents.controllers.registry import residual_bases
 from agents.controllers.residual import DEFAULT_BRAKE_SCALE, DEFAULT_SCALE
 from agents.training.zoo import hyperparams_from_yaml
 from trailer_env.cli import OneLineParser, flag_name
-from trailer_env.tasks import TASKS, task, task_version
+from trailer_env.tasks import TASKS, drives_yawroll, task, task_version
 
 #: ``--help`` description and program name (``trailer-env train --help`` prints the same)
 DESCRIPTION = "Train PPO (stable-baselines3) on the tractor-semitrailer env, CleanRL style: one ``Args``."
@@ -76,6 +76,11 @@ class Args:
     """Authority of the residual on the brake channels of a v1 id (0: residual_scale on every
     channel); e.g. --residual lqr --residual-brake-scale 1: the LQR's steering corrected at
     residual_scale, the brakes PPO's own."""
+    mirror: bool = False
+    """Mirror-average the learned policy wherever it is evaluated: (ppo(o) + S ppo(M o)) / 2 with M
+    the observation's left-right reflection and S the actions' (agents/controllers/mirror.py; v2
+    and later ids). Training is unchanged (the same weights with or without it); args.json records
+    it and every loader of the model applies it. On by default on v3 (docs/training.md)."""
     log_std_init: float = -1.0
     """Initial log standard deviation of the Gaussian policy (exploration noise)."""
     vec_normalize: bool = True
@@ -149,6 +154,11 @@ class Args:
                 f"--cost-limit {self.cost_limit!r}: {self.env_id} has no safety cost (info['cost']); "
                 "the v1 and v2 ids have one"
             )
+        if self.mirror and not drives_yawroll(self.env_id):
+            raise ValueError(
+                f"--mirror true: {self.env_id} has no mirror maps (its observation is not the v2 "
+                "layout); the v2 and later ids have them"
+            )
         if self.residual not in residual_bases():
             raise ValueError(f"--residual {self.residual!r}; choose one of {', '.join(residual_bases())}")
         from agents.training.eval_env import check_training_setup
@@ -175,7 +185,9 @@ TASK_DEFAULTS: dict[int, dict[str, Any]] = {
     # lit: a correction of 0.2 cannot reach that deceleration from esc's); the steering
     # correction held to v2's 0.02 rad road-wheel angle (0.13333 of v3's 0.15 rad), the six
     # brake and throttle channels at 0.2 as on v2 (docs/training.md, "v3")
-    3: {"residual": "esc_lamp", "residual_scale": 0.13333, "residual_brake_scale": 0.2},
+    # and the policy mirror-averaged: the same weights, a symmetric controller (it keeps the
+    # lane within 0.78-0.90 x esc's RMS offset where the plain seeds kept 1.00-1.20 x)
+    3: {"residual": "esc_lamp", "residual_scale": 0.13333, "residual_brake_scale": 0.2, "mirror": True},
 }
 
 #: ``(field, min, max)`` of the integer fields (seed: sub-env seeds seed * 1000 + i < 2**32)

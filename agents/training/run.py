@@ -32,6 +32,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.benchmark.evaluation import eval_seeds, evaluate, unwrapped
 from agents.controllers.base import Policy
+from agents.controllers.mirror import MirrorAveraged, mirror_averaged
 from agents.controllers.ppo import NormalizedPolicy
 from agents.controllers.registry import evaluated_in_training, make_base, make_controller
 from agents.controllers.residual import ResidualPolicy
@@ -231,7 +232,9 @@ def train(args: Args) -> dict[str, Any]:
     if vecnorm is not None:
         vecnorm.training, vecnorm.norm_reward = False, False
     seeds = eval_seeds(args.eval_episodes)
-    policy: NormalizedPolicy | ResidualPolicy = NormalizedPolicy(model, vecnorm)
+    policy: NormalizedPolicy | MirrorAveraged | ResidualPolicy = NormalizedPolicy(model, vecnorm)
+    if args.mirror:
+        policy = mirror_averaged(policy, args.env_id, eval_kwargs)
     if base is not None:
         policy = ResidualPolicy(policy, base, args.residual_scale, args.residual_brake_scale)
     controllers: dict[str, Policy] = {"ppo": policy}  # then the registry's ones of this task version

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import trailer_env
+from agents.controllers.mirror import MirrorAveraged
 from agents.controllers.ppo import SHIPPED_MODEL_DIR, SHIPPED_MODELS
 from agents.controllers.residual import ResidualPolicy
 from agents.loading import load_controller
@@ -201,9 +202,9 @@ def test_predict_without_sb3s_per_call_mode_switch_is_sb3s_predict(version):
     batch, deterministic, for every shipped model; in training mode it defers to SB3."""
     from agents.controllers.ppo import NormalizedPolicy, load_shipped
 
-    env_id = {0: trailer_env.V0_IDS[1], 1: trailer_env.V1_IDS[1]}.get(
-        version, trailer_env.ids(2, "nonlinear")[0]
-    )
+    env_id = {0: trailer_env.V0_IDS[1], 1: trailer_env.V1_IDS[1]}.get(version) or trailer_env.ids(
+        version, "nonlinear"
+    )[0]
     env = gym.make(env_id)
     obs = [env.reset(seed=5)[0]]
     for _ in range(30):
@@ -214,6 +215,7 @@ def test_predict_without_sb3s_per_call_mode_switch_is_sb3s_predict(version):
     for name in sorted(set(SHIPPED_MODELS[version])):
         pol = load_shipped(name, env_id)
         learned = pol.learned if isinstance(pol, ResidualPolicy) else pol
+        learned = learned.learned if isinstance(learned, MirrorAveraged) else learned  # v3's
         assert isinstance(learned, NormalizedPolicy)
         assert learned._mean is learned.model.policy, name  # the actor's-mean path is the one compared
         for x in [*batch[:8], batch]:

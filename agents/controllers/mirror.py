@@ -1,0 +1,96 @@
+"""Mirror averaging: a learned policy made exactly symmetric about the lane's centre line.
+
+The v2 and v3 tasks are symmetric: the reflection of a trajectory is a trajectory of the
+reflected episode (:func:`trailer_env.envs.v2.layout.mirror_maps`, checked on the plant in
+``tests/envs/test_mirror.py``), so a good policy answers a reflected observation with the
+reflected action.  A trained network need not: a policy that steers a few centimetres to one
+side where nothing happens has learned a bias that the reflection shows.  :class:`MirrorAveraged`
+averages the policy with its reflection,
+
+    a(o) = (pi(o) + S pi(M o)) / 2,
+
+with ``M`` the observation's reflection and ``S`` the actions' signs.  The average is
+equivariant, ``a(M o) = S a(o)``, whatever ``pi`` is: a constant bias cancels, and where ``pi``
+is already symmetric it changes nothing.  It is the test-time form of the symmetry that Yu,
+Turk and Liu (2018) and Abdolhosseini et al. (2019) impose on locomotion policies
+(``docs/sources.md``).  Both halves are one batched call of the wrapped policy.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["MirrorAveraged", "mirror_averaged"]
+
+
+class MirrorAveraged:
+    """``predict`` of ``(learned(o) + action_sign * learned(o[perm] * sign)) / 2``.
+
+    ``learned``: a stateless ``predict`` object on raw observations (e.g.
+    :class:`agents.controllers.ppo.NormalizedPolicy`); ``perm``, ``sign``, ``action_sign``: the
+    reflection of :func:`trailer_env.envs.v2.layout.mirror_maps`.  With ``deterministic=False``
+    each half is a sample of the learned policy, so the result is the mean of two samples.
+    """
+
+    def __init__(self, learned: Any, perm: np.ndarray, sign: np.ndarray, action_sign: np.ndarray):
+        self.learned = learned
+        self.perm = np.asarray(perm, dtype=np.int64)
+        self.sign = np.asarray(sign, dtype=np.float32)
+        self.action_sign = np.asarray(action_sign, dtype=np.float32)
+        n = self.perm.size
+        if self.sign.shape != (n,) or sorted(self.perm.tolist()) != list(range(n)):
+            raise ValueError(f"mirror maps: perm must permute {n} entries and sign have {n}")
+        if not (np.all(np.abs(self.sign) == 1) and np.all(np.abs(self.action_sign) == 1)):
+            raise ValueError("mirror maps: every sign must be +1 or -1")
+
+    def reflect(self, observation: Any) -> np.ndarray:
+        """The reflected observation(s) (float32, same shape)."""
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.shape[-1:] != self.perm.shape:
+            raise ValueError(
+                f"observation of shape {obs.shape}: the mirror maps have {self.perm.size} entries"
+            )
+        return (obs[..., self.perm] * self.sign).astype(np.float32)
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        """SB3 protocol on one observation ``(n,)`` or a batch ``(b, n)``."""
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        rows = obs.reshape(1, -1) if single else obs
+        both = np.concatenate([rows, self.reflect(rows)])
+        act, state = self.learned.predict(
+            both, state=state, episode_start=episode_start, deterministic=deterministic
+        )
+        act = np.asarray(act, dtype=np.float32).reshape(2, rows.shape[0], -1)
+        if act.shape[-1] != self.action_sign.size:
+            raise ValueError(
+                f"learned action of {act.shape[-1]} channels: the mirror maps have {self.action_sign.size}"
+            )
+        out = (0.5 * (act[0] + self.action_sign * act[1])).astype(np.float32)
+        return (out[0] if single else out), state
+
+
+def mirror_averaged(learned: Any, env_id: str, env_kwargs: dict[str, Any] | None = None) -> MirrorAveraged:
+    """:class:`MirrorAveraged` of ``learned`` with the maps of the observation of
+    ``gym.make(env_id, **env_kwargs)``: a v2 or later id (``ValueError`` naming the id on another,
+    whose observation has no mirror maps)."""
+    import gymnasium as gym
+
+    from trailer_env.envs.v2.layout import mirror_maps
+    from trailer_env.tasks import drives_yawroll
+
+    if not drives_yawroll(env_id):
+        raise ValueError(
+            f"mirror averaging needs a v2 or later id (their observation's mirror maps); got {env_id}"
+        )
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        index = env.unwrapped.obs_index  # type: ignore[attr-defined]
+    finally:
+        env.close()
+    names = [n for n, _ in sorted(index.items(), key=lambda kv: kv[1])]
+    return MirrorAveraged(learned, *mirror_maps(names))
