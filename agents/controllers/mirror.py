@@ -13,7 +13,8 @@ with ``M`` the observation's reflection and ``S`` the actions' signs.  The avera
 equivariant, ``a(M o) = S a(o)``, whatever ``pi`` is: a constant bias cancels, and where ``pi``
 is already symmetric it changes nothing.  It is the test-time form of the symmetry that Yu,
 Turk and Liu (2018) and Abdolhosseini et al. (2019) impose on locomotion policies
-(``docs/sources.md``).  Both halves are one batched call of the wrapped policy.
+(``docs/sources.md``).  For a batch of observations both halves are one call of the wrapped
+policy; for one observation, two.
 """
 
 from __future__ import annotations
@@ -61,10 +62,17 @@ class MirrorAveraged:
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         rows = obs.reshape(1, -1) if single else obs
-        both = np.concatenate([rows, self.reflect(rows)])
-        act, state = self.learned.predict(
-            both, state=state, episode_start=episode_start, deterministic=deterministic
-        )
+        if single:  # two one-row calls: a two-row product may enter torch's thread pool, which
+            # hangs in a process forked after the parent used it (the benchmark's workers)
+            kw = {"state": state, "episode_start": episode_start, "deterministic": deterministic}
+            a, _ = self.learned.predict(rows, **kw)
+            b, state = self.learned.predict(self.reflect(rows), **kw)
+            act = np.stack([np.asarray(x, np.float32).reshape(1, -1) for x in (a, b)])
+        else:
+            both = np.concatenate([rows, self.reflect(rows)])
+            act, state = self.learned.predict(
+                both, state=state, episode_start=episode_start, deterministic=deterministic
+            )
         act = np.asarray(act, dtype=np.float32).reshape(2, rows.shape[0], -1)
         if act.shape[-1] != self.action_sign.size:
             raise ValueError(
