@@ -62,14 +62,15 @@ class MirrorAveraged:
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         rows = obs.reshape(1, -1) if single else obs
+        reflected = self.reflect(rows)  # checks the shape before the network sees it
         if single:  # two one-row calls: a two-row product may enter torch's thread pool, which
             # hangs in a process forked after the parent used it (the benchmark's workers)
             kw = {"state": state, "episode_start": episode_start, "deterministic": deterministic}
             a, _ = self.learned.predict(rows, **kw)
-            b, state = self.learned.predict(self.reflect(rows), **kw)
+            b, state = self.learned.predict(reflected, **kw)
             act = np.stack([np.asarray(x, np.float32).reshape(1, -1) for x in (a, b)])
         else:
-            both = np.concatenate([rows, self.reflect(rows)])
+            both = np.concatenate([rows, reflected])
             act, state = self.learned.predict(
                 both, state=state, episode_start=episode_start, deterministic=deterministic
             )

@@ -111,6 +111,22 @@ def test_the_shipped_v3_controller_is_mirror_averaged_and_equivariant(maps):
     assert np.abs(net.predict(batch)[0] - pol.learned.predict(batch)[0]).max() > 1e-3
 
 
+def test_the_averaged_policy_runs_in_the_benchmarks_forked_workers():
+    """The benchmark forks its workers after the parent has used torch; a two-row product in a
+    worker then hung in torch's thread pool.  One observation is two one-row calls: the forked
+    run of two episodes ends (within the subprocess's time limit) with the serial run's rows."""
+    code = (
+        "from agents.benchmark import bench_v2; from agents.loading import load_controller\n"
+        f"env = {V3!r}; c = {{'ppo': load_controller('ppo', env)}}; seeds = [20_000_000, 20_000_001]\n"
+        "forked = bench_v2._run_all(env, c, seeds, 2)['ppo']\n"
+        "serial = bench_v2._run_all(env, c, seeds, 1)['ppo']\n"
+        "assert [r['return'] for r in forked] == [r['return'] for r in serial]\n"
+        "print('ok')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]
+
+
 def test_mirror_is_v3s_default_and_only_on_v2_layout_ids():
     assert defaults_for(V3)["mirror"] is True
     assert defaults_for("trailer_env/TractorTrailerNonlinear-v2")["mirror"] is False
