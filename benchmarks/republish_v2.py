@@ -289,7 +289,7 @@ V3_STEPS: tuple[Step, ...] = (
         minutes=9,
         env=V3,
     ),
-    _bench(V3, NL3, minutes=6.7, rows=BENCH_ROWS_V3),
+    _bench(V3, NL3, minutes=11.3, rows=BENCH_ROWS_V3),  # the PPO rows call their networks twice a step
     _leaderboard(NL3, "docs/leaderboard_v3.md"),
     Step(
         "regulatory",
@@ -307,7 +307,7 @@ V3_STEPS: tuple[Step, ...] = (
             f"{NL3}/regulatory",
         ),
         (f"{NL3}/regulatory/regulatory.json", f"{NL3}/regulatory/regulatory.md"),
-        minutes=3.3,
+        minutes=4.4,
     ),
     Step(
         "regulatory_validation",
@@ -327,7 +327,7 @@ V3_STEPS: tuple[Step, ...] = (
             f"{NL3}/regulatory_validation",
         ),
         (f"{NL3}/regulatory_validation/regulatory.json", f"{NL3}/regulatory_validation/regulatory.md"),
-        minutes=1.8,
+        minutes=2.2,
     ),
     Step(
         "targets",
@@ -340,7 +340,7 @@ V3_STEPS: tuple[Step, ...] = (
         ("benchmarks/esc_lamp_v3.py",),
         (f"{NL3}/esc_lamp/esc_lamp.json", f"{NL3}/esc_lamp/esc_lamp.md"),
         inputs=(f"{NL3}/episodes.csv", f"{NL3}/regulatory/regulatory.json"),
-        minutes=2.0,
+        minutes=2.4,
     ),
     Step(
         "nmpc",

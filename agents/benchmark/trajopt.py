@@ -48,6 +48,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from agents.benchmark.evaluation import run_episode
 from trailer_env.envs.v2.layout import is_success
 from trailer_env.physics.jackknife import JackknifeCriteria
 from trailer_env.physics.yawroll_params import YD, YS
@@ -501,21 +502,10 @@ def optimise(
 
 def record_plan(env_id: str, seed: int, policy: Any, env_kwargs: dict[str, Any] | None = None) -> np.ndarray:
     """The actions ``policy`` takes in the episode ``seed`` of ``env_id`` (its ``(T, n_act)``
-    plan); a policy with ``bind`` (the rollout planner) is bound to the env after the reset."""
+    plan: :func:`~agents.benchmark.evaluation.run_episode`'s ``action_channels``, as applied); a
+    policy with ``bind`` (the rollout planner) is bound to the env after the reset."""
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
-        obs, _ = env.reset(seed=seed)
-        if hasattr(policy, "bind"):
-            policy.bind(env)
-        shape = env.action_space.shape
-        actions = []
-        while True:
-            a, _ = policy.predict(obs, deterministic=True)
-            a = np.clip(np.asarray(a, dtype=np.float32).reshape(shape), -1, 1)
-            actions.append(a)
-            obs, _, terminated, truncated, _ = env.step(a)
-            if terminated or truncated:
-                break
-        return np.asarray(actions, dtype=np.float32)
+        return np.asarray(run_episode(env, policy, int(seed))["action_channels"], dtype=np.float32)
     finally:
         env.close()
