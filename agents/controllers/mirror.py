@@ -19,6 +19,7 @@ policy; for one observation, two.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -83,12 +84,10 @@ class MirrorAveraged:
         return (out[0] if single else out), state
 
 
-def mirror_averaged(learned: Any, env_id: str, env_kwargs: dict[str, Any] | None = None) -> MirrorAveraged:
-    """:class:`MirrorAveraged` of ``learned`` with the maps of the observation of
-    ``gym.make(env_id, **env_kwargs)``: a v2 or later id (``ValueError`` naming the id on another,
-    whose observation has no mirror maps)."""
-    import gymnasium as gym
-
+def mirror_averaged(learned: Any, env_id: str, obs_index: Mapping[str, int]) -> MirrorAveraged:
+    """:class:`MirrorAveraged` of ``learned`` with the maps of an observation of ``env_id`` whose
+    entries sit at ``obs_index`` (``env.unwrapped.obs_index``): a v2 or later id (``ValueError``
+    naming the id on another, whose observation has no mirror maps)."""
     from trailer_env.envs.v2.layout import mirror_maps
     from trailer_env.tasks import drives_yawroll
 
@@ -96,10 +95,5 @@ def mirror_averaged(learned: Any, env_id: str, env_kwargs: dict[str, Any] | None
         raise ValueError(
             f"mirror averaging needs a v2 or later id (their observation's mirror maps); got {env_id}"
         )
-    env = gym.make(env_id, **(env_kwargs or {}))
-    try:
-        index = env.unwrapped.obs_index  # type: ignore[attr-defined]
-    finally:
-        env.close()
-    names = [n for n, _ in sorted(index.items(), key=lambda kv: kv[1])]
+    names = [n for n, _ in sorted(obs_index.items(), key=lambda kv: kv[1])]
     return MirrorAveraged(learned, *mirror_maps(names))

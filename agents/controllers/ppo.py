@@ -150,14 +150,6 @@ def _mean_actor(policy: Any) -> bool:
     )
 
 
-def _env_config(env_id: str, env_kwargs: dict[str, Any] | None = None) -> TrailerEnvConfig:
-    env = gym.make(env_id, **(env_kwargs or {}))
-    try:
-        return cast("TractorTrailerEnv", env.unwrapped).config
-    finally:
-        env.close()
-
-
 #: the algorithms :func:`load_sb3` loads, by the module of the policy class a zip names
 #: (``data["policy_class"]["__module__"]``); PPO, A2C and TRPO share SB3's ActorCriticPolicy,
 #: TD3 and DDPG the TD3 policy (TD3's class loads both)
@@ -288,15 +280,13 @@ def load_ppo(
         env.close()
     policy: NormalizedPolicy | MirrorAveraged | ResidualPolicy = NormalizedPolicy(model, vn)
     args = training_args(model_path, args_path)
-    if args is not None and bool(args.get("mirror", False)):
-        policy = mirror_averaged(policy, env_id, env_kwargs)
-    meta = residual_meta(model_path, args_path)
-    if meta is not None:
-        base_name, scale, brake_scale = meta
+    if args is not None:
+        driven = cast("TractorTrailerEnv", env.unwrapped)  # the env it will drive (closed or not)
+        if bool(args.get("mirror", False)):
+            policy = mirror_averaged(policy, env_id, driven.obs_index)
+        base_name, scale, brake_scale = _residual(args)
         if base_name != "none":
-            policy = ResidualPolicy(
-                policy, make_base(base_name, _env_config(env_id, env_kwargs)), scale, brake_scale
-            )
+            policy = ResidualPolicy(policy, make_base(base_name, driven.config), scale, brake_scale)
     return policy
 
 
@@ -306,8 +296,12 @@ def residual_meta(model_path: Path, args_path: Path | None = None) -> tuple[str,
     training's default (:data:`~agents.controllers.residual.DEFAULT_SCALE`,
     :data:`~agents.controllers.residual.DEFAULT_BRAKE_SCALE`)."""
     args = training_args(model_path, args_path)
-    if args is None:
-        return None
+    return None if args is None else _residual(args)
+
+
+def _residual(args: dict[str, Any]) -> tuple[str, float, float]:
+    """``(base, scale, brake scale)`` of a run's training arguments (training's defaults where
+    they do not say)."""
     return (
         str(args.get("residual", "none")),
         float(args.get("residual_scale", DEFAULT_SCALE)),

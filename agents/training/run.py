@@ -48,6 +48,7 @@ from agents.training.callbacks import (
 from agents.training.eval_env import evaluation_env_kwargs
 from agents.training.lagrangian import HISTORY_FILE, LagrangeUpdate, LagrangianVecEnv
 from trailer_env._io import atomic_write
+from trailer_env.envs.contracts import obs_layout
 
 if TYPE_CHECKING:
     from stable_baselines3.common.vec_env import VecEnv
@@ -234,7 +235,7 @@ def train(args: Args) -> dict[str, Any]:
     seeds = eval_seeds(args.eval_episodes)
     policy: NormalizedPolicy | MirrorAveraged | ResidualPolicy = NormalizedPolicy(model, vecnorm)
     if args.mirror:
-        policy = mirror_averaged(policy, args.env_id, eval_kwargs)
+        policy = mirror_averaged(policy, args.env_id, obs_layout(cfg))
     if base is not None:
         policy = ResidualPolicy(policy, base, args.residual_scale, args.residual_brake_scale)
     controllers: dict[str, Policy] = {"ppo": policy}  # then the registry's ones of this task version

@@ -86,7 +86,7 @@ def test_bad_maps_and_shapes_are_refused(maps):
     with pytest.raises(ValueError, match="33 entries"):
         pol.predict(np.zeros(31, np.float32))
     with pytest.raises(ValueError, match="needs a v2 or later id"):
-        mirror_averaged(pol, trailer_env.V1_IDS[1])
+        mirror_averaged(pol, trailer_env.V1_IDS[1], gym.make(trailer_env.V1_IDS[1]).unwrapped.obs_index)
 
 
 def test_the_shipped_v3_controller_is_mirror_averaged_and_equivariant(maps):
