@@ -44,6 +44,7 @@ import json
 import multiprocessing as mp
 import sys
 import time
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -105,19 +106,14 @@ def episode(seed: int, stored_return: float, settings: dict[str, Any]) -> dict[s
     actions, schedule, esc_feedback, evaluator, seconds = _plans(seed)
     zeros = np.zeros((evaluator.horizon, evaluator.n_act), dtype=np.float32)
     out: dict[str, Any] = {"seed": seed, "planner_seconds": seconds}
-    runs = (
-        ("nmpc_open", actions, None),
-        ("nmpc", zeros, schedule),
-        ("nmpc_esc", zeros, esc_feedback),
+    runs = (  # the plan, its warm start and feedback, and the name of the warm start's own row
+        ("nmpc_open", actions, None, "planner"),
+        ("nmpc", zeros, schedule, "planner_closed_loop"),
+        ("nmpc_esc", zeros, esc_feedback, "esc"),
     )
-    for name, warm, feedback in runs:
+    for name, warm, feedback, warm_name in runs:
         res = optimise(evaluator, warm, feedback=feedback, **settings)
-        if name == "nmpc_open":
-            out["planner"] = _row(res.warm)
-        elif name == "nmpc":
-            out["planner_closed_loop"] = _row(res.warm)
-        else:
-            out["esc"] = _row(res.warm)
+        out[warm_name] = _row(res.warm)
         out[name] = {
             **_row(res.best),
             "iterations": res.iterations,
@@ -137,9 +133,7 @@ def episode(seed: int, stored_return: float, settings: dict[str, Any]) -> dict[s
 def _worse(base: Any, outcomes: list[Any]) -> dict[str, Any]:
     # a failure where the base succeeds, or an earlier failure where it fails
     worse = [o for o in outcomes if not o.success and (base.success or o.length < base.length)]
-    ends: dict[str, int] = {}
-    for o in worse:
-        ends[o.termination] = ends.get(o.termination, 0) + 1
+    ends = Counter(o.termination for o in worse)
     return {"directions": len(outcomes), "failures": len(worse), "terminations": dict(sorted(ends.items()))}
 
 

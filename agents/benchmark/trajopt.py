@@ -208,16 +208,19 @@ class PlanEvaluator:
         margins = np.zeros((n, self.horizon, len(MARGINS)))
         keys = ("termination", "trailer_offset", "articulation_error", "hazard_gap")
         z, diag = env.core.z, env.core.arrays.diag
+
+        def offset_and_lift() -> np.ndarray:  # every row's tractor offset and least |LTR|, now
+            return np.stack([z[:, YS.EY], np.abs(diag[:, YD.LTR : YD.LTR + 3]).min(axis=1)], axis=1)
+
         for t in range(self.horizon):
             # a row that ends is reset by the step: its lane offset and lift are the last state's
-            before = np.stack([z[:, YS.EY], np.abs(diag[:, YD.LTR : YD.LTR + 3]).min(axis=1)], axis=1)
+            before = offset_and_lift()
             action = plans[:, min(t, steps - 1)]
             if feedback is not None:
                 base = np.asarray(feedback(obs, t), dtype=np.float32).reshape(n, self.n_act)
                 action = np.clip(base + action, -1.0, 1.0)
             obs, r, terminated, truncated, _, arrays = env.step_arrays(action, keys)
-            after = np.stack([z[:, YS.EY], np.abs(diag[:, YD.LTR : YD.LTR + 3]).min(axis=1)], axis=1)
-            ey, lift = np.where((terminated | truncated)[:, None], before, after).T
+            ey, lift = np.where((terminated | truncated)[:, None], before, offset_and_lift()).T
             step = np.stack(
                 [
                     np.maximum(np.abs(ey), np.abs(arrays["trailer_offset"])) / self._lane - 1.0,
